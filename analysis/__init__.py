@@ -1,0 +1,1 @@
+"""Top layer of rotrack: experiments, events, the stability model, rerun, CLI."""
