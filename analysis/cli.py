@@ -1,0 +1,130 @@
+"""The ``rotrack`` command line: parse arguments, build parameters, call a function.
+
+Exit codes: 0 success; 2 bad input or usage (one line on stderr naming the
+file or option); 3 the video was truncated or damaged: the frames that
+decoded were processed and the outputs are complete for them, the warning
+says where decoding stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from calibration.errors import InputError
+
+EXIT_OK, EXIT_INPUT, EXIT_TRUNCATED = 0, 2, 3
+
+
+def _roi(text: str) -> tuple[int, int, int, int]:
+    try:
+        vals = tuple(int(round(float(v))) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 4 or vals[2] <= 0 or vals[3] <= 0:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected X,Y,W,H in px with W, H > 0 (e.g. 400,100,500,500)")
+    return vals  # type: ignore[return-value]
+
+
+def _progress_bar(enabled: bool, desc: str):
+    """A tqdm-backed progress callback, or None when not on a terminal."""
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(desc=desc, unit="frame", leave=False, dynamic_ncols=True, file=sys.stderr)
+
+    def update(done: int, total: int | None) -> None:
+        if total and bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+
+    return update, bar.close
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    from analysis.outputs import write_theta_csv
+    from tracker.colour import parse_colour
+    from tracker.track import TrackParams, track_video
+
+    params = TrackParams(
+        colour=parse_colour(args.colour),
+        roi=args.roi,
+        n_dots=args.dots,
+        max_gap_frames=args.max_gap,
+    )
+    video = Path(args.video)
+    out = Path(args.out)
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
+    try:
+        df, summary = track_video(video, params, progress=progress)
+    finally:
+        close()
+    out.mkdir(parents=True, exist_ok=True)
+    path = write_theta_csv(df, out / "theta.csv")
+    print(summary.text())
+    print(f"wrote {path}")
+    if summary.truncated:
+        print(f"rotrack: warning: {summary.truncated}", file=sys.stderr)
+        return EXIT_TRUNCATED
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rotrack",
+        description="Track the rotation of a grasped object's marker pattern in lab video.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    t = sub.add_parser(
+        "track",
+        help="track the marker pattern in a video and write theta.csv",
+        description=(
+            "Find the marker pattern (centre dot + stick dots) without clicks and write "
+            "DIR/theta.csv: frame, time_s (presentation time from frame 0), theta_deg "
+            "(CCW on screen positive, unwrapped, relative to the first tracked frame), "
+            "status (tracked/interpolated/lost), then quality and marker positions. "
+            "See docs/theta-csv.md."
+        ),
+    )
+    t.add_argument("video", help="video file (MP4/MOV/MKV, any codec FFmpeg decodes)")
+    t.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    t.add_argument(
+        "--colour",
+        "--color",
+        default="red",
+        metavar="PRESET",
+        help="marker appearance: red (default), blue, green, dark, white, "
+        "'hsv:H0-H1,S0-S1,V0-V1[;...]' (OpenCV HSV, H 0-179) or a colour JSON file",
+    )
+    t.add_argument("--roi", type=_roi, metavar="X,Y,W,H", help="search only this region of the frame (px)")
+    t.add_argument("--dots", type=int, metavar="N", help="number of dots in the pattern (default: the largest collinear group)")
+    t.add_argument(
+        "--max-gap",
+        type=int,
+        default=6,
+        metavar="FRAMES",
+        help="longest run of lost frames filled by interpolation (default 6; 0: never interpolate)",
+    )
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_track)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"rotrack: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("rotrack: interrupted; no partial output was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,479 @@
+"""Streaming rigid-pattern tracker: θ(t) of the marker pattern, frame by frame.
+
+θ is the in-image rotation of the pattern relative to the first tracked
+frame, degrees, counter-clockwise on screen positive, unwrapped (see
+docs/conventions.md).  ``time_s`` is the video's presentation time.
+
+Per frame the tracker
+
+1. predicts the dots' positions from the last pose and the last angular and
+   linear velocity;
+2. searches only a crop around that prediction (the whole frame, or the
+   ``roi``, until the pattern is first found, or while it is lost);
+3. gates candidate blobs by colour, size and shape
+   (:func:`tracker.detect.find_blobs`), associates them to the predicted
+   dots (Hungarian assignment within a gate), refines their centroids to
+   sub-pixel precision (:func:`tracker.detect.refine_centroid`);
+4. fits the reference pattern to the associated dots by least squares
+   (:func:`tracker.pattern.rigid_fit`); with >= 2 dots and a residual below
+   ``max_residual_px`` the frame is ``tracked``.
+
+Frames where fewer than 2 dots are seen are ``lost``; a run of at most
+``max_gap_frames`` lost frames between two tracked frames is filled by
+linear interpolation in time and marked ``interpolated``.  Nothing else is
+ever invented.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+
+from calibration.errors import InputError
+from tracker.colour import PRESETS, ColourSpec
+from tracker.detect import BlobGate, find_blobs, refine_centroid
+from tracker.pattern import find_pattern, rigid_fit, rotation_matrix
+from tracker.video import VideoReader
+
+__all__ = ["TrackParams", "PatternTracker", "TrackSummary", "track_video", "STATUSES"]
+
+STATUSES = ("tracked", "interpolated", "lost")
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """Tracker settings.
+
+    Parameters
+    ----------
+    colour : ColourSpec
+        Marker appearance (default: the ``red`` preset).
+    roi : (x, y, w, h) or None
+        Only this region of the frame is ever searched, px.
+    n_dots : int or None
+        Number of dots in the pattern (centre dot included); None: the
+        largest collinear group found on the first frame.
+    min_radius_px, max_radius_px : float or None
+        Dot radius limits for finding the pattern, px.  ``max_radius_px``
+        None: 4 % of the frame's short side (at least 6 px).  Once found,
+        dots are gated to 0.5-2 x the pattern's own radius.
+    max_elongation, min_fill : float
+        Shape limits (see :class:`tracker.detect.BlobGate`).
+    max_span_px : float or None
+        Largest distance between pattern dots; None: 60 % of the short side.
+    max_residual_px : float
+        Largest rigid-fit RMS residual for a frame to be ``tracked``, px.
+    max_gap_frames : int
+        Longest run of lost frames filled by interpolation (documented
+        maximum; 0 disables interpolation).
+    reacquire_every : int
+        Once lost for longer than ``max_gap_frames``, the whole frame (or
+        roi) is searched only every this many frames (bounded cost after
+        the object has flown out of view).
+    confirm_frames : int
+        A pattern found on a first frame is accepted only once it has been
+        tracked on this many consecutive frames (including the first) with a
+        rigid fit; otherwise those frames are set back to ``lost`` and the
+        search goes on.  Guards against a passing hand or a cable forming a
+        dot-like pair for an instant.  A video that ends during the
+        confirmation keeps its frames.
+    """
+
+    colour: ColourSpec = field(default_factory=lambda: PRESETS["red"])
+    roi: tuple[int, int, int, int] | None = None
+    n_dots: int | None = None
+    min_radius_px: float = 2.0
+    max_radius_px: float | None = None
+    max_elongation: float = 2.2
+    min_fill: float = 0.7
+    max_span_px: float | None = None
+    max_residual_px: float = 2.0
+    max_gap_frames: int = 6
+    reacquire_every: int = 5
+    confirm_frames: int = 10
+
+    def __post_init__(self) -> None:
+        if self.n_dots is not None and self.n_dots < 2:
+            raise ValueError(f"n_dots: got {self.n_dots!r}, expected None or an integer >= 2")
+        if self.max_gap_frames < 0:
+            raise ValueError(f"max_gap_frames: got {self.max_gap_frames!r}, expected >= 0")
+        if self.confirm_frames < 1:
+            raise ValueError(f"confirm_frames: got {self.confirm_frames!r}, expected >= 1")
+        if self.reacquire_every < 1:
+            raise ValueError(f"reacquire_every: got {self.reacquire_every!r}, expected >= 1")
+        if not self.max_residual_px > 0:
+            raise ValueError(f"max_residual_px: got {self.max_residual_px!r}, expected > 0")
+        if self.roi is not None:
+            if len(self.roi) != 4 or self.roi[2] <= 0 or self.roi[3] <= 0:
+                raise ValueError(f"roi: got {self.roi!r}, expected (x, y, w, h) with w, h > 0")
+
+
+@dataclass(frozen=True)
+class TrackSummary:
+    """What a tracking run found (for the CLI's closing paragraph and tests)."""
+
+    path: str
+    n_frames: int
+    n_tracked: int
+    n_interpolated: int
+    n_lost: int
+    n_dots: int
+    dot_radius_px: float
+    first_tracked_frame: int
+    theta_min_deg: float
+    theta_max_deg: float
+    elapsed_s: float
+    truncated: str | None
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.n_frames / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+
+    @property
+    def tracked_fraction(self) -> float:
+        return self.n_tracked / self.n_frames if self.n_frames else 0.0
+
+    def text(self) -> str:
+        """One paragraph for a person."""
+        s = (
+            f"{self.path}: {self.n_frames} frames, {self.n_dots}-dot pattern "
+            f"(dot radius {self.dot_radius_px:.1f} px) first found on frame {self.first_tracked_frame}; "
+            f"{self.n_tracked} tracked ({100 * self.tracked_fraction:.1f} %), "
+            f"{self.n_interpolated} interpolated, {self.n_lost} lost; "
+            f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg; "
+            f"{self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
+        )
+        if self.truncated:
+            s += f" Warning: {self.truncated}."
+        return s
+
+
+def _wrap(a: float) -> float:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+class PatternTracker:
+    """Frame-by-frame tracker of one rigid marker pattern (state: the pose).
+
+    Parameters
+    ----------
+    params : TrackParams
+    frame_size : (width, height)
+        Size of every frame, px.
+    source : str
+        Name used in error messages (the video's path).
+
+    Notes
+    -----
+    Feed frames in order with :meth:`update`; collect the table with
+    :meth:`table`.  Per-frame cost is bounded by the crop around the
+    predicted pattern once it has been found.
+    """
+
+    def __init__(self, params: TrackParams, frame_size: tuple[int, int], *, source: str = "video") -> None:
+        self.params = params
+        self.width, self.height = int(frame_size[0]), int(frame_size[1])
+        self.source = source
+        short = min(self.width, self.height)
+        self._max_r = params.max_radius_px or max(6.0, 0.04 * short)
+        self._max_span = params.max_span_px or 0.6 * short
+        self._acq_gate = BlobGate(params.min_radius_px, self._max_r, params.max_elongation, params.min_fill)
+        x0, y0, x1, y1 = 0, 0, self.width, self.height
+        if params.roi is not None:
+            rx, ry, rw, rh = params.roi
+            if rx < 0 or ry < 0 or rx + rw > self.width or ry + rh > self.height:
+                raise InputError(
+                    f"--roi: {rx},{ry},{rw},{rh} is outside the {self.width}x{self.height} frame of {source}"
+                )
+            x0, y0, x1, y1 = rx, ry, rx + rw, ry + rh
+        self._bounds = (x0, y0, x1, y1)
+        # pattern state
+        self.ref: np.ndarray | None = None  # (N, 2) px, first tracked frame
+        self._ref_c: np.ndarray | None = None  # centred reference
+        self.radius = 0.0
+        self._theta = 0.0  # unwrapped, rad
+        self._c = np.zeros(2)  # pattern centroid translation, px
+        self._omega = 0.0
+        self._vel = np.zeros(2)
+        self._t_last = 0.0
+        self._lost_run = 0
+        self._track_gate: BlobGate | None = None
+        self.first_tracked: int | None = None
+        self._confirm_left = 0  # frames still needed to accept a new pattern
+        # per-frame records
+        self._rows: list[tuple] = []
+        self._xy: list[np.ndarray] = []
+
+    # ------------------------------------------------------------------ search
+    def _search(self, img: np.ndarray, box: tuple[int, int, int, int], gate: BlobGate):
+        x0, y0, x1, y1 = box
+        return find_blobs(img[y0:y1, x0:x1], self.params.colour, gate, offset_xy=(x0, y0))
+
+    def _refine(self, img: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        out = np.full_like(xy, np.nan)
+        for k in range(len(xy)):
+            r = refine_centroid(img, xy[k], float(radius[k]), self.params.colour)
+            if r is not None:
+                out[k] = r
+        return out
+
+    def _acquire(self, img: np.ndarray) -> np.ndarray | None:
+        """Find the pattern in the whole search region; dots in pattern order or None."""
+        blobs = self._search(img, self._bounds, self._acq_gate)
+        idx = find_pattern(blobs, n_dots=self.params.n_dots, max_span_px=self._max_span)
+        if idx is None:
+            return None
+        xy = self._refine(img, blobs.xy[idx], blobs.radius[idx])
+        good = ~np.isnan(xy[:, 0])
+        if good.sum() < 2:
+            return None
+        if self.ref is None:
+            self.radius = float(np.median(blobs.radius[idx][good]))
+            return xy[good]
+        return xy if good.all() else None
+
+    def _init_pattern(self, xy: np.ndarray) -> None:
+        self.ref = xy.copy()
+        self._ref_c = xy - xy.mean(0)
+        r = self.radius
+        self._track_gate = BlobGate(
+            max(0.5 * r, 1.0), 2.0 * r + 1.0, self.params.max_elongation + 0.8, max(self.params.min_fill - 0.15, 0.3)
+        )
+        self._theta, self._c = 0.0, xy.mean(0)
+
+    # ------------------------------------------------------------------ update
+    def update(self, index: int, time_s: float, img: np.ndarray) -> str:
+        """Process one frame; returns its status (``tracked`` or ``lost``)."""
+        if self.ref is None:
+            xy = self._acquire(img)
+            if xy is None:
+                self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
+                return "lost"
+            self._init_pattern(xy)
+            self.first_tracked = index
+            self._t_last = time_s
+            self._confirm_left = self.params.confirm_frames - 1
+            self._record(index, time_s, "tracked", 0.0, len(xy), 0.0, xy)
+            return "tracked"
+
+        dt = max(time_s - self._t_last, 1e-9)
+        theta_p = self._theta + self._omega * dt
+        c_p = self._c + self._vel * dt
+        rot = rotation_matrix(theta_p)
+        pred = self._ref_c @ rot.T + c_p
+        step = np.max(np.hypot(*(pred - (self._ref_c @ rotation_matrix(self._theta).T + self._c)).T))
+        lost = self._lost_run
+        gate_r = (max(3.0 * self.radius, 6.0) + 0.5 * step) * (1 + lost)
+        xy = None
+        if lost <= self.params.max_gap_frames:
+            xy = self._local(img, pred, gate_r)
+        elif (lost - self.params.max_gap_frames) % self.params.reacquire_every == 0:
+            xy = self._reacquire(img, theta_p)
+        if xy is None:
+            if self._confirm_left > 0:
+                self._reject_tentative()
+            else:
+                self._lost_run += 1
+            self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
+            return "lost"
+        self._confirm_left = max(self._confirm_left - 1, 0)
+        seen = ~np.isnan(xy[:, 0])
+        theta_raw, t, res = rigid_fit(self.ref[seen], xy[seen])
+        theta = theta_p + _wrap(theta_raw - theta_p)
+        c_new = xy[seen].mean(0) - (self._ref_c[seen] @ rotation_matrix(theta).T).mean(0)
+        if self._lost_run == 0:
+            self._omega = (theta - self._theta) / dt
+            self._vel = (c_new - self._c) / dt
+        else:
+            self._omega, self._vel = 0.0, np.zeros(2)
+        self._theta, self._c, self._t_last, self._lost_run = theta, c_new, time_s, 0
+        self._record(index, time_s, "tracked", np.degrees(theta), int(seen.sum()), res, xy)
+        return "tracked"
+
+    def _reject_tentative(self) -> None:
+        """The pattern found was not confirmed: forget it, set its frames back to lost."""
+        k = len(self._rows)
+        while k > 0 and self._rows[k - 1][0] >= self.first_tracked:
+            k -= 1
+        for j in range(k, len(self._rows)):
+            self._rows[j] = (self._rows[j][0], self._rows[j][1], np.nan, "lost", 0, np.nan)
+            self._xy[j] = None
+        self.ref = self._ref_c = self._track_gate = None
+        self.first_tracked, self._confirm_left, self._lost_run = None, 0, 0
+        self._omega, self._vel = 0.0, np.zeros(2)
+
+    def _local(self, img: np.ndarray, pred: np.ndarray, gate_r: float) -> np.ndarray | None:
+        """Associate blobs near the prediction; (N, 2) with NaN for unseen dots, or None."""
+        x0b, y0b, x1b, y1b = self._bounds
+        pad = gate_r + 2 * self.radius + 2
+        x0 = int(max(x0b, np.floor(pred[:, 0].min() - pad)))
+        y0 = int(max(y0b, np.floor(pred[:, 1].min() - pad)))
+        x1 = int(min(x1b, np.ceil(pred[:, 0].max() + pad) + 1))
+        y1 = int(min(y1b, np.ceil(pred[:, 1].max() + pad) + 1))
+        if x1 - x0 < 3 or y1 - y0 < 3:
+            return None
+        blobs = self._search(img, (x0, y0, x1, y1), self._track_gate)
+        if len(blobs) < 2:
+            return None
+        d = np.hypot(pred[:, None, 0] - blobs.xy[None, :, 0], pred[:, None, 1] - blobs.xy[None, :, 1])
+        cost = np.where(d <= gate_r, d, 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        ok = cost[rows, cols] < 1e6
+        rows, cols = rows[ok], cols[ok]
+        if len(rows) < 2:
+            return None
+        xy = np.full((len(self.ref), 2), np.nan)
+        xy[rows] = self._refine(img, blobs.xy[cols], blobs.radius[cols])
+        return self._validate(xy)
+
+    def _validate(self, xy: np.ndarray) -> np.ndarray | None:
+        """Drop the worst dot while the rigid fit is poor; None if < 2 remain."""
+        xy = xy.copy()
+        while True:
+            seen = np.flatnonzero(~np.isnan(xy[:, 0]))
+            if len(seen) < 2:
+                return None
+            theta, t, res = rigid_fit(self.ref[seen], xy[seen])
+            # 2 dots: the residual is the change of their distance
+            if res <= self.params.max_residual_px:
+                return xy
+            if len(seen) == 2:
+                return None
+            fit = self.ref[seen] @ rotation_matrix(theta).T + t
+            worst = seen[np.argmax(np.hypot(*(fit - xy[seen]).T))]
+            xy[worst] = np.nan
+
+    def _reacquire(self, img: np.ndarray, theta_p: float) -> np.ndarray | None:
+        """Whole-region search for the full pattern after a long loss."""
+        xy = self._acquire(img)
+        if xy is None or len(xy) != len(self.ref):
+            return None
+        best = None
+        for cand in (xy, xy[::-1]):
+            theta, _, res = rigid_fit(self.ref, cand)
+            if res <= self.params.max_residual_px:
+                key = (round(res, 1), abs(_wrap(theta - theta_p)))
+                if best is None or key < best[0]:
+                    best = (key, cand)
+        return None if best is None else best[1]
+
+    def _record(self, index, time_s, status, theta_deg, used, res, xy) -> None:
+        self._rows.append((index, time_s, theta_deg, status, used, res))
+        self._xy.append(xy)
+
+    # ------------------------------------------------------------------ output
+    def table(self) -> pd.DataFrame:
+        """The per-frame table (columns documented in docs/theta-csv.md).
+
+        Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
+        m{i}_x_px, m{i}_y_px`` for each dot i of the pattern (measured,
+        empty where not seen).  Short gaps are interpolated here.
+        """
+        if not self._rows:
+            raise InputError(f"{self.source}: no frames were processed")
+        frame, time_s, theta, status, used, res = map(np.array, zip(*self._rows))
+        theta = theta.astype(np.float64)
+        status = status.astype(object)
+        self._interpolate(time_s.astype(np.float64), theta, status)
+        df = pd.DataFrame(
+            {
+                "frame": frame.astype(np.int64),
+                "time_s": time_s.astype(np.float64),
+                "theta_deg": theta,
+                "status": pd.Categorical(status, categories=STATUSES),
+                "dots_used": used.astype(np.int64),
+                "residual_px": res.astype(np.float64),
+            }
+        )
+        n = 0 if self.ref is None else len(self.ref)
+        if n:
+            xy = np.full((len(self._xy), n, 2), np.nan)
+            for k, p in enumerate(self._xy):
+                if p is not None:
+                    xy[k] = p
+            for i in range(n):
+                df[f"m{i}_x_px"] = xy[:, i, 0]
+                df[f"m{i}_y_px"] = xy[:, i, 1]
+        return df
+
+    def _interpolate(self, t: np.ndarray, theta: np.ndarray, status: np.ndarray) -> None:
+        gap = self.params.max_gap_frames
+        if gap == 0:
+            return
+        tracked = np.flatnonzero(status == "tracked")
+        for a, b in zip(tracked[:-1], tracked[1:]):
+            if 1 < b - a <= gap + 1:
+                sl = slice(a + 1, b)
+                theta[sl] = np.interp(t[sl], [t[a], t[b]], [theta[a], theta[b]])
+                status[sl] = "interpolated"
+
+
+def track_video(
+    path: str | Path,
+    params: TrackParams = TrackParams(),
+    *,
+    progress: Callable[[int, int | None], None] | None = None,
+) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track the marker pattern through a whole video.
+
+    Parameters
+    ----------
+    path : str or Path
+        The video.
+    params : TrackParams
+    progress : callable(frames_done, frames_expected) or None
+        Called every few frames (for a progress bar).
+
+    Returns
+    -------
+    table : DataFrame
+        One row per decoded frame, see :meth:`PatternTracker.table`.
+    summary : TrackSummary
+
+    Raises
+    ------
+    InputError
+        Unreadable video, ROI outside the frame, or no marker pattern found
+        anywhere in the video.
+    """
+    t_start = time.perf_counter()
+    reader = VideoReader(path)
+    info = reader.info
+    tracker = PatternTracker(params, (info.width, info.height), source=str(path))
+    expected = info.n_frames
+    for fr in reader:
+        tracker.update(fr.index, fr.time_s, fr.image)
+        if progress is not None and fr.index % 16 == 0:
+            progress(fr.index + 1, expected)
+    if progress is not None:
+        progress(reader.frames_read, expected)
+    if tracker.ref is None:
+        raise InputError(
+            f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
+            f"{reader.frames_read} frames; check --colour, --roi and --dots"
+        )
+    df = tracker.table()
+    elapsed = time.perf_counter() - t_start
+    counts = df["status"].value_counts()
+    th = df["theta_deg"].dropna()
+    summary = TrackSummary(
+        path=str(path),
+        n_frames=len(df),
+        n_tracked=int(counts.get("tracked", 0)),
+        n_interpolated=int(counts.get("interpolated", 0)),
+        n_lost=int(counts.get("lost", 0)),
+        n_dots=len(tracker.ref),
+        dot_radius_px=tracker.radius,
+        first_tracked_frame=int(tracker.first_tracked),
+        theta_min_deg=float(th.min()),
+        theta_max_deg=float(th.max()),
+        elapsed_s=elapsed,
+        truncated=reader.truncated,
+    )
+    return df, summary
