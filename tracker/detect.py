@@ -64,15 +64,12 @@ class Blobs:
         Equivalent-disc radius, px.
     elongation, fill : ndarray (M,)
         Shape figures (see :class:`BlobGate`).
-    bbox : ndarray (M, 4) int
-        x, y, w, h in full-frame px.
     """
 
     xy: np.ndarray
     radius: np.ndarray
     elongation: np.ndarray
     fill: np.ndarray
-    bbox: np.ndarray
 
     def __len__(self) -> int:
         return len(self.radius)
@@ -102,49 +99,48 @@ def find_blobs(
         Only the blobs passing the gate.
     """
     mask = candidate_mask(bgr, spec, radius_px=gate.max_radius_px)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
-    area = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
-    min_area = np.pi * gate.min_radius_px**2
-    max_area = np.pi * gate.max_radius_px**2
-    keep = np.flatnonzero((area >= min_area) & (area <= max_area)) + 1  # label ids
-    if keep.size == 0:
+    # labels only: OpenCV's *WithStats variant is ~20x slower here; the few
+    # statistics needed come from bincount over the labelled pixels
+    n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if n <= 1:
         return _empty()
-    # second moments of the kept components, vectorised with bincount
-    ys, xs = np.nonzero(np.isin(labels, keep) if keep.size < n - 1 else labels)
+    ys, xs = np.nonzero(labels)
     lab = labels[ys, xs]
     cnt = np.bincount(lab, minlength=n).astype(np.float64)
-    sx = np.bincount(lab, xs, minlength=n)
-    sy = np.bincount(lab, ys, minlength=n)
-    sxx = np.bincount(lab, xs.astype(np.float64) ** 2, minlength=n)
-    syy = np.bincount(lab, ys.astype(np.float64) ** 2, minlength=n)
-    sxy = np.bincount(lab, xs.astype(np.float64) * ys, minlength=n)
+    min_area = np.pi * gate.min_radius_px**2
+    max_area = np.pi * gate.max_radius_px**2
+    keep = np.flatnonzero((cnt >= min_area) & (cnt <= max_area))
+    if keep.size == 0:
+        return _empty()
+    xs = xs.astype(np.float64)
+    ys = ys.astype(np.float64)
+    sx = np.bincount(lab, xs, minlength=n)[keep]
+    sy = np.bincount(lab, ys, minlength=n)[keep]
+    sxx = np.bincount(lab, xs * xs, minlength=n)[keep]
+    syy = np.bincount(lab, ys * ys, minlength=n)[keep]
+    sxy = np.bincount(lab, xs * ys, minlength=n)[keep]
     c = cnt[keep]
-    mx, my = sx[keep] / c, sy[keep] / c
-    vxx = sxx[keep] / c - mx**2 + 1 / 12  # + pixel's own extent
-    vyy = syy[keep] / c - my**2 + 1 / 12
-    vxy = sxy[keep] / c - mx * my
+    mx, my = sx / c, sy / c
+    vxx = sxx / c - mx**2 + 1 / 12  # + the pixel's own extent
+    vyy = syy / c - my**2 + 1 / 12
+    vxy = sxy / c - mx * my
     tr, det = vxx + vyy, vxx * vyy - vxy**2
     disc = np.sqrt(np.maximum(tr**2 / 4 - det, 0))
     l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-9)
     elong = np.sqrt(l1 / l2)
     fill = c / (4 * np.pi * np.sqrt(np.maximum(l1 * l2, 1e-12)))  # area / (pi a b), a = 2 sqrt(l1)
     ok = (elong <= gate.max_elongation) & (fill >= gate.min_fill)
-    keep, mx, my, c, elong, fill = keep[ok], mx[ok], my[ok], c[ok], elong[ok], fill[ok]
-    bbox = stats[keep, :4].astype(np.int64)
-    bbox[:, 0] += offset_xy[0]
-    bbox[:, 1] += offset_xy[1]
     return Blobs(
-        xy=np.column_stack([mx + offset_xy[0], my + offset_xy[1]]),
-        radius=np.sqrt(c / np.pi),
-        elongation=elong,
-        fill=fill,
-        bbox=bbox,
+        xy=np.column_stack([mx[ok] + offset_xy[0], my[ok] + offset_xy[1]]),
+        radius=np.sqrt(c[ok] / np.pi),
+        elongation=elong[ok],
+        fill=fill[ok],
     )
 
 
 def _empty() -> Blobs:
     z = np.zeros(0)
-    return Blobs(np.zeros((0, 2)), z, z, z, np.zeros((0, 4), np.int64))
+    return Blobs(np.zeros((0, 2)), z, z, z)
 
 
 def refine_centroid(

@@ -39,7 +39,7 @@ from calibration.errors import InputError
 from tracker.colour import PRESETS, ColourSpec
 from tracker.detect import BlobGate, find_blobs, refine_centroid
 from tracker.pattern import find_pattern, rigid_fit, rotation_matrix
-from tracker.video import VideoReader
+from tracker.video import Frame, VideoReader
 
 __all__ = ["TrackParams", "PatternTracker", "TrackSummary", "track_video", "STATUSES"]
 
@@ -211,25 +211,27 @@ class PatternTracker:
         self._xy: list[np.ndarray] = []
 
     # ------------------------------------------------------------------ search
-    def _search(self, img: np.ndarray, box: tuple[int, int, int, int], gate: BlobGate):
-        x0, y0, x1, y1 = box
-        return find_blobs(img[y0:y1, x0:x1], self.params.colour, gate, offset_xy=(x0, y0))
+    def _search(self, frame: Frame, box: tuple[int, int, int, int], gate: BlobGate):
+        """Blobs in ``box`` (x0, y0, x1, y1) and the BGR crop they were found in."""
+        crop = frame.bgr(box)
+        return find_blobs(crop, self.params.colour, gate, offset_xy=box[:2]), crop
 
-    def _refine(self, img: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    def _refine(self, crop: np.ndarray, origin, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
         out = np.full_like(xy, np.nan)
+        o = np.asarray(origin[:2], np.float64)
         for k in range(len(xy)):
-            r = refine_centroid(img, xy[k], float(radius[k]), self.params.colour)
+            r = refine_centroid(crop, xy[k] - o, float(radius[k]), self.params.colour)
             if r is not None:
-                out[k] = r
+                out[k] = np.asarray(r) + o
         return out
 
-    def _acquire(self, img: np.ndarray) -> np.ndarray | None:
+    def _acquire(self, frame: Frame) -> np.ndarray | None:
         """Find the pattern in the whole search region; dots in pattern order or None."""
-        blobs = self._search(img, self._bounds, self._acq_gate)
+        blobs, crop = self._search(frame, self._bounds, self._acq_gate)
         idx = find_pattern(blobs, n_dots=self.params.n_dots, max_span_px=self._max_span)
         if idx is None:
             return None
-        xy = self._refine(img, blobs.xy[idx], blobs.radius[idx])
+        xy = self._refine(crop, self._bounds, blobs.xy[idx], blobs.radius[idx])
         good = ~np.isnan(xy[:, 0])
         if good.sum() < 2:
             return None
@@ -248,10 +250,18 @@ class PatternTracker:
         self._theta, self._c = 0.0, xy.mean(0)
 
     # ------------------------------------------------------------------ update
-    def update(self, index: int, time_s: float, img: np.ndarray) -> str:
-        """Process one frame; returns its status (``tracked`` or ``lost``)."""
+    def update(self, frame: Frame) -> str:
+        """Process the next frame; returns its status (``tracked`` or ``lost``).
+
+        Parameters
+        ----------
+        frame : Frame
+            From :class:`tracker.video.VideoReader`, or
+            ``Frame.from_array(index, time_s, bgr)`` for an array.
+        """
+        index, time_s = frame.index, frame.time_s
         if self.ref is None:
-            xy = self._acquire(img)
+            xy = self._acquire(frame)
             if xy is None:
                 self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
                 return "lost"
@@ -272,9 +282,9 @@ class PatternTracker:
         gate_r = (max(3.0 * self.radius, 6.0) + 0.5 * step) * (1 + lost)
         xy = None
         if lost <= self.params.max_gap_frames:
-            xy = self._local(img, pred, gate_r)
+            xy = self._local(frame, pred, gate_r)
         elif (lost - self.params.max_gap_frames) % self.params.reacquire_every == 0:
-            xy = self._reacquire(img, theta_p)
+            xy = self._reacquire(frame, theta_p)
         if xy is None:
             if self._confirm_left > 0:
                 self._reject_tentative()
@@ -308,7 +318,7 @@ class PatternTracker:
         self.first_tracked, self._confirm_left, self._lost_run = None, 0, 0
         self._omega, self._vel = 0.0, np.zeros(2)
 
-    def _local(self, img: np.ndarray, pred: np.ndarray, gate_r: float) -> np.ndarray | None:
+    def _local(self, frame: Frame, pred: np.ndarray, gate_r: float) -> np.ndarray | None:
         """Associate blobs near the prediction; (N, 2) with NaN for unseen dots, or None."""
         x0b, y0b, x1b, y1b = self._bounds
         pad = gate_r + 2 * self.radius + 2
@@ -318,7 +328,7 @@ class PatternTracker:
         y1 = int(min(y1b, np.ceil(pred[:, 1].max() + pad) + 1))
         if x1 - x0 < 3 or y1 - y0 < 3:
             return None
-        blobs = self._search(img, (x0, y0, x1, y1), self._track_gate)
+        blobs, crop = self._search(frame, (x0, y0, x1, y1), self._track_gate)
         if len(blobs) < 2:
             return None
         d = np.hypot(pred[:, None, 0] - blobs.xy[None, :, 0], pred[:, None, 1] - blobs.xy[None, :, 1])
@@ -329,7 +339,7 @@ class PatternTracker:
         if len(rows) < 2:
             return None
         xy = np.full((len(self.ref), 2), np.nan)
-        xy[rows] = self._refine(img, blobs.xy[cols], blobs.radius[cols])
+        xy[rows] = self._refine(crop, (x0, y0), blobs.xy[cols], blobs.radius[cols])
         return self._validate(xy)
 
     def _validate(self, xy: np.ndarray) -> np.ndarray | None:
@@ -349,9 +359,9 @@ class PatternTracker:
             worst = seen[np.argmax(np.hypot(*(fit - xy[seen]).T))]
             xy[worst] = np.nan
 
-    def _reacquire(self, img: np.ndarray, theta_p: float) -> np.ndarray | None:
+    def _reacquire(self, frame: Frame, theta_p: float) -> np.ndarray | None:
         """Whole-region search for the full pattern after a long loss."""
-        xy = self._acquire(img)
+        xy = self._acquire(frame)
         if xy is None or len(xy) != len(self.ref):
             return None
         best = None
@@ -448,7 +458,7 @@ def track_video(
     tracker = PatternTracker(params, (info.width, info.height), source=str(path))
     expected = info.n_frames
     for fr in reader:
-        tracker.update(fr.index, fr.time_s, fr.image)
+        tracker.update(fr)
         if progress is not None and fr.index % 16 == 0:
             progress(fr.index + 1, expected)
     if progress is not None:

@@ -4,21 +4,20 @@ Time base: ``time_s`` is the frame's presentation timestamp (PTS) from the
 container, relative to frame 0 (see docs/conventions.md).  It is correct for
 variable-frame-rate files; it is never ``index / fps``.
 
-Decoding is done by OpenCV's FFmpeg backend in a background thread that stays
-a few frames ahead of the consumer (a bounded queue), so decoding and
-processing overlap and memory stays flat in the video's length.  Container
-metadata (codec, nominal rate, creation time, expected frame count) is read
-with PyAV without decoding.
+Decoding is FFmpeg's, through PyAV, with FFmpeg's own frame/slice threads
+decoding ahead while the consumer works; memory stays flat in the video's
+length.  Frames stay in the codec's YUV until a caller asks for BGR pixels
+of a box (:meth:`Frame.bgr`): the tracker converts only the small crops
+around the markers, which is why it can run as fast as a bare decode loop
+that converts every whole frame.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import queue
-import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, NamedTuple
+from typing import Iterator
 
 import cv2
 import numpy as np
@@ -60,12 +59,89 @@ class VideoInfo:
     creation_time: _dt.datetime | None
 
 
-class Frame(NamedTuple):
-    """One decoded frame: 0-based decode index, PTS time in s from frame 0, BGR image (H, W, 3) uint8."""
+class Frame:
+    """One decoded frame, converted to BGR lazily and only where asked.
 
-    index: int
-    time_s: float
-    image: np.ndarray
+    Attributes
+    ----------
+    index : int
+        0-based decode index.
+    time_s : float
+        Presentation time, s, relative to frame 0.
+    width, height : int
+
+    Notes
+    -----
+    Converting a whole 1080p frame from the codec's YUV to BGR costs about
+    as much as decoding it; the tracker needs BGR only around the markers,
+    so :meth:`bgr` converts just the requested box.  YUV 4:2:0 frames
+    (``yuv420p``/``yuvj420p``) are converted with OpenCV's I420 conversion
+    (BT.601), boxes aligned to even pixels; other pixel formats are
+    converted whole once by FFmpeg and then cropped.
+    """
+
+    __slots__ = ("index", "time_s", "width", "height", "_av", "_planes", "_full")
+
+    def __init__(self, index: int, time_s: float, av_frame=None, *, image: np.ndarray | None = None) -> None:
+        self.index = index
+        self.time_s = time_s
+        self._av = av_frame
+        self._full = image
+        self._planes = None
+        if image is not None:
+            self.height, self.width = image.shape[:2]
+        else:
+            self.width, self.height = av_frame.width, av_frame.height
+            if av_frame.format.name in ("yuv420p", "yuvj420p"):
+                w, h = self.width, self.height
+                pl = av_frame.planes
+                self._planes = tuple(
+                    np.frombuffer(pl[k], np.uint8).reshape(-1, pl[k].line_size)[:hh, :ww]
+                    for k, (ww, hh) in enumerate([(w, h), ((w + 1) // 2, (h + 1) // 2), ((w + 1) // 2, (h + 1) // 2)])
+                )
+
+    @classmethod
+    def from_array(cls, index: int, time_s: float, image: np.ndarray) -> "Frame":
+        """Wrap a BGR array (H, W, 3) uint8 as a Frame (tests, synthetic data)."""
+        return cls(index, time_s, image=image)
+
+    @property
+    def image(self) -> np.ndarray:
+        """The whole frame as BGR (H, W, 3) uint8."""
+        return self.bgr()
+
+    def bgr(self, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """BGR pixels of ``box = (x0, y0, x1, y1)`` (end-exclusive, px), or of the whole frame.
+
+        The box is clipped to the frame.  The returned array starts at
+        ``(x0, y0)`` exactly (after clipping).
+        """
+        if box is None:
+            box = (0, 0, self.width, self.height)
+        x0, y0, x1, y1 = (int(v) for v in box)
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x1, self.width), min(y1, self.height)
+        if self._full is None and self._planes is None:
+            self._full = self._av.to_ndarray(format="bgr24")
+        if self._full is not None:
+            return self._full[y0:y1, x0:x1]
+        # I420 conversion of an even-aligned box covering the request
+        ex0, ey0 = x0 & ~1, y0 & ~1
+        ex1, ey1 = min((x1 + 1) & ~1, self.width & ~1), min((y1 + 1) & ~1, self.height & ~1)
+        if ex1 <= ex0 or ey1 <= ey0 or ex1 < x1 or ey1 < y1:  # odd-sized frame edge
+            self._full = self._av.to_ndarray(format="bgr24")
+            return self._full[y0:y1, x0:x1]
+        h, w = ey1 - ey0, ex1 - ex0
+        y, u, v = self._planes
+        uv = (slice(ey0 // 2, ey1 // 2), slice(ex0 // 2, ex1 // 2))
+        # I420 layout as OpenCV wants it: Y rows, then U and V planes packed w wide
+        buf = np.empty(h * w * 3 // 2, np.uint8)
+        buf[: h * w] = y[ey0:ey1, ex0:ex1].ravel()
+        q = h * w // 4
+        buf[h * w : h * w + q] = u[uv].ravel()
+        buf[h * w + q :] = v[uv].ravel()
+        out = cv2.cvtColor(buf.reshape(h * 3 // 2, w), cv2.COLOR_YUV2BGR_I420)  # h even: 1.5 h rows
+        return out[y0 - ey0 : y1 - ey0, x0 - ex0 : x1 - ex0]
 
 
 def _check_file(path: Path) -> None:
@@ -140,22 +216,18 @@ def probe(path: str | Path) -> VideoInfo:
         raise InputError(f"{path}: not a readable video ({reason})") from None
 
 
-_END = object()
-
-
 class VideoReader:
     """Stream the frames of a video with their presentation timestamps.
 
-    Iterating yields :class:`Frame` tuples in decode order.  A background
-    thread decodes up to ``prefetch`` frames ahead, so at most
-    ``prefetch + 2`` frames are in memory whatever the video's length.
+    Iterating yields :class:`Frame` objects in decode order.  Decoding is
+    FFmpeg's (through PyAV) with its frame and slice threads, which decode
+    ahead while the consumer works; only a handful of frames are alive at
+    any time whatever the video's length.
 
     Parameters
     ----------
     path : str or Path
         The video file.
-    prefetch : int, default 4
-        Frames decoded ahead of the consumer (>= 1).
 
     Attributes
     ----------
@@ -171,73 +243,65 @@ class VideoReader:
     Examples
     --------
     >>> for frame in VideoReader("video.mp4"):       # doctest: +SKIP
-    ...     print(frame.index, frame.time_s, frame.image.shape)
+    ...     print(frame.index, frame.time_s, frame.bgr().shape)
     """
 
-    def __init__(self, path: str | Path, *, prefetch: int = 4) -> None:
-        if prefetch < 1:
-            raise ValueError(f"prefetch: got {prefetch!r}, expected an integer >= 1")
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.info = probe(self.path)
-        self.prefetch = int(prefetch)
         self.frames_read = 0
         self.truncated: str | None = None
 
     def __iter__(self) -> Iterator[Frame]:
-        cap = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG)
-        if not cap.isOpened():
-            raise InputError(f"{self.path}: OpenCV/FFmpeg cannot open this video")
-        q: queue.Queue = queue.Queue(maxsize=self.prefetch)
-        stop = threading.Event()
+        import av
 
-        def decode() -> None:
-            try:
-                while not stop.is_set():
-                    ok, img = cap.read()
-                    if not ok:
-                        break
-                    q.put((cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0, img))
-            finally:
-                q.put(_END)
-
-        worker = threading.Thread(target=decode, name="rotrack-decode", daemon=True)
-        worker.start()
+        container = av.open(str(self.path))
+        stream = container.streams.video[0]
+        stream.thread_type = "AUTO"
+        tb = stream.time_base
         t0: float | None = None
         last_t = -np.inf
+        error: str | None = None
         try:
+            frames = container.decode(stream)
             while True:
-                item = q.get()
-                if item is _END:
+                try:
+                    f = next(frames)
+                except StopIteration:
                     break
-                t_abs, img = item
+                except av.error.FFmpegError as exc:
+                    error = getattr(exc, "strerror", None) or type(exc).__name__
+                    break
+                if f.pts is not None:
+                    t_abs = float(f.pts * tb)
+                elif f.time is not None:
+                    t_abs = float(f.time)
+                else:  # no timestamp at all: keep order, mark by a tiny step
+                    t_abs = (last_t + (t0 or 0.0) + 1e-6) if np.isfinite(last_t) else 0.0
                 if t0 is None:
                     t0 = t_abs
                 t = t_abs - t0
                 if t <= last_t:  # broken PTS: keep order, nudge forward
-                    t = np.nextafter(last_t, np.inf)
+                    t = float(np.nextafter(last_t, np.inf))
                 last_t = t
-                yield Frame(self.frames_read, float(t), img)
+                yield Frame(self.frames_read, float(t), f)
                 self.frames_read += 1
         finally:
-            stop.set()
-            while worker.is_alive():  # unblock a producer waiting on a full queue
-                try:
-                    q.get_nowait()
-                except queue.Empty:
-                    worker.join(timeout=0.05)
-            cap.release()
-        self._check_complete(last_t)
+            container.close()
         if self.frames_read == 0:
-            raise InputError(f"{self.path}: no frame could be decoded (damaged or not a video)")
+            raise InputError(f"{self.path}: no frame could be decoded ({error or 'damaged or not a video'})")
+        self._check_complete(last_t, error)
 
-    def _check_complete(self, last_t: float) -> None:
+    def _check_complete(self, last_t: float, error: str | None) -> None:
         info = self.info
         expected = info.n_frames
         if expected is None and info.duration_s and info.fps_nominal:
             expected = int(round(info.duration_s * info.fps_nominal))
-        if expected and self.frames_read < expected - max(2, int(0.01 * expected)):
+        short = expected and self.frames_read < expected - max(2, int(0.01 * expected))
+        if short or error:
+            of = f" of {expected} frames the container declares" if expected else ""
+            why = f" ({error})" if error else ""
             self.truncated = (
                 f"{self.path}: decoding stopped after frame {self.frames_read - 1} "
-                f"(t = {max(last_t, 0):.3f} s) of {expected} frames the container declares; "
-                "file truncated or damaged, the frames before were kept"
+                f"(t = {max(last_t, 0):.3f} s){of}{why}; file truncated or damaged, the frames before were kept"
             )
