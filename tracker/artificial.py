@@ -735,7 +735,9 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: f
         raise _bad("frames", f"size {wid}x{hgt}", "even width and height (yuv420p)")
     quiet = _quiet_svt() if codec == "av1" else contextlib.nullcontext()
     with atomic_path(path) as tmp, quiet:
-        with av.open(str(tmp), mode="w", format="mp4") as container:
+        # faststart: the index (moov) goes first, as in most phone files, so a
+        # file cut short still opens and decodes up to the cut
+        with av.open(str(tmp), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
             stream = container.add_stream(_CODECS[codec], rate=rate)
             stream.width, stream.height, stream.pix_fmt = wid, hgt, "yuv420p"
             stream.options = {"crf": str(crf), "preset": preset_opt}

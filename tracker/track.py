@@ -140,7 +140,7 @@ class TrackSummary:
         return self.n_tracked / self.n_frames if self.n_frames else 0.0
 
     def text(self) -> str:
-        """One paragraph for a person."""
+        """One paragraph for a person (``truncated`` is reported separately)."""
         s = (
             f"{self.path}: {self.n_frames} frames, {self.n_dots}-dot pattern "
             f"(dot radius {self.dot_radius_px:.1f} px) first found on frame {self.first_tracked_frame}; "
@@ -149,8 +149,6 @@ class TrackSummary:
             f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg; "
             f"{self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
         )
-        if self.truncated:
-            s += f" Warning: {self.truncated}."
         return s
 
 

@@ -1,0 +1,101 @@
+"""`rotrack track`: outputs, summary, and one clear line for each bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.cli import main
+from tests.conftest import SMALL, ramp
+from tracker import artificial as A
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "clip.mp4"
+    truth = A.render_video(path, ramp(90, 30.0), spec=SMALL, fps=30.0, seed=3)
+    return path, truth
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_track_writes_theta_csv_with_fixed_first_columns(video, tmp_path, capsys):
+    path, truth = video
+    code, out, err = run(capsys, "track", path, "--out", tmp_path / "o")
+    assert code == 0, err
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert list(df.columns[:4]) == ["frame", "time_s", "theta_deg", "status"]
+    assert {"dots_used", "residual_px", "m0_x_px", "m2_y_px"} <= set(df.columns)
+    assert len(df) == 90 and (df["status"] == "tracked").all()
+    assert np.max(np.abs(df["theta_deg"] - truth["theta_deg"])) < 0.3
+    assert "90 frames" in out and "90 tracked (100.0 %)" in out and "frames/s" in out
+
+
+@pytest.mark.parametrize(
+    "name,content,message",
+    [
+        ("missing.mp4", None, "missing.mp4: no such file"),
+        ("empty.mp4", b"", "empty.mp4: file is empty"),
+        ("notes.mp4", b"not a video\n", "notes.mp4: not a readable video"),
+    ],
+)
+def test_bad_video_files(tmp_path, capsys, name, content, message):
+    path = tmp_path / name
+    if content is not None:
+        path.write_bytes(content)
+    code, out, err = run(capsys, "track", path, "--out", tmp_path / "o")
+    assert code == 2
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "o" / "theta.csv").exists()
+
+
+def test_unknown_preset_and_bad_roi(video, tmp_path, capsys):
+    path, _ = video
+    code, _, err = run(capsys, "track", path, "--out", tmp_path / "o", "--colour", "purple")
+    assert code == 2 and "--colour: unknown preset 'purple'" in err and "red, blue, green, dark, white" in err
+    code, _, err = run(capsys, "track", path, "--out", tmp_path / "o", "--roi", "600,400,100,100")
+    assert code == 2 and "--roi: 600,400,100,100 is outside the 640x480 frame" in err
+    assert not (tmp_path / "o" / "theta.csv").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["track", str(path), "--out", str(tmp_path / "o"), "--roi", "1,2,3"])
+    assert e.value.code == 2
+    assert "X,Y,W,H" in capsys.readouterr().err
+
+
+def test_no_pattern_in_video(tmp_path, capsys):
+    spec = A.SceneSpec(width=320, height=240, object_radius_px=60.0, marker_offsets_px=(0.0, 30.0),
+                       marker_radius_px=4.0, fingers="red", distractors=True, marker_bgr=(215, 215, 210))
+    path = tmp_path / "nodots.mp4"
+    A.render_video(path, np.zeros(15), spec=spec, fps=30.0)
+    code, _, err = run(capsys, "track", path, "--out", tmp_path / "o")
+    assert code == 2 and "nodots.mp4: no marker pattern (red dots) found in any of its 15 frames" in err
+    assert not (tmp_path / "o" / "theta.csv").exists()
+
+
+def test_truncated_video_keeps_decoded_frames(tmp_path, capsys):
+    full = tmp_path / "full.mp4"
+    A.render_video(full, ramp(120, 20.0), spec=SMALL, fps=30.0, crf=18, seed=5)
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    code, out, err = run(capsys, "track", cut, "--out", tmp_path / "o")
+    assert code == 3
+    assert "cut.mp4: decoding stopped after frame" in err and "of 120 frames" in err
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert 30 < len(df) < 120
+    assert (df["status"] == "tracked").all()  # complete rows for what decoded
+
+
+def test_console_script_help():
+    r = subprocess.run([sys.executable, "-m", "analysis.cli", "track", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0
+    for opt in ("--out", "--colour", "--roi", "--dots", "--max-gap"):
+        assert opt in r.stdout
