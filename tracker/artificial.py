@@ -822,7 +822,8 @@ def _interp_pose(tq: np.ndarray, t: np.ndarray, th: np.ndarray, c: np.ndarray):
 class _Scene:
     """Everything needed to render the frames of one scene and its truth table."""
 
-    def __init__(self, spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px):
+    def __init__(self, spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px,
+                 release_frame=None):
         if not isinstance(spec, SceneSpec):
             raise _bad("spec", type(spec).__name__, "a SceneSpec")
         self.spec = spec
@@ -843,6 +844,7 @@ class _Scene:
             step[1:] = d
             step[:-1] = np.maximum(step[:-1], d)
         self.blurred = (step > _MOTION_BLUR_THRESHOLD_PX) & (spec.motion_blur_samples > 1)
+        self.release = None if release_frame is None else _check_int("release_frame", release_frame, 0, n - 1)
 
     def visibility(self) -> np.ndarray:
         spec, pos = self.spec, self.markers
@@ -883,6 +885,10 @@ class _Scene:
             occluded = tuple(int(i) for i in np.flatnonzero(self.occ[k]))
             if self.blurred[k]:
                 tq = self.times[k] + np.linspace(-half, half, m)
+                if self.release is not None and k == self.release:
+                    tq = np.minimum(tq, self.times[k])  # the flight starts after its shutter closed
+                elif self.release is not None and k == self.release + 1:
+                    tq = np.maximum(tq, self.times[k - 1])
                 th, c = _interp_pose(tq, self.times, self.theta, self.centres)
             else:
                 th, c = self.theta[k:k + 1], self.centres[k:k + 1]
@@ -891,7 +897,8 @@ class _Scene:
 
 def render_frames(theta_deg, *, spec: SceneSpec = SceneSpec(), times_s=None, fps: float = 30.0,
                   centre_xy=None, occlusions=(), seed=0,
-                  finger_gap_px: float = 0.0) -> tuple[pd.DataFrame, Iterator[np.ndarray]]:
+                  finger_gap_px: float = 0.0, release_frame: int | None = None
+                  ) -> tuple[pd.DataFrame, Iterator[np.ndarray]]:
     """Truth table and a lazy iterator over the frames of a scene (no encoding).
 
     Same parameters and truth table as :func:`render_video`; the frames are
@@ -904,14 +911,14 @@ def render_frames(theta_deg, *, spec: SceneSpec = SceneSpec(), times_s=None, fps
     frames : iterator of ndarray, shape (H, W, 3), uint8
         BGR images, T of them.
     """
-    scene = _Scene(spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px)
+    scene = _Scene(spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px, release_frame)
     return scene.truth(), scene.frames()
 
 
 def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneSpec(),
                  times_s=None, fps: float = 30.0, centre_xy=None, occlusions=(), crf: int = 24,
                  codec: str = "h264", seed=0, finger_gap_px: float = 0.0,
-                 preset: str | int = "veryfast") -> pd.DataFrame:
+                 preset: str | int = "veryfast", release_frame: int | None = None) -> pd.DataFrame:
     """Render a scene to an MP4 file and return its ground truth.
 
     Parameters
@@ -940,6 +947,11 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
         Seed of the sensor noise.
     finger_gap_px : float
         Gap between finger tips and the disc rim in frame 0, px.
+    release_frame : int, optional
+        The last frame at rest before a flight (the ``start_frame`` given to
+        :func:`flyout`): its exposure is not blurred towards the next pose,
+        nor the next frame's towards it — the grip lets go between the two
+        shutters, so the last held frame is sharp, as in the lab.
 
     Returns
     -------
@@ -964,7 +976,7 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
     are rendered and averaged.  The exposure is centred on the frame time, so
     the truth row is the mid-exposure pose.
     """
-    scene = _Scene(spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px)
+    scene = _Scene(spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px, release_frame)
     if spec.width % 2 or spec.height % 2:
         raise _bad("spec", f"size {spec.width}x{spec.height}", "even width and height (yuv420p)")
     truth = scene.truth()
