@@ -1,0 +1,363 @@
+"""Tests of analysis.viewer: write real recordings and read them back with rerun.chunk."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+av = pytest.importorskip("av")
+rr = pytest.importorskip("rerun")
+rc = pytest.importorskip("rerun.chunk")
+
+from analysis import viewer  # noqa: E402
+from analysis.viewer import write_recording  # noqa: E402
+from calibration.errors import InputError  # noqa: E402
+
+N_FRAMES = 64
+W, H = 320, 240
+FPS = 30
+VIDEO_START = 1000.25  # log-clock time of frame 0, s
+
+
+def _make_video(path: Path, codec: str, n: int = N_FRAMES, w: int = W, h: int = H) -> Path:
+    with av.open(str(path), "w") as c:
+        s = c.add_stream(codec, rate=FPS)
+        s.width, s.height, s.pix_fmt = w, h, "yuv420p"
+        if codec == "libx264":
+            s.options = {"preset": "ultrafast"}
+        yy, xx = np.mgrid[0:h, 0:w]
+        for i in range(n):
+            img = np.stack([(xx + 4 * i) % 256, (yy + 2 * i) % 256, np.full_like(xx, (8 * i) % 256)], -1).astype(np.uint8)
+            for p in s.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
+                c.mux(p)
+        for p in s.encode():
+            c.mux(p)
+    return path
+
+
+def _pts_times(path: Path) -> np.ndarray:
+    """Presentation times relative to frame 0 as the tracker computes them."""
+    with av.open(str(path)) as c:
+        st = c.streams.video[0]
+        t = [float(f.pts * st.time_base) for f in c.decode(st)]
+    return np.asarray(t) - t[0]
+
+
+@pytest.fixture(scope="module")
+def h264(tmp_path_factory) -> Path:
+    return _make_video(tmp_path_factory.mktemp("v") / "clip.mp4", "libx264")
+
+
+@pytest.fixture(scope="module")
+def mpeg4(tmp_path_factory) -> Path:
+    return _make_video(tmp_path_factory.mktemp("v") / "clip_mp4v.mp4", "mpeg4")
+
+
+def _theta_df(times: np.ndarray) -> pd.DataFrame:
+    n = len(times)
+    theta = np.linspace(0, 40, n)
+    status = np.array(["tracked"] * n, dtype=object)
+    theta[10:13] = np.nan
+    status[10:13] = "lost"
+    status[20:22] = "interpolated"
+    df = pd.DataFrame({"frame": np.arange(n), "time_s": times, "theta_deg": theta, "status": status,
+                       "dots_used": 3, "residual_px": 0.3})
+    for i in range(3):
+        ang = np.deg2rad(theta) + i * 0.0
+        df[f"m{i}_x_px"] = 160 + (i - 1) * 40 * np.cos(ang)
+        df[f"m{i}_y_px"] = 120 - (i - 1) * 40 * np.sin(ang)
+    # dot 2 unseen on frames 30..34, everything unseen on lost frames
+    df.loc[30:34, ["m2_x_px", "m2_y_px"]] = np.nan
+    df.loc[10:12, [f"m{i}_{a}_px" for i in range(3) for a in "xy"]] = np.nan
+    df.loc[40, ["m1_x_px", "m1_y_px", "m2_x_px", "m2_y_px"]] = np.nan  # one dot only: no stick
+    return df
+
+
+def _inputs(video: Path, codec: str) -> dict:
+    times = _pts_times(video)
+    th = _theta_df(times)
+    # logs extend before and after the video
+    p_t = VIDEO_START + np.arange(-0.5, times[-1] + 0.5, 0.01)  # 100 Hz
+    pressure_log = pd.DataFrame({"log_time_s": p_t, "pressure_bar": np.linspace(0, 1.2, len(p_t))})
+    f_t = VIDEO_START + np.arange(-0.3, times[-1] + 0.3, 0.008)  # 125 Hz
+    rng = np.random.default_rng(0)
+    ft_log = pd.DataFrame({"log_time_s": f_t})
+    for c in ("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"):
+        ft_log[c] = rng.normal(size=len(f_t))
+    ft_log["preload_N"] = np.abs(ft_log["fy_N"])
+    synced = pd.DataFrame({
+        "frame": th["frame"], "time_s": th["time_s"], "log_time_s": VIDEO_START + th["time_s"],
+        "theta_deg": th["theta_deg"], "status": th["status"],
+        "pressure_bar": np.interp(VIDEO_START + times, p_t, pressure_log["pressure_bar"]),
+        "preload_N": np.interp(VIDEO_START + times, f_t, ft_log["preload_N"]),
+    })
+    events = {
+        "onset": {"frame": 15, "time_s": float(times[15]), "theta_deg": float(th.theta_deg[15]),
+                  "pressure_bar": 0.4, "preload_N": 1.1},
+        "flipout": {"frame": 50, "time_s": float(times[50]), "theta_deg": float(th.theta_deg[50]),
+                    "pressure_bar": 0.9, "preload_N": 0.7},
+        "rest_angles": [
+            {"pressure_bar": 0.2, "preload_N": 1.5, "theta_deg": 5.0, "theta_spread_deg": 0.2,
+             "start_s": VIDEO_START + 0.1, "end_s": VIDEO_START + 0.3},
+            {"pressure_bar": 0.6, "preload_N": 1.0, "theta_deg": 20.0, "theta_spread_deg": 0.4,
+             "start_s": VIDEO_START + 0.9, "end_s": VIDEO_START + 1.2,
+             "start_time_s": 0.9, "end_time_s": 1.2},
+        ],
+        "model": {"mu": 0.5, "k_n_N_per_mm": 0.5},
+        "comparison": None,
+    }
+    model = pd.DataFrame({"time_s": times, "theta_r_deg": np.where(times > 0.3, 30.0, np.nan)})
+    return dict(name="exp1", video_path=video, video_codec=codec, theta_df=th, synced=synced,
+                pressure_log=pressure_log, ft_log=ft_log, video_start_s=VIDEO_START, events=events,
+                model_theta_r=model, recording_id="test-rec")
+
+
+def _ns(seconds) -> np.ndarray:
+    return np.round(np.asarray(seconds, float) * 1e9).astype(np.int64)
+
+
+def _read(path: Path) -> dict[str, dict]:
+    """entity -> {"static": [batch...], "temporal": [batch...]} as pyarrow RecordBatches."""
+    out: dict[str, dict] = defaultdict(lambda: {"static": [], "temporal": []})
+    for ch in rc.RrdReader(path).stream():
+        out[ch.entity_path]["static" if ch.is_static else "temporal"].append(ch.to_record_batch())
+    return out
+
+
+def _column(batches, name: str) -> list:
+    vals = []
+    for b in batches:
+        if name in b.schema.names:
+            vals.extend(b.column(name).to_pylist())
+    return vals
+
+
+def _times(batches, component: str, timeline: str = "video_time") -> np.ndarray:
+    t = []
+    for b in batches:
+        if component in b.schema.names:
+            t.extend(b.column(timeline).cast("int64").to_pylist())
+    return np.asarray(t, dtype=np.int64)
+
+
+def _sorted_scalars(batches) -> tuple[np.ndarray, np.ndarray]:
+    t = _times(batches, "Scalars:scalars")
+    v = np.array([x[0] for x in _column(batches, "Scalars:scalars")])
+    o = np.argsort(t, kind="stable")
+    return t[o], v[o]
+
+
+@pytest.fixture(scope="module")
+def h264_recording(h264, tmp_path_factory):
+    inp = _inputs(h264, "h264")
+    out = tmp_path_factory.mktemp("out") / "rec.rrd"
+    assert write_recording(out, **inp) == out
+    return out, inp, _read(out)
+
+
+def test_file_complete_and_no_temp_left(h264_recording):
+    out, _, _ = h264_recording
+    assert out.is_file() and out.stat().st_size > 0
+    assert sorted(p.name for p in out.parent.iterdir()) == [out.name]
+    r = rc.RrdReader(out)
+    (entry,) = r.recordings()
+    assert entry.application_id == "rotrack" and entry.recording_id == "test-rec"
+    assert r.blueprints(), "default blueprint stored"
+    assert "/plots/theta/measured" in str(r.store().summary())  # needs the footer
+
+
+def test_entities_exist(h264_recording):
+    _, _, ents = h264_recording
+    for e in ("/camera/video", "/camera/markers", "/camera/stick", "/plots/theta/measured",
+              "/plots/theta/model_rest", "/plots/theta/events", "/plots/pressure", "/plots/force/preload",
+              "/plots/force/fx", "/plots/force/fy", "/plots/force/fz", "/plots/torque/tx",
+              "/plots/torque/ty", "/plots/torque/tz", "/events", "/phase", "/tracking", "/summary"):
+        assert e in ents, e
+
+
+def test_video_by_reference(h264_recording, h264):
+    _, inp, ents = h264_recording
+    static = ents["/camera/video"]["static"]
+    assert _column(static, "AssetVideo:media_type") == [["video/mp4"]]
+    assert len(_column(static, "AssetVideo:blob")[0][0]) == h264.stat().st_size
+    temporal = ents["/camera/video"]["temporal"]
+    assert not _column(temporal, "EncodedImage:blob")
+    ts = np.array([x[0] for x in _column(temporal, "VideoFrameReference:timestamp")])
+    assert len(ts) == N_FRAMES
+    t = _times(temporal, "VideoFrameReference:timestamp")
+    np.testing.assert_array_equal(t, ts - ts[0])
+    # the video's frame times agree with the tracker's (to < 1 µs: container rounding)
+    np.testing.assert_allclose(np.sort(t), _ns(inp["theta_df"].time_s), atol=1000)
+
+
+def test_theta_samples_and_times(h264_recording):
+    _, inp, ents = h264_recording
+    th = inp["theta_df"]
+    ok = th.theta_deg.notna().to_numpy()
+    t, v = _sorted_scalars(ents["/plots/theta/measured"]["temporal"])
+    assert len(v) == ok.sum() == N_FRAMES - 3
+    np.testing.assert_array_equal(t, _ns(th.time_s[ok]))  # to the nanosecond
+    np.testing.assert_array_equal(v, th.theta_deg[ok].to_numpy())
+    frames = _times(ents["/plots/theta/measured"]["temporal"], "Scalars:scalars", "frame")
+    np.testing.assert_array_equal(np.sort(frames), th.frame[ok].to_numpy())
+    names = _column(ents["/plots/theta/measured"]["static"], "SeriesLines:names")
+    assert names == [["θ measured (deg)"]]
+    t, v = _sorted_scalars(ents["/plots/theta/model_rest"]["temporal"])
+    m = inp["model_theta_r"].dropna()
+    np.testing.assert_array_equal(t, _ns(m.time_s))
+
+
+def test_logs_on_video_timeline(h264_recording):
+    _, inp, ents = h264_recording
+    pl, ft = inp["pressure_log"], inp["ft_log"]
+    t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
+    assert len(v) == len(pl)
+    np.testing.assert_array_equal(t, _ns(pl.log_time_s - VIDEO_START))
+    assert t[0] < 0  # before the video: kept, negative time
+    np.testing.assert_array_equal(v, pl.pressure_bar.to_numpy())
+    for ent, col in (("/plots/force/preload", "preload_N"), ("/plots/force/fx", "fx_N"), ("/plots/torque/tz", "tz_Nm")):
+        t, v = _sorted_scalars(ents[ent]["temporal"])
+        assert len(v) == len(ft), ent
+        np.testing.assert_array_equal(t, _ns(ft.log_time_s - VIDEO_START))
+        np.testing.assert_allclose(v, ft[col].to_numpy())
+
+
+def test_markers_and_stick_partitioned(h264_recording):
+    _, inp, ents = h264_recording
+    th = inp["theta_df"]
+    mk = ents["/camera/markers"]["temporal"]
+    pos = _column(mk, "Points2D:positions")
+    labels = _column(mk, "Points2D:labels")
+    frames = _times(mk, "Points2D:positions", "frame")
+    assert len(pos) == N_FRAMES  # one row per frame, empty where nothing is seen
+    by_frame = dict(zip(frames.tolist(), zip(pos, labels)))
+    assert by_frame[0][1] == ["dot 0", "dot 1", "dot 2"]
+    np.testing.assert_allclose(by_frame[0][0], [[th.m0_x_px[0], th.m0_y_px[0]], [th.m1_x_px[0], th.m1_y_px[0]],
+                                                [th.m2_x_px[0], th.m2_y_px[0]]], atol=1e-4)
+    assert by_frame[31][1] == ["dot 0", "dot 1"]
+    assert by_frame[11][0] == [] and by_frame[40][1] == ["dot 0"]
+    np.testing.assert_array_equal(np.sort(_times(mk, "Points2D:positions")), _ns(th.time_s))
+    st = ents["/camera/stick"]["temporal"]
+    strips = dict(zip(_times(st, "LineStrips2D:strips", "frame").tolist(), _column(st, "LineStrips2D:strips")))
+    assert len(strips) == N_FRAMES
+    assert len(strips[0]) == 1 and len(strips[0][0]) == 3
+    assert len(strips[31][0]) == 2
+    assert strips[11] == [] and strips[40] == []
+
+
+def test_events_phase_and_tracking(h264_recording):
+    _, inp, ents = h264_recording
+    ev = inp["events"]
+    texts = _column(ents["/events"]["temporal"], "TextLog:text")
+    levels = _column(ents["/events"]["temporal"], "TextLog:level")
+    assert len(texts) == 4
+    flat = [t[0] for t in texts]
+    assert any(s.startswith("rotation onset") for s in flat) and any(s.startswith("flip-out") for s in flat)
+    assert sum(s.startswith("rest angle") for s in flat) == 2
+    assert ["WARN"] in levels
+    t_ev = np.sort(_times(ents["/events"]["temporal"], "TextLog:text"))
+    # rest plateau 1 placed from its log-clock start, plateau 2 from start_time_s
+    np.testing.assert_array_equal(t_ev, np.sort(_ns([ev["onset"]["time_s"], ev["flipout"]["time_s"],
+                                                     (VIDEO_START + 0.1) - VIDEO_START, 0.9])))
+    t, v = _sorted_scalars(ents["/plots/theta/events"]["temporal"])
+    np.testing.assert_array_equal(t, _ns([ev["onset"]["time_s"], ev["flipout"]["time_s"]]))
+    np.testing.assert_array_equal(v, [ev["onset"]["theta_deg"], ev["flipout"]["theta_deg"]])
+    ph = ents["/phase"]["temporal"]
+    assert [s[0] for s in _column(ph, "StateChange:state")] == ["held", "rotating", "flipped out"]
+    np.testing.assert_array_equal(_times(ph, "StateChange:state"),
+                                  _ns([0.0, ev["onset"]["time_s"], ev["flipout"]["time_s"]]))
+    tr = [s[0] for s in _column(ents["/tracking"]["temporal"], "StateChange:state")]
+    assert tr == ["tracked", "lost", "tracked", "interpolated", "tracked"]
+    summary = _column(ents["/summary"]["static"], "TextDocument:text")[0][0]
+    assert "exp1" in summary and "mu" in summary
+
+
+def test_mpeg4_falls_back_to_jpeg(mpeg4, tmp_path):
+    inp = _inputs(mpeg4, "mpeg4")
+    inp.update(pressure_log=None, ft_log=None, video_start_s=None, events=None, model_theta_r=None)
+    out = tmp_path / "fallback.rrd"
+    write_recording(out, **inp)
+    ents = _read(out)
+    vid = ents["/camera/video"]
+    assert not _column(vid["static"], "AssetVideo:blob")
+    blobs = _column(vid["temporal"], "EncodedImage:blob")
+    assert len(blobs) == N_FRAMES
+    assert all(bytes(b[0][:2]) == b"\xff\xd8" for b in blobs)  # JPEG SOI
+    assert set(x[0] for x in _column(vid["temporal"], "EncodedImage:media_type")) == {"image/jpeg"}
+    np.testing.assert_array_equal(np.sort(_times(vid["temporal"], "EncodedImage:blob")),
+                                  _ns(inp["theta_df"].time_s))
+    # pressure / preload from the synced table when no raw logs are given
+    t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
+    np.testing.assert_array_equal(t, _ns(inp["synced"].time_s))
+    assert "/plots/force/preload" in ents and "/events" not in ents
+    assert [s[0] for s in _column(ents["/phase"]["temporal"], "StateChange:state")] == ["held"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fallback.rrd"]
+
+
+def test_jpeg_downscaled_and_mapped_to_source_pixels(tmp_path):
+    import cv2
+
+    video = _make_video(tmp_path / "wide.mp4", "mpeg4", n=4, w=640, h=480)
+    times = _pts_times(video)
+    th = pd.DataFrame({"frame": np.arange(4), "time_s": times, "theta_deg": 0.0, "m0_x_px": 1.0, "m0_y_px": 2.0})
+    out = tmp_path / "wide.rrd"
+    write_recording(out, name="w", video_path=video, video_codec="mpeg4", theta_df=th, jpeg_max_width=320)
+    ents = _read(out)
+    blob = bytes(_column(ents["/camera/video"]["temporal"], "EncodedImage:blob")[0][0])
+    img = cv2.imdecode(np.frombuffer(blob, np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape == (240, 320, 3)
+    st = ents["/camera/video"]["static"]
+    assert _column(st, "Transform3D:scale") == [[[2.0, 2.0, 1.0]]]
+    assert _column(st, "Transform3D:translation") == [[[-0.5, -0.5, 0.0]]]
+
+
+def test_bad_theta_df_leaves_nothing(h264, tmp_path):
+    inp = _inputs(h264, "h264")
+    inp["theta_df"] = inp["theta_df"].drop(columns="time_s")
+    out = tmp_path / "bad.rrd"
+    with pytest.raises(InputError, match="time_s"):
+        write_recording(out, **inp)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failure_mid_write_leaves_nothing(h264, tmp_path, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(viewer, "_log_events", boom)  # after video, markers and plots are written
+    out = tmp_path / "mid.rrd"
+    out_prev = tmp_path / "keep.txt"
+    out_prev.write_text("x")
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_recording(out, **_inputs(h264, "h264"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+def test_raw_logs_need_video_start(h264, tmp_path):
+    inp = _inputs(h264, "h264")
+    inp.update(video_start_s=None, synced=None)
+    with pytest.raises(InputError, match="video_start_s"):
+        write_recording(tmp_path / "x.rrd", **inp)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_video_start_read_from_synced(h264, tmp_path):
+    inp = _inputs(h264, "h264")
+    inp.update(video_start_s=None)
+    out = write_recording(tmp_path / "s.rrd", **inp)
+    t, _ = _sorted_scalars(_read(out)["/plots/pressure"]["temporal"])
+    np.testing.assert_allclose(t, _ns(inp["pressure_log"].log_time_s - VIDEO_START), atol=1000)
+
+
+def test_no_markers_no_status_minimal(h264, tmp_path):
+    times = _pts_times(h264)
+    th = pd.DataFrame({"frame": np.arange(len(times)), "time_s": times, "theta_deg": np.zeros(len(times))})
+    out = write_recording(tmp_path / "m.rrd", name="m", video_path=h264, video_codec="h264", theta_df=th)
+    ents = _read(out)
+    assert "/camera/video" in ents and "/plots/theta/measured" in ents and "/phase" in ents
+    assert "/camera/markers" not in ents and "/plots/pressure" not in ents
