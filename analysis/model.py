@@ -369,6 +369,7 @@ def simulate(
     max_step_s: float | None = None,
     sample_step_s: float | None = None,
     stop_at_slip: bool = True,
+    bias_torque_N_mm: float = 0.0,
     rtol: float = 1e-9,
     atol: float = 1e-12,
 ) -> pd.DataFrame:
@@ -406,6 +407,11 @@ def simulate(
     stop_at_slip : bool
         Stop at slip onset (default).  If False the run continues to
         ``t_end_s`` and only the first onset is reported.
+    bias_torque_N_mm : float
+        A constant torque on the object, N·mm (positive = towards positive
+        θ): an asymmetric grip (fingers slightly offset or unequal), which
+        the paper names as the reason real objects turn earlier and more
+        gently than the symmetric model.  Default 0: the paper's model.
     rtol, atol : float
         Solver tolerances (``atol`` in rad and rad/s).
 
@@ -434,6 +440,9 @@ def simulate(
     mu = float(p.mu)
     inertia = dyn.inertia_kg_mm2 * 1e-6
     c_damp = dyn._damping_SI(p)
+    bias = float(bias_torque_N_mm) * 1e-3  # N·m
+    if not math.isfinite(bias):
+        raise InputError(f"bias_torque_N_mm = {bias_torque_N_mm!r} is invalid: expected a finite number (N·mm)")
 
     def forces(t: float, th: float) -> tuple[float, float]:
         f_n = fp(t) - kn * r * (1.0 - math.cos(th))
@@ -443,7 +452,7 @@ def simulate(
     def rhs(t: float, y: np.ndarray) -> list[float]:
         th, om = y
         f_n, f_t = forces(t, th)
-        torque = 2.0 * r * (f_n * math.sin(th) - f_t * math.cos(th))  # N·m
+        torque = 2.0 * r * (f_n * math.sin(th) - f_t * math.cos(th)) + bias  # N·m
         return [om, (torque - c_damp * om) / inertia]
 
     def slip_event(t: float, y: np.ndarray) -> float:
