@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import statistics
 import subprocess
 import sys
@@ -68,11 +67,14 @@ def in_process(path: Path) -> float:
 
 def cli(path: Path, out: Path) -> tuple[float, int, float]:
     """(frames/s wall, peak RSS in MiB, wall s) of `rotrack track` in a subprocess."""
+    # peak RSS from /proc/self/status VmHWM (getrusage's ru_maxrss survives
+    # fork+exec on Linux and would report the benchmark's own size)
     code = (
-        "import resource, sys, time; from analysis.cli import main; t=time.perf_counter(); "
+        "import sys, time; from analysis.cli import main; t=time.perf_counter(); "
         f"rc=main(['track', {str(path)!r}, '--out', {str(out)!r}, '-q']); "
         "print('WALL', time.perf_counter()-t); "
-        "print('RSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)"
+        "hwm=[l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]; "
+        "print('RSS', hwm); sys.exit(rc)"
     )
     t = time.perf_counter()
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
