@@ -71,6 +71,78 @@ def cmd_track(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_process(args: argparse.Namespace) -> int:
+    from analysis.pipeline import process_experiment
+
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, Path(args.experiment).name)
+    try:
+        res = process_experiment(
+            args.experiment,
+            out_dir=args.out,
+            progress=progress,
+            recording=not args.no_recording,
+            say=lambda s: print(s, file=sys.stderr),
+        )
+    finally:
+        close()
+    print(res.text())
+    if res.track.truncated:
+        print(f"rotrack: warning: {res.track.truncated}", file=sys.stderr)
+        return EXIT_TRUNCATED
+    return EXIT_OK
+
+
+def _sample_dir() -> Path:
+    """The bundled sample experiment (videos/sample in the source tree)."""
+    here = Path(__file__).resolve().parents[1] / "videos" / "sample"
+    if (here / "experiment.toml").is_file():
+        return here
+    raise InputError(
+        f"{here}: the bundled sample is not there (rotrack demo runs from a source checkout); "
+        "make one with: rotrack simulate DIR"
+    )
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    args.experiment = str(_sample_dir())
+    if args.out is None:
+        args.out = "results/sample"
+    return cmd_process(args)
+
+
+def cmd_model(args: argparse.Namespace) -> int:
+    from analysis.model import FingerParams, format_report
+
+    names = {"k_n_N_per_mm": "--k-n", "k_t_N_per_mm": "--k-t", "mu": "--mu", "radius_mm": "--radius-mm", "preload_N": "--preload"}
+    try:
+        p = FingerParams(args.k_n, args.k_t, args.mu, args.radius_mm)
+        report = format_report(p, args.preload)
+    except InputError as exc:
+        msg = str(exc)
+        for field, opt in names.items():
+            if msg.startswith(field + " "):
+                msg = opt + msg[len(field):]
+        raise InputError(msg) from None
+    print(report)
+    return EXIT_OK
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from analysis.simulate import SAMPLE_SPEC, simulate_experiment
+
+    spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+    truth = simulate_experiment(args.out, spec)
+    print(
+        f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
+        f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
+        f"(theta {truth.flipout_theta_deg if truth.flipout_theta_deg is None else round(truth.flipout_theta_deg, 2)} deg); "
+        f"truth in {Path(args.out) / 'truth.json'}"
+    )
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
@@ -110,6 +182,53 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
+
+    for name, helptext in (
+        ("process", "process one experiment folder: theta.csv, synced.csv, events.json, recording.rrd"),
+        ("demo", "process the bundled sample experiment (videos/sample)"),
+    ):
+        q = sub.add_parser(
+            name,
+            help=helptext,
+            description=(
+                "Track the video of an experiment (experiment.toml, see docs/experiment-manifest.md), "
+                "sync it with its pressure and F/T logs, find the rotation onset, the flip-out and the "
+                "rest angle per pressure plateau, compare them with the stability model and write "
+                "theta.csv, synced.csv, events.json and recording.rrd (docs/process.md)."
+            ),
+        )
+        if name == "process":
+            q.add_argument("experiment", help="experiment.toml or the folder holding it")
+        q.add_argument(
+            "--out",
+            metavar="DIR",
+            default=None,
+            help="output folder (default: results/ beside the manifest; demo: results/sample)",
+        )
+        q.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+        q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+        q.set_defaults(func=cmd_process if name == "process" else cmd_demo)
+
+    m = sub.add_parser(
+        "model",
+        help="print the stability model's predictions for given finger parameters",
+        description="The paper's model: instability preload f_p^i = k_t r, rest angle, slip angle (docs/model.md).",
+    )
+    m.add_argument("--k-n", type=float, required=True, metavar="N_PER_MM", help="normal stiffness k_n, N/mm")
+    m.add_argument("--k-t", type=float, required=True, metavar="N_PER_MM", help="transverse stiffness k_t, N/mm")
+    m.add_argument("--mu", type=float, required=True, help="Coulomb friction coefficient")
+    m.add_argument("--radius-mm", type=float, required=True, metavar="MM", help="contact radius r, mm")
+    m.add_argument("--preload", type=float, metavar="N", help="preload f_p, N: also rest and slip angles")
+    m.set_defaults(func=cmd_model)
+
+    g = sub.add_parser(
+        "simulate",
+        help="write a generated experiment with known truth (video, logs, manifest)",
+        description="A generated experiment like the bundled sample (docs/simulate.md).",
+    )
+    g.add_argument("out", metavar="DIR", help="folder to write (created)")
+    g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
+    g.set_defaults(func=cmd_simulate)
     return p
 
 
