@@ -93,13 +93,14 @@ def cmd_process(args: argparse.Namespace) -> int:
 
 
 def _sample_dir() -> Path:
-    """The bundled sample experiment (videos/sample in the source tree)."""
-    here = Path(__file__).resolve().parents[1] / "videos" / "sample"
-    if (here / "experiment.toml").is_file():
-        return here
+    """The bundled sample experiment: videos/sample of the source tree, or of the working folder."""
+    candidates = [Path(__file__).resolve().parents[1] / "videos" / "sample", Path.cwd() / "videos" / "sample"]
+    for here in candidates:
+        if (here / "experiment.toml").is_file():
+            return here
     raise InputError(
-        f"{here}: the bundled sample is not there (rotrack demo runs from a source checkout); "
-        "make one with: rotrack simulate DIR"
+        f"{candidates[-1]}: the bundled sample is not there (run rotrack demo from the rotrack checkout); "
+        "or make an experiment with: rotrack simulate DIR"
     )
 
 

@@ -6,6 +6,14 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
+
+
+def _umask_mode() -> int:
+    """0o666 less the process umask: what a plain open() would have created."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
 from typing import IO, Iterator
 
 
@@ -31,6 +39,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[
     if "b" not in mode:
         kwargs.setdefault("encoding", "utf-8")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.chmod(tmp, _umask_mode())  # mkstemp makes 0600; outputs are ordinary files
     try:
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
@@ -56,6 +65,7 @@ def atomic_path(path: str | os.PathLike) -> "contextlib.AbstractContextManager[P
 def _atomic_path(path: Path) -> Iterator[Path]:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
     os.close(fd)
+    os.chmod(tmp, _umask_mode())
     tmp_path = Path(tmp)
     try:
         yield tmp_path

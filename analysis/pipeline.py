@@ -1,0 +1,328 @@
+"""``rotrack process``: one experiment folder in, synced θ(t), events, model comparison and a recording out.
+
+Stages (each a plain function on DataFrames, see the modules named):
+
+1. manifest (:mod:`analysis.manifest`) → tracker parameters;
+2. track the video (:func:`tracker.track.track_video`) → ``theta.csv``;
+3. read the logs (:mod:`calibration.logs`), find ``video_start``
+   (fixed, container metadata, or estimated: :mod:`analysis.sync`);
+4. one row per frame with pressure and forces (:func:`analysis.sync.build_synced`)
+   → ``synced.csv``;
+5. events: onset, flip-out, rest angles per pressure plateau
+   (:mod:`analysis.events`);
+6. the model's predictions beside the measurements (:mod:`analysis.model`)
+   → ``events.json``;
+7. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
+
+Every output is written atomically; the inputs are only read.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from analysis import events as ev
+from analysis import model as mdl
+from analysis.manifest import Experiment, load_experiment
+from analysis.outputs import write_theta_csv
+from analysis.sync import SyncEstimate, build_synced, estimate_offset
+from calibration.errors import InputError
+from calibration.fileio import atomic_open
+from tracker.colour import PRESETS, parse_colour
+from tracker.track import TrackParams, TrackSummary, track_video
+from tracker.video import probe
+
+__all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
+
+EVENTS_KEYS = ("onset", "flipout", "rest_angles", "model", "comparison")
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    """What :func:`process_experiment` wrote and found."""
+
+    experiment: Experiment
+    out_dir: Path
+    theta_csv: Path
+    synced_csv: Path
+    events_json: Path
+    recording: Path | None
+    track: TrackSummary
+    video_start_s: float | None
+    sync: SyncEstimate | None
+    events: dict
+
+    def text(self) -> str:
+        """A short summary for a person."""
+        e = self.events
+        lines = [f"experiment {self.experiment.name}: {self.track.text()}"]
+        if self.sync is not None:
+            lines.append(
+                f"sync (auto, {self.sync.method}): video_start = {self.sync.video_start_s:.3f} s "
+                f"± {self.sync.uncertainty_s:.3f} s, confidence {self.sync.confidence:.2f}"
+            )
+        elif self.video_start_s is not None:
+            lines.append(f"sync: video_start = {self.video_start_s:.3f} s on the log clock")
+        for key, label in (("onset", "onset"), ("flipout", "flip-out")):
+            v = e.get(key)
+            if v is None:
+                lines.append(f"{label}: none")
+            else:
+                lines.append(
+                    f"{label}: frame {v['frame']} (t = {v['time_s']:.3f} s), theta {v['theta_deg']:.2f} deg, "
+                    f"pressure {_fmt(v.get('pressure_bar'), 'bar')}, preload {_fmt(v.get('preload_N'), 'N')}"
+                )
+        lines.append(f"rest angles: {len(e['rest_angles'])} plateau(s)")
+        c = e.get("comparison")
+        if c:
+            for k, v in c.items():
+                if isinstance(v, dict) and "predicted" in v:
+                    lines.append(f"model vs measured, {k}: {_fmt(v['predicted'], v['unit'])} vs {_fmt(v['measured'], v['unit'])}")
+        lines.append(f"outputs in {self.out_dir}")
+        if self.recording is not None:
+            lines.append(f"open the recording with: rerun {self.recording}")
+        return "\n".join(lines)
+
+
+def _fmt(x, unit: str) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g} {unit}"
+
+
+def tracker_params(exp: Experiment) -> TrackParams:
+    """Tracker settings from the manifest's ``[markers]``."""
+    m = exp.markers
+    colour = PRESETS["red"] if m.colour is None else parse_colour(str(m.colour))
+    return TrackParams(colour=colour, roi=m.roi, n_dots=m.dots)
+
+
+def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[float | None, SyncEstimate | None]:
+    mode = exp.sync.mode
+    if mode is None:
+        return None, None
+    if mode == "fixed":
+        return float(exp.sync.video_start), None
+    if mode == "metadata":
+        info = probe(exp.video)
+        if info.creation_time is None:
+            raise InputError(f"{exp.video}: [sync] video_start = \"metadata\" but the video has no creation_time tag")
+        start = info.creation_time.timestamp()
+        for df, key in ((pressure, "[pressure]"), (ft, "[force]")):
+            if df is not None and float(df["log_time_s"].iloc[0]) < 1e8:
+                raise InputError(
+                    f"{exp.manifest_path}: [sync] video_start = \"metadata\" needs absolute (ISO) log times, "
+                    f"but the {key} log's times start at {float(df['log_time_s'].iloc[0]):.3f} s; set time_format = \"iso\" or give video_start"
+                )
+        return start, None
+    est = estimate_offset(theta, pressure_log=pressure, ft_log=ft)
+    return est.video_start_s, est
+
+
+def _finite(x) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def preload_at_theta0(p: mdl.FingerParams, normal_N, theta_deg):
+    """The preload f_p (normal force at θ = 0) from a normal force measured at θ.
+
+    The sensor reads ``f_n(θ) = f_p − k_n r (1 − cos θ)`` (docs/model.md):
+    while the object is turned the grip is partly relaxed, so the reading
+    is below the preload the model's predictions take.  Inverting with the
+    model's own ``k_n`` and ``r`` gives ``f_p = f_n + k_n r (1 − cos θ)``.
+    NaN in gives NaN out.
+    """
+    f = np.abs(np.asarray(normal_N, float))
+    th = np.radians(np.asarray(theta_deg, float))
+    return f + p.k_n_N_per_mm * p.radius_mm * (1.0 - np.cos(th))
+
+
+def model_section(exp: Experiment, synced: pd.DataFrame, events: dict) -> tuple[dict | None, dict | None, pd.DataFrame | None]:
+    """The ``model`` and ``comparison`` parts of events.json and the predicted θ_r(t).
+
+    Measured angles are compared by magnitude: the model predicts |θ| (the
+    object may turn either way).  The model's inputs are preloads at θ = 0,
+    recovered from the measured normal force by :func:`preload_at_theta0`.
+    Returns (None, None, None) without ``[model]`` constants.
+    """
+    cfg = exp.model
+    if cfg is None or cfg.k_n is None or cfg.k_t is None:
+        return None, None, None
+    p = mdl.FingerParams(cfg.k_n, cfg.k_t, cfg.mu, exp.object.radius_mm)
+
+    def fp(ev: dict | None) -> float | None:
+        if ev is None or _finite(ev.get("preload_N")) is None or _finite(ev.get("theta_deg")) is None:
+            return None
+        return float(preload_at_theta0(p, ev["preload_N"], ev["theta_deg"]))
+
+    model = mdl.predictions(p)
+    plateaus = []
+    for r in events["rest_angles"]:
+        f = fp(r)
+        plateaus.append({"pressure_bar": r.get("pressure_bar"), **({} if f is None else mdl.predictions(p, f))})
+    model["plateaus"] = plateaus
+    comparison: dict = {}
+    on = events.get("onset")
+    comparison["onset_preload"] = {
+        "unit": "N",
+        "predicted": model["instability_preload_N"],
+        "measured": fp(on),
+        "what": "instability preload f_p^i = k_t r vs the preload (at theta = 0) on the onset frame",
+    }
+    fo = events.get("flipout")
+    f_fo = fp(fo)
+    comparison["flipout_angle"] = {
+        "unit": "deg",
+        "predicted": None if f_fo is None else _finite(mdl.slip_angle_deg(p, f_fo)),
+        "measured": None if fo is None else abs(fo["theta_deg"]),
+        "what": "slip angle theta_f at the flip-out preload vs |theta| on the last held frame",
+    }
+    rows = []
+    for r in events["rest_angles"]:
+        f = fp(r)
+        pred = None if f is None else _finite(mdl.rest_angle_deg(p, f))
+        meas = abs(r["theta_deg"])
+        rows.append(
+            {
+                "pressure_bar": r.get("pressure_bar"),
+                "preload_N": f,
+                "predicted_deg": pred,
+                "measured_deg": meas,
+                "error_deg": None if pred is None else meas - pred,
+            }
+        )
+    comparison["rest_angles"] = rows
+    theta_r = None
+    if synced["preload_N"].notna().any():
+        f = preload_at_theta0(p, synced["preload_N"], synced["theta_deg"])
+        ok = np.isfinite(f)
+        tr = np.full(len(f), np.nan)
+        tr[ok] = mdl.rest_angle_deg(p, np.abs(f[ok]))
+        theta_r = pd.DataFrame({"time_s": synced["time_s"].to_numpy(float), "theta_r_deg": tr})
+    return model, comparison, theta_r
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return _finite(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _clean(o):
+    """NaN → None recursively (JSON has no NaN)."""
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, (float, np.floating)):
+        return _finite(o)
+    return o
+
+
+def write_events_json(events: dict, path: Path) -> Path:
+    """Write events.json with exactly the keys of :data:`EVENTS_KEYS` (format: docs/events-json.md)."""
+    missing = [k for k in EVENTS_KEYS if k not in events]
+    if missing or len(events) != len(EVENTS_KEYS):
+        raise ValueError(f"events: keys {sorted(events)}, expected exactly {EVENTS_KEYS}")
+    with atomic_open(path, "w") as fh:
+        json.dump(_clean({k: events[k] for k in EVENTS_KEYS}), fh, indent=2, default=_json_default, allow_nan=False)
+        fh.write("\n")
+    return path
+
+
+def process_experiment(
+    path: str | Path,
+    *,
+    out_dir: str | Path | None = None,
+    progress: Callable[[int, int | None], None] | None = None,
+    recording: bool = True,
+    say: Callable[[str], None] = lambda s: None,
+) -> ProcessResult:
+    """Process one experiment end to end.
+
+    Parameters
+    ----------
+    path : path-like
+        ``experiment.toml`` or its folder.
+    out_dir : path-like or None
+        Where to write; default ``results/`` beside the manifest.
+    progress : callable or None
+        Tracker progress callback (frames done, frames expected).
+    recording : bool
+        Write ``recording.rrd`` (default True).
+    say : callable
+        Receives one-line notes while running (e.g. the auto-sync estimate).
+
+    Returns
+    -------
+    ProcessResult
+
+    Raises
+    ------
+    InputError
+        Any bad input, one line naming file and field; nothing is written then.
+    """
+    exp = load_experiment(path)
+    out = Path(out_dir) if out_dir is not None else exp.root / "results"
+    pressure = exp.pressure.read() if exp.pressure else None
+    ft = exp.force.read() if exp.force else None
+    theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
+    video_start, sync_est = _video_start(exp, theta, pressure, ft)
+    if sync_est is not None:
+        say(
+            f"auto sync: video_start = {sync_est.video_start_s:.3f} s ± {sync_est.uncertainty_s:.3f} s "
+            f"(confidence {sync_est.confidence:.2f}, {sync_est.method})"
+        )
+    synced = build_synced(
+        theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
+    )
+    if video_start is None:
+        synced["log_time_s"] = np.nan
+    onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
+    flip = ev.detect_flipout(synced, markers=theta)
+    rest = []
+    if pressure is not None:
+        rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
+    events = {"onset": onset, "flipout": flip, "rest_angles": rest, "model": None, "comparison": None}
+    model, comparison, theta_r = model_section(exp, synced, events)
+    events["model"], events["comparison"] = model, comparison
+
+    out.mkdir(parents=True, exist_ok=True)
+    rec_path = None
+    if recording:
+        from analysis.viewer import write_recording  # the only module importing rerun
+
+        info = probe(exp.video)
+        rec_path = write_recording(
+            out / "recording.rrd",
+            name=exp.name,
+            video_path=exp.video,
+            video_codec=info.codec,
+            theta_df=theta,
+            synced=synced,
+            pressure_log=pressure,
+            ft_log=ft,
+            video_start_s=video_start,
+            events=_clean(events),
+            model_theta_r=theta_r,
+        )
+    theta_csv = write_theta_csv(theta, out / "theta.csv")
+    synced_csv = out / "synced.csv"
+    with atomic_open(synced_csv, "w", newline="") as fh:
+        synced.to_csv(fh, index=False, float_format="%.6f")
+    events_json = write_events_json(events, out / "events.json")
+    return ProcessResult(exp, out, theta_csv, synced_csv, events_json, rec_path, tsum, video_start, sync_est, events)
