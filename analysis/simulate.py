@@ -140,6 +140,9 @@ class SimTruth:
     """What really happened in a generated experiment (also written as truth.json).
 
     Frame numbers are video frames; ``*_log_s`` are on the log clock.
+    Angles are relative to video frame 0, as the tracker reports them
+    (``theta0_deg`` is the simulated angle on frame 0; the model's θ_r in
+    ``model_rest_deg`` is absolute).
     ``onset_frame``: first frame from which |θ| ≥ 5° holds to the end of
     the held phase.  ``flipout_frame``: last frame with log time ≤ the slip
     time (None if no slip).  ``plateaus``: per staircase level before the
@@ -158,7 +161,8 @@ class SimTruth:
     flipout_theta_deg: float | None
     flipout_preload_N: float | None
     plateaus: list[dict]
-    theta: pd.DataFrame  # per frame: frame, time_s, log_time_s, theta_deg, held
+    theta0_deg: float  # the simulated angle on frame 0 (the grip's asymmetry has turned it a little)
+    theta: pd.DataFrame  # per frame: frame, time_s, log_time_s, theta_deg (rel. frame 0), theta_abs_deg, held
 
     def to_json(self) -> dict:
         return {k: v for k, v in asdict(self).items() if k != "theta"}
@@ -270,9 +274,11 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
     }
     _write_ft(folder / "ft.csv", t_ft, ft)
 
-    # --- truth
+    # --- truth, with angles as the tracker reports them: relative to frame 0
+    theta0 = float(theta[0])
+    rel = theta - theta0
     on_thr = 5.0
-    big = np.abs(theta) >= on_thr
+    big = np.abs(rel) >= on_thr
     onset = None
     last_held = n - 1 if k_f is None else k_f
     for k in range(last_held + 1):
@@ -290,9 +296,9 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
             "end_log_s": b,
             "pressure_bar": level,
             "preload_N": f_k,
-            "theta_end_deg": float(np.interp(b - 1e-3, sim["time_s"], sim["theta_deg"])),
+            "theta_end_deg": float(np.interp(b - 1e-3, sim["time_s"], sim["theta_deg"])) - theta0,
             "theta_settled_deg": float(np.median(np.interp(np.linspace(0.5 * (a + b), b, 200), sim["time_s"],
-                                                           sim["theta_deg"]))),
+                                                           sim["theta_deg"]))) - theta0,
             "model_rest_deg": float(mdl.rest_angle_deg(p, f_k)),
             "in_video": bool(a >= spec.video_start_s),
         })
@@ -307,11 +313,12 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
         onset_frame=onset,
         onset_preload_N=None if onset is None else fp_at(t_log[onset]),
         flipout_frame=k_f,
-        flipout_theta_deg=None if k_f is None else float(theta[k_f]),
+        flipout_theta_deg=None if k_f is None else float(rel[k_f]),
         flipout_preload_N=None if k_f is None else fp_at(t_log[k_f]),
         plateaus=plateaus,
-        theta=pd.DataFrame({"frame": np.arange(n), "time_s": times, "log_time_s": t_log, "theta_deg": theta,
-                            "held": held}),
+        theta0_deg=theta0,
+        theta=pd.DataFrame({"frame": np.arange(n), "time_s": times, "log_time_s": t_log, "theta_deg": rel,
+                            "theta_abs_deg": theta, "held": held}),
     )
     _write_manifest(folder / "experiment.toml", spec)
     with atomic_open(folder / "truth.json", "w") as fh:
