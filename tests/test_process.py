@@ -1,0 +1,121 @@
+"""`rotrack process` on generated experiments whose truth is known."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.cli import main
+from analysis.pipeline import EVENTS_KEYS, process_experiment
+from analysis.simulate import ExperimentSpec, simulate_experiment
+from tracker import artificial as A
+
+SCENE = A.SceneSpec(width=640, height=480, object_radius_px=110.0, marker_offsets_px=(0.0, 48.0, 88.0),
+                    marker_radius_px=6.0)
+BASE = ExperimentSpec(scene=SCENE, pressures_bar=(0.40, 0.52, 0.56, 0.60, 0.64), plateau_s=2.5,
+                      video_start_s=1.37, seed=3)
+
+
+@pytest.fixture(scope="module")
+def slip_experiment(tmp_path_factory):
+    d = tmp_path_factory.mktemp("exp_slip")
+    truth = simulate_experiment(d, BASE)
+    res = process_experiment(d)
+    return d, truth, res
+
+
+def test_onset_flipout_and_rest_angles_match_truth(slip_experiment):
+    d, truth, res = slip_experiment
+    ev = res.events
+    assert truth.onset_frame is not None and truth.flipout_frame is not None
+    assert abs(ev["onset"]["frame"] - truth.onset_frame) <= 1
+    assert abs(ev["flipout"]["frame"] - truth.flipout_frame) <= 1
+    assert ev["flipout"]["theta_deg"] == pytest.approx(truth.flipout_theta_deg, abs=1.0)
+    settled = [p for p in truth.plateaus if p["in_video"]]
+    measured = {round(r["pressure_bar"], 2): r for r in ev["rest_angles"]}
+    assert len(measured) >= 3
+    for p in settled:
+        r = measured[round(p["pressure_bar"], 2)]
+        assert r["theta_deg"] == pytest.approx(p["theta_settled_deg"], abs=0.3)
+    # times: video time from frame 0, log time = video_start + time
+    assert ev["flipout"]["log_time_s"] == pytest.approx(BASE.video_start_s + ev["flipout"]["time_s"], abs=1e-6)
+
+
+def test_outputs_written_and_formats(slip_experiment):
+    d, truth, res = slip_experiment
+    out = d / "results"
+    assert sorted(p.name for p in out.iterdir()) == ["events.json", "recording.rrd", "synced.csv", "theta.csv"]
+    events = json.loads((out / "events.json").read_text())
+    assert tuple(events) == EVENTS_KEYS
+    for key in ("frame", "time_s", "log_time_s", "theta_deg", "pressure_bar", "preload_N"):
+        assert key in events["onset"] and key in events["flipout"]
+    for r in events["rest_angles"]:
+        for key in ("pressure_bar", "preload_N", "theta_deg", "theta_spread_deg", "start_s", "end_s"):
+            assert key in r
+    synced = pd.read_csv(out / "synced.csv")
+    assert list(synced.columns[:7]) == ["frame", "time_s", "log_time_s", "theta_deg", "status", "pressure_bar", "preload_N"]
+    assert {"fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"} <= set(synced.columns)
+    assert len(synced) == truth.n_frames
+    # model comparison: the predicted slip angle at the flip-out preload is near the measured angle
+    c = events["comparison"]
+    assert c["onset_preload"]["predicted"] == pytest.approx(0.16 * 30.0)
+    assert c["flipout_angle"]["predicted"] == pytest.approx(c["flipout_angle"]["measured"], abs=1.5)
+
+
+def test_recording_has_the_timeline_entities(slip_experiment):
+    import rerun as rr  # noqa: F401  (test-only read-back)
+    from rerun.chunk import RrdReader
+
+    d, truth, res = slip_experiment
+    reader = RrdReader(str(d / "results" / "recording.rrd"))
+    paths = set()
+    for ch in reader.stream():
+        paths.add(str(ch.entity_path))
+    for entity in ("/camera/video", "/camera/markers", "/plots/theta/measured", "/plots/pressure",
+                   "/plots/force/preload", "/events", "/phase"):
+        assert entity in paths, sorted(paths)
+
+
+def test_no_onset_no_slip_gives_null_events(tmp_path):
+    spec = replace(BASE, pressures_bar=(0.30, 0.36, 0.42), plateau_s=2.0)
+    truth = simulate_experiment(tmp_path, spec)
+    assert truth.onset_frame is None and truth.flipout_frame is None
+    res = process_experiment(tmp_path, recording=False)
+    assert res.events["onset"] is None
+    assert res.events["flipout"] is None
+    assert len(res.events["rest_angles"]) >= 2
+
+
+def test_rotation_without_slip_has_onset_but_no_flipout(tmp_path):
+    spec = replace(BASE, mu=1.5, pressures_bar=(0.40, 0.52, 0.58), plateau_s=2.5)
+    truth = simulate_experiment(tmp_path, spec)
+    assert truth.onset_frame is not None and truth.flipout_frame is None
+    res = process_experiment(tmp_path, recording=False)
+    assert abs(res.events["onset"]["frame"] - truth.onset_frame) <= 1
+    assert res.events["flipout"] is None
+
+
+@pytest.mark.parametrize(
+    "edit,message",
+    [
+        (lambda t: t.replace("radius_mm =", "radius ="), "unknown key 'radius' in [object]; did you mean 'radius_mm'?"),
+        (lambda t: t.replace('video = "video.mp4"', 'video = "missing.mp4"'), "missing.mp4"),
+        (lambda t: t.replace('value = "pressure_bar"', 'value = "p_bar"'), "p_bar"),
+    ],
+)
+def test_bad_manifest_one_line_and_nothing_written(tmp_path, capsys, edit, message):
+    d = tmp_path / "exp"
+    simulate_experiment(d, replace(BASE, pressures_bar=(0.3, 0.4), plateau_s=1.0))
+    m = d / "experiment.toml"
+    m.write_text(edit(m.read_text()))
+    before = {p.name: p.stat().st_mtime_ns for p in d.iterdir()}
+    code = main(["process", str(d)])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert not (d / "results").exists()
+    assert {p.name: p.stat().st_mtime_ns for p in d.iterdir()} == before  # inputs untouched
