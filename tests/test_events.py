@@ -1,0 +1,632 @@
+"""Tests of analysis.events on simulated experiments with known truth.
+
+:func:`simulate_experiment` (also used by ``tests/test_sync.py``) runs the
+paper's model (:func:`analysis.model.simulate`) under a pressure staircase,
+turns it into what the lab records -- a 30 fps tracker table with noise and
+marker positions, a 50 Hz pressure log and a 125 Hz F/T log on a log clock
+shifted by a known ``video_start`` -- and returns the truth alongside.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.events import FlipoutParams, detect_flipout, detect_onset, find_plateaus, rest_angles
+from analysis.model import FingerParams, instability_preload, rest_angle_deg, simulate
+from analysis.sync import build_synced
+from calibration.errors import InputError
+
+#: k_n r = 15 N, k_t r = 4.8 N (instability), slip preload 5.877 N.
+FINGERS = FingerParams(k_n_N_per_mm=0.5, k_t_N_per_mm=0.16, mu=0.5, radius_mm=30.0)
+#: Preload per bar of pressure, N/bar (preload = N_PER_BAR * pressure).
+N_PER_BAR = 2.0
+MARKER_OFFSETS_PX = (0.0, 50.0, 92.0)
+CENTRE_PX = (640.0, 360.0)
+STATUSES = ("tracked", "interpolated", "lost")
+
+#: The default staircase: 3, 4 N (stable), 5.1, 5.4, 5.7 N (rest angles 13.9, 19.7, 24.2 deg), 6 N (slips).
+SLIP_LEVELS = (1.5, 2.0, 2.55, 2.7, 2.85, 3.0)
+SLIP_DURATIONS = (2.5, 3.0, 4.0, 3.5, 3.0, 3.0)
+HOLD_LEVELS = (1.5, 2.0, 2.55, 2.7, 2.85)          # rotates, never slips
+HOLD_DURATIONS = (2.5, 3.0, 4.0, 3.5, 3.0)
+LOW_LEVELS = (0.8, 1.5, 2.0, 2.3)                  # never reaches k_t r: no onset
+LOW_DURATIONS = (2.5, 3.0, 2.0, 3.5)
+
+
+@dataclass
+class Sim:
+    """A simulated experiment: what the lab records, and the truth."""
+
+    theta_df: pd.DataFrame
+    pressure_log: pd.DataFrame
+    ft_log: pd.DataFrame
+    truth: dict = field(default_factory=dict)
+
+    def synced(self, video_start_s: float | None = None, **kw) -> pd.DataFrame:
+        vs = self.truth["video_start_s"] if video_start_s is None else video_start_s
+        return build_synced(self.theta_df, video_start_s=vs, pressure_log=self.pressure_log, ft_log=self.ft_log, **kw)
+
+
+def staircase(levels, durations, *, t_first_step_s: float, ramp_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Knots ``(t_s, pressure_bar)`` of a staircase: 0 bar, then a linear ramp and a plateau per level."""
+    t, p = [0.0, t_first_step_s], [0.0, 0.0]
+    for lev, dur in zip(levels, durations):
+        t += [t[-1] + ramp_s, t[-1] + ramp_s + dur]
+        p += [lev, lev]
+    return np.array(t), np.array(p)
+
+
+def simulate_experiment(
+    levels_bar=SLIP_LEVELS,
+    durations_s=SLIP_DURATIONS,
+    *,
+    video_start_s: float = 3.37,
+    t_first_step_s: float = 2.0,
+    ramp_s: float = 0.2,
+    sign: float = 1.0,
+    seed: int = 0,
+    fps: float = 30.0,
+    frame_jitter_s: float = 0.0005,
+    n_wild: int = 2,
+    tail_s: float = 1.5,
+    theta_noise_deg: float = 0.05,
+    marker_noise_px: float = 0.1,
+    force_noise_N: float = 0.02,
+    pressure_noise_bar: float = 0.002,
+    drop_tau_s: float = 0.006,
+    spin_deg_per_s: float = 1500.0,
+    speed_px_per_s: float = 3000.0,
+    ft_rate_hz: float = 125.0,
+    pressure_rate_hz: float = 50.0,
+    theta0_deg: float = 0.3,
+) -> Sim:
+    """Simulate one experiment (see the module docstring).
+
+    The model runs on the log clock (log time 0 = start of the logs).  The
+    fingers are :data:`FINGERS`, the preload is ``N_PER_BAR * pressure``.
+    Below ``k_t r`` θ is exactly 0; the model is started with ``theta0_deg``
+    (signed by ``sign``) when the preload first exceeds ``k_t r``.  After the
+    slip event the object spins at ``spin_deg_per_s`` and flies off at
+    ``speed_px_per_s``; the tracker still measures ``n_wild`` frames, then
+    loses it for the remaining ``tail_s``.  The F/T normal force follows the
+    preload and, from the slip on, decays as ``exp(-t / drop_tau_s)``.
+
+    Truth (``Sim.truth``): ``video_start_s``, ``slip_time_s`` (log clock,
+    NaN without slip), ``flip_frame`` (last frame with log time <= slip
+    time, or None), ``flip_theta_deg`` (θ measured on it), ``slip_theta_deg``
+    (the model's), ``onset_frame`` (first frame with noise-free
+    ``|θ| >= 5°``, or None), ``plateaus`` (list of dicts ``start_s, end_s``
+    (log clock, plateau at its level), ``pressure_bar``, ``preload_N``,
+    ``rest_deg`` = ``rest_angle_deg(FINGERS, preload)``).
+    """
+    rng = np.random.default_rng(seed)
+    tk, pk = staircase(levels_bar, durations_s, t_first_step_s=t_first_step_s, ramp_s=ramp_s)
+    fk = N_PER_BAR * pk
+    t_sched = float(tk[-1])
+    t_log_end = t_sched + 1.0
+    f_i = instability_preload(FINGERS)
+
+    # theta on the log clock, from the model
+    above = np.flatnonzero(fk > f_i)
+    t_slip = math.nan
+    slip_theta = math.nan
+    if above.size:
+        j = int(above[0])  # knot j is above, j-1 is not: f crosses f_i on the segment before
+        t_u = tk[j - 1] + (f_i - fk[j - 1]) / (fk[j] - fk[j - 1]) * (tk[j] - tk[j - 1])
+        sim = simulate(FINGERS, (tk - t_u, fk), t_end_s=t_log_end - t_u, theta0_deg=sign * theta0_deg, sample_step_s=0.001)
+        ts = np.concatenate([[0.0, t_u], t_u + sim["time_s"].to_numpy()])
+        ths = np.concatenate([[0.0, 0.0], sim["theta_deg"].to_numpy()])
+        if math.isfinite(sim.attrs["slip_time_s"]):
+            t_slip = t_u + sim.attrs["slip_time_s"]
+            slip_theta = sim.attrs["slip_theta_deg"]
+    else:
+        ts, ths = np.array([0.0, t_log_end]), np.array([0.0, 0.0])
+
+    # video frames
+    t_video_end = (t_slip + tail_s if math.isfinite(t_slip) else t_sched) - video_start_s
+    n = int(t_video_end * fps)
+    tau = np.arange(n) / fps + rng.uniform(-frame_jitter_s, frame_jitter_s, n)
+    tau[0] = 0.0
+    lt = video_start_s + tau
+    theta = np.interp(lt, ts, ths)
+    cx = np.full(n, CENTRE_PX[0])
+    cy = np.full(n, CENTRE_PX[1])
+    status = np.array(["tracked"] * n, dtype=object)
+    flip_frame = None
+    if math.isfinite(t_slip):
+        held = lt <= t_slip
+        flip_frame = int(np.flatnonzero(held)[-1])
+        after = ~held
+        dt = lt[after] - t_slip
+        theta[after] = slip_theta + sign * spin_deg_per_s * dt
+        d = math.radians(-60.0)
+        cx[after] += speed_px_per_s * dt * math.cos(d)
+        cy[after] -= speed_px_per_s * dt * math.sin(d)
+        status[flip_frame + 1 + n_wild:] = "lost"
+    onset = np.flatnonzero(np.abs(theta[: (flip_frame + 1) if flip_frame is not None else n]) >= 5.0)
+    theta_meas = theta + rng.normal(0.0, theta_noise_deg, n)
+    theta_meas[0] = theta[0]
+    lost = status == "lost"
+    theta_meas[lost] = np.nan
+    table = {
+        "frame": np.arange(n, dtype=np.int64),
+        "time_s": tau,
+        "theta_deg": theta_meas,
+        "status": pd.Categorical(status, categories=STATUSES),
+        "dots_used": np.where(lost, 0, len(MARKER_OFFSETS_PX)).astype(np.int64),
+        "residual_px": np.where(lost, np.nan, 0.1),
+    }
+    a = np.radians(90.0 + theta)
+    for i, off in enumerate(MARKER_OFFSETS_PX):
+        x = cx + off * np.cos(a) + rng.normal(0.0, marker_noise_px, n)
+        y = cy - off * np.sin(a) + rng.normal(0.0, marker_noise_px, n)
+        x[lost] = np.nan
+        y[lost] = np.nan
+        table[f"m{i}_x_px"] = x
+        table[f"m{i}_y_px"] = y
+    theta_df = pd.DataFrame(table)
+
+    # logs on the log clock
+    tf = np.arange(0.0031, t_log_end, 1.0 / ft_rate_hz)
+    force = np.interp(tf, tk, fk)
+    if math.isfinite(t_slip):
+        f_slip = float(np.interp(t_slip, tk, fk))
+        late = tf > t_slip
+        force[late] = f_slip * np.exp(-(tf[late] - t_slip) / drop_tau_s)
+    fy = -(force + rng.normal(0.0, force_noise_N, tf.size))
+    ft_log = pd.DataFrame(
+        {
+            "log_time_s": tf,
+            "fx_N": rng.normal(0.0, force_noise_N, tf.size),
+            "fy_N": fy,
+            "fz_N": rng.normal(0.0, force_noise_N, tf.size),
+            "tx_Nm": rng.normal(0.0, 1e-3, tf.size),
+            "ty_Nm": rng.normal(0.0, 1e-3, tf.size),
+            "tz_Nm": rng.normal(0.0, 1e-3, tf.size),
+            "preload_N": np.abs(fy),
+        }
+    )
+    tp = np.arange(0.0077, t_log_end, 1.0 / pressure_rate_hz)
+    pressure_log = pd.DataFrame(
+        {"log_time_s": tp, "pressure_bar": np.interp(tp, tk, pk) + rng.normal(0.0, pressure_noise_bar, tp.size)}
+    )
+
+    plateaus = [
+        {
+            "start_s": float(tk[2 + 2 * i]),
+            "end_s": float(tk[3 + 2 * i]),
+            "pressure_bar": float(lev),
+            "preload_N": N_PER_BAR * float(lev),
+            "rest_deg": float(rest_angle_deg(FINGERS, N_PER_BAR * float(lev))),
+        }
+        for i, lev in enumerate(levels_bar)
+    ]
+    truth = {
+        "video_start_s": float(video_start_s),
+        "slip_time_s": float(t_slip),
+        "flip_frame": flip_frame,
+        "flip_theta_deg": None if flip_frame is None else float(theta_meas[flip_frame]),
+        "slip_theta_deg": float(slip_theta),
+        "onset_frame": int(onset[0]) if onset.size else None,
+        "plateaus": plateaus,
+        "frame_dt_s": 1.0 / fps,
+    }
+    return Sim(theta_df, pressure_log, ft_log, truth)
+
+
+# ---------------------------------------------------------------- fixtures
+
+#: Irregular plateau durations (a regular staircase is ambiguous for the pressure correlation).
+DURATIONS = (2.5, 3.0, 4.0, 3.5, 2.8, 3.3)
+
+
+@pytest.fixture(scope="module")
+def slip() -> Sim:
+    return simulate_experiment(SLIP_LEVELS, DURATIONS, seed=1, video_start_s=3.37)
+
+
+@pytest.fixture(scope="module")
+def slip_neg() -> Sim:
+    """Turns clockwise, object lost at once (no wild frames)."""
+    return simulate_experiment(SLIP_LEVELS, DURATIONS, seed=2, video_start_s=1.234, sign=-1.0, n_wild=0)
+
+
+@pytest.fixture(scope="module")
+def hold() -> Sim:
+    return simulate_experiment(HOLD_LEVELS, DURATIONS[:5], seed=3, video_start_s=2.71)
+
+
+@pytest.fixture(scope="module")
+def low() -> Sim:
+    return simulate_experiment(LOW_LEVELS, LOW_DURATIONS, seed=4, video_start_s=0.5)
+
+
+def with_gaps(df: pd.DataFrame, *, interpolated=(), lost=()) -> pd.DataFrame:
+    """A copy of a tracker table with frames marked interpolated (θ linear across) or lost (θ NaN)."""
+    out = df.copy()
+    status = out["status"].astype(str).to_numpy().copy()
+    theta = out["theta_deg"].to_numpy().copy()
+    t = out["time_s"].to_numpy()
+    for a, b in interpolated:
+        theta[a:b] = np.interp(t[a:b], [t[a - 1], t[b]], [theta[a - 1], theta[b]])
+        status[a:b] = "interpolated"
+    for a, b in lost:
+        theta[a:b] = np.nan
+        status[a:b] = "lost"
+        for c in out.columns:
+            if c.startswith("m") and c.endswith("_px"):
+                out.loc[a : b - 1, c] = np.nan
+    out["theta_deg"] = theta
+    out["status"] = pd.Categorical(status, categories=STATUSES)
+    return out
+
+
+def synced_of(sim: Sim, theta_df: pd.DataFrame, *, ft=True, pressure=True) -> pd.DataFrame:
+    return build_synced(
+        theta_df,
+        video_start_s=sim.truth["video_start_s"],
+        pressure_log=sim.pressure_log if pressure else None,
+        ft_log=sim.ft_log if ft else None,
+    )
+
+
+# ---------------------------------------------------------------- the simulator itself
+
+
+def test_simulation_is_what_the_events_assume(slip, hold, low):
+    t = slip.truth
+    assert t["flip_frame"] is not None and t["onset_frame"] is not None
+    df = slip.theta_df
+    k = t["flip_frame"]
+    # held up to the flip frame, then 2 wild frames, then lost for good
+    assert (df["status"].iloc[: k + 3] == "tracked").all() and (df["status"].iloc[k + 3 :] == "lost").all()
+    assert abs(df["theta_deg"].iloc[k + 1] - df["theta_deg"].iloc[k]) > 1.0
+    # the slip happens at the model's slip angle, the 6 N step; the rest angles are the model's
+    assert abs(abs(t["slip_theta_deg"]) - abs(t["flip_theta_deg"])) < 1.0
+    assert slip.ft_log["preload_N"][slip.ft_log["log_time_s"] > t["slip_time_s"] + 0.03].max() < 0.2
+    assert hold.truth["flip_frame"] is None and hold.truth["onset_frame"] is not None
+    assert low.truth["onset_frame"] is None
+    assert np.nanmax(np.abs(low.theta_df["theta_deg"])) < 0.5
+
+
+# ---------------------------------------------------------------- onset
+
+
+@pytest.mark.parametrize("name", ["slip", "slip_neg", "hold"])
+def test_onset_frame(name, request):
+    sim = request.getfixturevalue(name)
+    on = detect_onset(sim.synced())
+    assert on is not None
+    assert abs(on["frame"] - sim.truth["onset_frame"]) <= 1
+    assert abs(on["theta_deg"]) >= 5.0
+    assert on["log_time_s"] == pytest.approx(on["time_s"] + sim.truth["video_start_s"])
+    # the preload at the onset is above the instability preload k_t r (the model's f_p^i)
+    assert on["preload_N"] > instability_preload(FINGERS)
+    json.dumps(on)
+
+
+def test_no_onset_without_enough_preload(low):
+    assert detect_onset(low.synced()) is None
+
+
+def test_onset_persistence_ignores_single_noisy_frames(hold):
+    df = hold.theta_df.copy()
+    k0 = hold.truth["onset_frame"]
+    theta = df["theta_deg"].to_numpy().copy()
+    theta[k0 // 2] = 12.0           # one wild frame well before the real onset
+    theta[k0 // 2 + 40 : k0 // 2 + 44] = -7.0  # and a 4-frame (0.13 s) excursion
+    df["theta_deg"] = theta
+    on = detect_onset(synced_of(hold, df))
+    assert abs(on["frame"] - k0) <= 1
+    # with no persistence the single frame wins
+    assert detect_onset(synced_of(hold, df), hold_s=0.0)["frame"] == k0 // 2
+
+
+def test_onset_bridges_short_losses_but_lost_frames_do_not_count(hold):
+    k0 = hold.truth["onset_frame"]
+    # frames just after the onset lost (3 frames < hold_s): the run continues across them
+    df = with_gaps(hold.theta_df, lost=[(k0 + 2, k0 + 5)])
+    assert abs(detect_onset(synced_of(hold, df))["frame"] - k0) <= 1
+    # the interpolated frames count as measured
+    df = with_gaps(hold.theta_df, interpolated=[(k0 + 1, k0 + 6)])
+    assert abs(detect_onset(synced_of(hold, df))["frame"] - k0) <= 1
+
+
+def test_onset_run_cut_by_the_end_of_the_data():
+    # |θ| crosses 5° and the object is lost 3 frames later (flies out): still an onset
+    n = 60
+    theta = np.r_[np.zeros(40), [2.0, 6.0, 9.0, 14.0], np.full(n - 44, np.nan)]
+    status = np.where(np.isfinite(theta), "tracked", "lost")
+    df = pd.DataFrame({"frame": np.arange(n), "time_s": np.arange(n) / 30.0, "theta_deg": theta, "status": status})
+    on = detect_onset(df)
+    assert on["frame"] == 41 and on["log_time_s"] is None and on["preload_N"] is None
+    # a single frame before the end is not
+    theta2 = np.r_[np.zeros(43), [14.0], np.full(n - 44, np.nan)]
+    df2 = df.assign(theta_deg=theta2, status=np.where(np.isfinite(theta2), "tracked", "lost"))
+    assert detect_onset(df2) is None
+
+
+def test_onset_rejects_bad_options(slip):
+    syn = slip.synced()
+    with pytest.raises(InputError, match="threshold_deg"):
+        detect_onset(syn, threshold_deg=0)
+    with pytest.raises(InputError, match="hold_s"):
+        detect_onset(syn, hold_s=-1)
+    with pytest.raises(InputError, match="theta_deg"):
+        detect_onset(syn.drop(columns="theta_deg"))
+
+
+# ---------------------------------------------------------------- flip-out
+
+
+@pytest.mark.parametrize("name", ["slip", "slip_neg"])
+@pytest.mark.parametrize("signals", ["theta+force", "theta"])
+def test_flipout_frame_and_angle(name, signals, request):
+    sim = request.getfixturevalue(name)
+    syn = sim.synced()
+    if signals == "theta":
+        syn = syn.assign(preload_N=np.nan)
+    fo = detect_flipout(syn, markers=sim.theta_df)
+    if signals == "theta" and name == "slip_neg":
+        # no wild frame: the long loss to the end is enough, unless a visible jump is required
+        assert detect_flipout(syn, markers=sim.theta_df, params=FlipoutParams(require_motion=True)) is None
+        assert fo["note"] == "no visible jump before the loss"
+    assert fo is not None
+    assert fo["method"] == signals
+    assert abs(fo["frame"] - sim.truth["flip_frame"]) <= 1
+    assert abs(fo["theta_deg"] - sim.truth["flip_theta_deg"]) <= 1.0
+    assert abs(abs(fo["theta_deg"]) - abs(sim.truth["slip_theta_deg"])) <= 1.0
+    assert fo["first_lost_frame"] == sim.truth["flip_frame"] + 1 + (2 if name == "slip" else 0)
+    json.dumps(fo)
+
+
+def test_flipout_over_many_slip_phases():
+    """Frame exact to +-1 and angle within 1 deg whatever the phase of the frames against the slip."""
+    for k, vs in enumerate(np.linspace(2.0, 2.0 + 1.0 / 30.0, 5, endpoint=False)):
+        sim = simulate_experiment(SLIP_LEVELS, DURATIONS, seed=10 + k, video_start_s=float(vs), n_wild=1 + k % 3)
+        fo = detect_flipout(sim.synced(), markers=sim.theta_df)
+        assert abs(fo["frame"] - sim.truth["flip_frame"]) <= 1
+        assert abs(fo["theta_deg"] - sim.truth["flip_theta_deg"]) <= 1.0
+
+
+def test_flipout_by_force_alone_when_the_tracker_lost_the_object_early(slip):
+    k = slip.truth["flip_frame"]
+    df = with_gaps(slip.theta_df, lost=[(k - 60, len(slip.theta_df))])  # lost 2 s before, never found again
+    fo = detect_flipout(synced_of(slip, df))
+    assert fo["method"] == "force"
+    assert abs(fo["frame"] - k) <= 1
+    assert fo["theta_deg"] == pytest.approx(df["theta_deg"].iloc[k - 61])  # the last measured θ
+    # without the F/T log the early loss is all there is
+    fo = detect_flipout(synced_of(slip, df, ft=False))
+    assert fo["method"] == "theta" and fo["frame"] == k - 61
+
+
+def test_a_loss_while_the_force_stays_up_is_not_a_flipout(hold):
+    """The pattern hidden until the end of the video, the object still loaded: an occlusion."""
+    n = len(hold.theta_df)
+    df = with_gaps(hold.theta_df, lost=[(n - 45, n)])  # the last 1.5 s
+    assert detect_flipout(synced_of(hold, df), markers=df) is None
+    # from θ alone it looks like a flip-out (documented limit), unless a visible jump is required
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df)["method"] == "theta"
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df, params=FlipoutParams(require_motion=True)) is None
+    # a short loss at the end (0.3 s < min_lost_s) is nothing even from θ alone
+    df = with_gaps(hold.theta_df, lost=[(n - 9, n)])
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df) is None
+
+
+def test_no_flipout_when_the_object_settles_or_never_turns(hold, low):
+    for sim in (hold, low):
+        assert detect_flipout(sim.synced(), markers=sim.theta_df) is None
+        assert detect_flipout(sim.synced().assign(preload_N=np.nan)) is None
+
+
+def test_short_occlusions_are_not_a_flipout(hold, slip):
+    n = len(hold.theta_df)
+    df = with_gaps(
+        hold.theta_df,
+        interpolated=[(150, 154), (300, 306)],
+        lost=[(200, 212), (400, 405), (n - 2, n)],  # 0.4 s lost and tracked again; 2 lost frames at the end
+    )
+    assert detect_flipout(synced_of(hold, df), markers=df) is None
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df) is None
+    # the same occlusions before a real flip-out do not disturb it
+    k = slip.truth["flip_frame"]
+    df = with_gaps(slip.theta_df, interpolated=[(150, 154), (k - 30, k - 26)], lost=[(200, 212)])
+    fo = detect_flipout(synced_of(slip, df), markers=df)
+    assert abs(fo["frame"] - k) <= 1
+
+
+def test_a_long_occlusion_resuming_at_the_same_pose_is_not_a_flipout(hold):
+    df = with_gaps(hold.theta_df, lost=[(300, 345)])  # 1.5 s hidden, θ unchanged after
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df) is None
+
+
+def test_flipout_when_the_pattern_is_found_again_elsewhere(slip):
+    """After the loss the tracker re-finds the object lying on the table at another angle."""
+    k = slip.truth["flip_frame"]
+    df = slip.theta_df.copy()
+    n = len(df)
+    theta = df["theta_deg"].to_numpy().copy()
+    status = df["status"].astype(str).to_numpy().copy()
+    theta[k + 25 :] = 117.0
+    status[k + 25 :] = "tracked"
+    df["theta_deg"], df["status"] = theta, pd.Categorical(status, categories=STATUSES)
+    assert n - (k + 25) > 10
+    fo = detect_flipout(synced_of(slip, df, ft=False))
+    assert fo["method"] == "theta" and abs(fo["frame"] - k) <= 1
+
+
+def test_force_drop_far_from_the_theta_event_is_noted(slip):
+    syn = slip.synced()
+    f = syn["preload_N"].to_numpy().copy()
+    f[200:] = 0.01  # a drop 9 s too early, as with a wrong video_start
+    fo = detect_flipout(syn.assign(preload_N=f), markers=slip.theta_df)
+    assert fo["method"] == "theta" and "check the sync" in fo["note"]
+    assert abs(fo["frame"] - slip.truth["flip_frame"]) <= 1
+
+
+def test_flipout_does_not_modify_its_inputs(slip):
+    syn = slip.synced()
+    a, b = syn.copy(deep=True), slip.theta_df.copy(deep=True)
+    detect_flipout(syn, markers=slip.theta_df)
+    detect_onset(syn)
+    rest_angles(syn, find_plateaus(slip.pressure_log))
+    pd.testing.assert_frame_equal(syn, a)
+    pd.testing.assert_frame_equal(slip.theta_df, b)
+
+
+def test_flipout_params_are_checked():
+    with pytest.raises(InputError, match="jump_deg"):
+        FlipoutParams(jump_deg=0)
+    with pytest.raises(InputError, match="drop_fraction"):
+        FlipoutParams(drop_fraction=1.5)
+    with pytest.raises(InputError, match="min_lost_frames"):
+        FlipoutParams(min_lost_frames=0)
+
+
+# ---------------------------------------------------------------- plateaus and rest angles
+
+
+def test_find_plateaus_on_the_staircase(slip):
+    pl = find_plateaus(slip.pressure_log)
+    truth = [{"start_s": 0.0, "end_s": 2.0, "pressure_bar": 0.0}] + slip.truth["plateaus"]
+    last = slip.pressure_log["log_time_s"].iloc[-1]
+    assert len(pl) == len(truth)
+    for row, tr in zip(pl.itertuples(), truth):
+        end = tr["end_s"] if tr is not truth[-1] else last  # the last level holds to the end of the log
+        assert row.pressure_bar == pytest.approx(tr["pressure_bar"], abs=0.003)
+        assert row.start_s == pytest.approx(tr["start_s"], abs=0.05)
+        assert row.end_s == pytest.approx(end, abs=0.05)
+    assert list(pl.columns) == ["start_s", "end_s", "pressure_bar", "duration_s", "n_samples"]
+
+
+def test_find_plateaus_step_held_log_and_spikes():
+    t = np.arange(0.0, 12.0, 0.1)
+    p = np.select([t < 3, t < 3.3, t < 7, t < 7.1], [0.5, 0.5 + (t - 3) / 0.3 * 0.2, 0.7, 0.8], 0.9)
+    p[50] = 3.0  # a one-sample spike inside the 0.7 bar plateau
+    pl = find_plateaus(pd.DataFrame({"log_time_s": t[::-1], "pressure_bar": p[::-1]}))  # any order
+    assert pl["pressure_bar"].round(3).tolist() == [0.5, 0.7, 0.9]
+    assert pl["start_s"].iloc[1] == pytest.approx(3.3, abs=0.11)
+    assert pl["end_s"].iloc[1] == pytest.approx(6.9, abs=0.11)
+    assert len(find_plateaus(pd.DataFrame({"log_time_s": t, "pressure_bar": p}), min_duration_s=5.0)) == 0
+    with pytest.raises(InputError, match="pressure_bar"):
+        find_plateaus(pd.DataFrame({"log_time_s": t}))
+
+
+def _truth_rest(sim: Sim, level: float) -> float:
+    for p in sim.truth["plateaus"]:
+        if abs(p["pressure_bar"] - level) < 0.02:
+            return p["rest_deg"]
+    assert abs(level) < 0.02  # the 0 bar plateau before the first step
+    return 0.0
+
+
+@pytest.mark.parametrize("name", ["slip", "slip_neg", "hold"])
+def test_rest_angles_match_the_model(name, request):
+    sim = request.getfixturevalue(name)
+    syn = sim.synced()
+    fo = detect_flipout(syn, markers=sim.theta_df)
+    ra = rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo)
+    levels = [r["pressure_bar"] for r in ra]
+    # every plateau that is inside the video and ends before the flip-out, none after
+    expect = [
+        p["pressure_bar"] for p in sim.truth["plateaus"]
+        if p["end_s"] - 0.5 * (p["end_s"] - p["start_s"]) >= sim.truth["video_start_s"]
+        and (fo is None or p["end_s"] < sim.truth["slip_time_s"])
+        and p["end_s"] <= syn["log_time_s"].iloc[-1]
+    ]
+    assert levels == pytest.approx(expect, abs=0.01)
+    assert any(r["theta_deg"] != 0 and abs(r["theta_deg"]) > 10 for r in ra)
+    for r in ra:
+        assert abs(abs(r["theta_deg"]) - _truth_rest(sim, r["pressure_bar"])) < 0.3
+        assert r["preload_N"] == pytest.approx(N_PER_BAR * r["pressure_bar"], abs=0.05)
+        assert r["theta_spread_deg"] < 0.2 and abs(r["theta_drift_deg"]) < 0.1
+        assert r["start_time_s"] == pytest.approx(r["start_s"] - sim.truth["video_start_s"])
+        assert r["n_frames"] >= 0.5 * 30 * 0.5 * (r["end_s"] - r["start_s"]) * 0.9
+    json.dumps(ra)
+
+
+def test_rest_angles_exclusions(slip):
+    syn = slip.synced()
+    pl = find_plateaus(slip.pressure_log)
+    fo = detect_flipout(syn)
+    n_all = len(rest_angles(syn, pl))
+    n_before = len(rest_angles(syn, pl, flipout=fo))
+    assert n_before == n_all  # the flip-out plateau's settle window is after the video anyway ...
+    # ... but with the flip-out moved 5 s earlier, the plateaus ending after it go
+    early = dict(fo, time_s=fo["time_s"] - 5.0)
+    kept = rest_angles(syn, pl, flipout=early)
+    assert kept and all(r["end_s"] <= early["time_s"] + slip.truth["video_start_s"] for r in kept)
+    assert len(kept) < n_before
+    # a plateau whose settle window is mostly lost is left out
+    r0 = rest_angles(syn, pl)[-1]
+    w = (syn["log_time_s"] >= r0["window_start_s"]) & (syn["log_time_s"] <= r0["end_s"])
+    idx = np.flatnonzero(w.to_numpy())
+    df = with_gaps(slip.theta_df, lost=[(idx[0], idx[0] + int(0.7 * idx.size))])
+    left = rest_angles(synced_of(slip, df), pl)
+    assert r0["plateau"] not in [r["plateau"] for r in left]
+    # no sync: an error, not a silent result
+    with pytest.raises(InputError, match="log_time_s"):
+        rest_angles(syn.assign(log_time_s=np.nan), pl)
+
+
+# ---------------------------------------------------------------- accuracy study (python tests/test_events.py)
+
+
+def accuracy_study(n: int = 100, seed: int = 0) -> dict:
+    """Errors of the detectors on ``n`` random simulated slip experiments (quoted in docs/events.md).
+
+    Random ``video_start`` in [0.5, 6] s (random frame phase), plateau
+    durations uniform in [2.5, 4] s, random noise seed and turn direction,
+    0..3 wild frames before the loss.  Flip-out with and without the F/T
+    log; rest angles against ``rest_angle_deg`` at each plateau's preload.
+    """
+    rng = np.random.default_rng(seed)
+    on_err, fo_err, fo_ang, fo_theta_err, fo_theta_ang, rest_err, methods = [], [], [], [], [], [], {}
+    for _ in range(n):
+        durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(SLIP_LEVELS)))
+        sim = simulate_experiment(
+            SLIP_LEVELS, durs, seed=int(rng.integers(1 << 30)), video_start_s=float(rng.uniform(0.5, 6.0)),
+            sign=float(rng.choice([-1.0, 1.0])), n_wild=int(rng.integers(0, 4)),
+        )
+        syn = sim.synced()
+        t = sim.truth
+        on = detect_onset(syn)
+        on_err.append(on["frame"] - t["onset_frame"])
+        fo = detect_flipout(syn, markers=sim.theta_df)
+        methods[fo["method"]] = methods.get(fo["method"], 0) + 1
+        fo_err.append(fo["frame"] - t["flip_frame"])
+        fo_ang.append(abs(fo["theta_deg"]) - abs(t["slip_theta_deg"]))
+        fo2 = detect_flipout(syn.assign(preload_N=np.nan), markers=sim.theta_df)
+        fo_theta_err.append(fo2["frame"] - t["flip_frame"])
+        fo_theta_ang.append(abs(fo2["theta_deg"]) - abs(t["slip_theta_deg"]))
+        for r in rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo):
+            rest_err.append(abs(r["theta_deg"]) - _truth_rest(sim, r["pressure_bar"]))
+
+    def summary(x):
+        x = np.asarray(x, dtype=float)
+        return {"mean": float(x.mean()), "max_abs": float(np.abs(x).max()), "p95_abs": float(np.percentile(np.abs(x), 95))}
+
+    return {
+        "n": n,
+        "onset_frame_error": {**summary(on_err), "exact": float(np.mean(np.asarray(on_err) == 0))},
+        "flipout_frame_error (theta+force)": {**summary(fo_err), "exact": float(np.mean(np.asarray(fo_err) == 0))},
+        "flipout |theta| - model slip angle, deg": summary(fo_ang),
+        "flipout_frame_error (theta only)": {**summary(fo_theta_err), "exact": float(np.mean(np.asarray(fo_theta_err) == 0))},
+        "flipout |theta| - slip angle (theta only), deg": summary(fo_theta_ang),
+        "rest |theta| - model rest angle, deg": {**summary(rest_err), "n_plateaus": len(rest_err)},
+        "methods": methods,
+    }
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    for k, v in accuracy_study(int(sys.argv[1]) if len(sys.argv) > 1 else 100).items():
+        print(f"{k}: {v}")
