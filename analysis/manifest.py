@@ -183,6 +183,7 @@ class SyncCfg:
     """
 
     video_start: float | str | None = None
+    search_s: tuple[float, float] | None = None
 
     @property
     def mode(self) -> str | None:
@@ -283,7 +284,7 @@ _TABLE_KEYS = {
     "object": ("radius_mm",),
     "pressure": ("path", "time", "value") + _FORMAT_KEYS,
     "force": ("path", "time", "normal", "channels") + _FORMAT_KEYS,
-    "sync": ("video_start",),
+    "sync": ("video_start", "search_s"),
     "model": ("k_n", "k_t", "mu", "finger_table", "offset_mm", "axis"),
     "onset": ("threshold_deg",),
 }
@@ -503,6 +504,24 @@ def _force(t: _Table) -> ForceCfg:
 
 def _sync(t: _Table) -> SyncCfg:
     t.check_keys(_TABLE_KEYS["sync"])
+    search = None
+    if "search_s" in t.data:
+        w = t.data["search_s"]
+        ok = (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w)
+              and w[0] <= w[1])
+        if not ok:
+            raise t.fail("search_s", w, "expected [low, high] in s on the log clock, low <= high")
+        search = (float(w[0]), float(w[1]))
+        if t.data.get("video_start") != "auto":
+            raise t.fail("search_s", w, 'expected only with video_start = "auto"')
+    return _replace_search(_sync_start(t), search)
+
+
+def _replace_search(cfg: SyncCfg, search) -> SyncCfg:
+    return SyncCfg(video_start=cfg.video_start, search_s=search)
+
+
+def _sync_start(t: _Table) -> SyncCfg:
     if "video_start" not in t.data:
         return SyncCfg()
     v = t.data["video_start"]

@@ -32,7 +32,7 @@ from analysis import events as ev
 from analysis import model as mdl
 from analysis.manifest import Experiment, load_experiment
 from analysis.outputs import write_theta_csv
-from analysis.sync import SyncEstimate, build_synced, estimate_offset
+from analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from calibration.errors import InputError
 from calibration.fileio import atomic_open
 from tracker.colour import PRESETS, parse_colour
@@ -120,7 +120,8 @@ def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[fl
                     f"but the {key} log's times start at {float(df['log_time_s'].iloc[0]):.3f} s; set time_format = \"iso\" or give video_start"
                 )
         return start, None
-    est = estimate_offset(theta, pressure_log=pressure, ft_log=ft)
+    params = SyncParams() if exp.sync.search_s is None else SyncParams(search_s=exp.sync.search_s)
+    est = estimate_offset(theta, pressure_log=pressure, ft_log=ft, markers=theta, params=params)
     return est.video_start_s, est
 
 

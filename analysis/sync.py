@@ -453,7 +453,7 @@ def _correlation_estimate(fr, loss: _ThetaLoss | None, pressure_log: pd.DataFram
     if r2 >= prm.max_peak_ratio * r1:
         raise InputError(
             f"auto sync: cannot estimate video_start: two comparable correlation peaks, at {value:.3f} s "
-            f"({r1:.2f}) and {s2:.3f} s ({r2:.2f}), the staircase may be too regular (narrow SyncParams.search_s); {_HINT}"
+            f"({r1:.2f}) and {s2:.3f} s ({r2:.2f}), the staircase may be too regular (narrow [sync] search_s); {_HINT}"
         )
     dt_frame = fr.dt
     u = math.hypot(h / math.sqrt(12.0), _CORR_U_FRAMES * dt_frame)

@@ -119,3 +119,42 @@ def test_bad_manifest_one_line_and_nothing_written(tmp_path, capsys, edit, messa
     assert code == 2 and message in err and err.count("\n") == 1
     assert not (d / "results").exists()
     assert {p.name: p.stat().st_mtime_ns for p in d.iterdir()} == before  # inputs untouched
+
+
+def test_metadata_sync_from_creation_time_and_iso_logs(tmp_path):
+    import datetime as dt
+
+    epoch = dt.datetime(2026, 3, 4, 10, 15, 0, 630000, tzinfo=dt.timezone.utc)  # + 1.37 s = a whole second
+    spec = replace(BASE, pressures_bar=(0.40, 0.52, 0.56), plateau_s=2.0, log_epoch=epoch)
+    truth = simulate_experiment(tmp_path, spec)
+    res = process_experiment(tmp_path, recording=False)
+    assert res.video_start_s == pytest.approx(epoch.timestamp() + BASE.video_start_s, abs=1e-3)
+    on = res.events["onset"]
+    assert abs(on["frame"] - truth.onset_frame) <= 1
+    assert on["pressure_bar"] == pytest.approx(0.52, abs=0.01)
+
+
+def test_auto_sync_from_force_drop(slip_experiment, tmp_path):
+    d, truth, _ = slip_experiment
+    exp = tmp_path / "auto"
+    exp.mkdir()
+    for f in ("video.mp4", "pressure.csv", "ft.csv"):
+        (exp / f).write_bytes((d / f).read_bytes())
+    text = (d / "experiment.toml").read_text().replace(f"video_start = {BASE.video_start_s}", 'video_start = "auto"')
+    (exp / "experiment.toml").write_text(text)
+    res = process_experiment(exp, recording=False)
+    assert res.sync is not None and res.sync.method.startswith("force")
+    assert res.video_start_s == pytest.approx(BASE.video_start_s, abs=1 / 30)
+    assert abs(res.events["flipout"]["frame"] - truth.flipout_frame) <= 1
+
+
+def test_auto_sync_refuses_when_undecidable(tmp_path, capsys):
+    spec = replace(BASE, pressures_bar=(0.30, 0.36, 0.42), plateau_s=2.0)  # nothing turns, nothing drops
+    simulate_experiment(tmp_path, spec)
+    m = tmp_path / "experiment.toml"
+    m.write_text(m.read_text().replace(f"video_start = {BASE.video_start_s}", 'video_start = "auto"'))
+    code = main(["process", str(tmp_path), "--no-recording"])
+    err = capsys.readouterr().err
+    assert code == 2 and "auto sync: cannot estimate video_start" in err and "[sync] video_start" in err
+    assert err.count("\n") == 1
+    assert not (tmp_path / "results").exists()

@@ -26,6 +26,7 @@ positive, degrees).  The generator itself is described in
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
 import functools
 import math
 import os
@@ -658,7 +659,7 @@ def _quiet_svt() -> Iterator[None]:
 
 def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: float = 30.0,
                 times_s=None, codec: str = "h264", crf: int = 24,
-                preset: str | int = "veryfast") -> None:
+                preset: str | int = "veryfast", creation_time=None) -> None:
     """Encode BGR frames to an MP4 file (H.264 or AV1, yuv420p), streaming.
 
     Frames are consumed one at a time (memory stays flat).  The file appears
@@ -686,6 +687,9 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: f
     preset : str or int
         x264 preset name.  For AV1 an SVT-AV1 preset 0..13, or an x264 name
         mapped onto one (``"veryfast"`` -> 10).
+    creation_time : datetime, optional
+        Written as the container's ``creation_time`` tag (UTC, ISO 8601), as
+        cameras do; naive datetimes are taken as UTC.
 
     Raises
     ------
@@ -738,6 +742,10 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: f
         # faststart: the index (moov) goes first, as in most phone files, so a
         # file cut short still opens and decodes up to the cut
         with av.open(str(tmp), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
+            if creation_time is not None:
+                ct = creation_time if creation_time.tzinfo else creation_time.replace(tzinfo=_dt.timezone.utc)
+                container.metadata["creation_time"] = ct.astimezone(_dt.timezone.utc).strftime(
+                    "%Y-%m-%dT%H:%M:%S.%fZ")
             stream = container.add_stream(_CODECS[codec], rate=rate)
             stream.width, stream.height, stream.pix_fmt = wid, hgt, "yuv420p"
             stream.options = {"crf": str(crf), "preset": preset_opt}
@@ -918,7 +926,8 @@ def render_frames(theta_deg, *, spec: SceneSpec = SceneSpec(), times_s=None, fps
 def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneSpec(),
                  times_s=None, fps: float = 30.0, centre_xy=None, occlusions=(), crf: int = 24,
                  codec: str = "h264", seed=0, finger_gap_px: float = 0.0,
-                 preset: str | int = "veryfast", release_frame: int | None = None) -> pd.DataFrame:
+                 preset: str | int = "veryfast", release_frame: int | None = None,
+                 creation_time=None) -> pd.DataFrame:
     """Render a scene to an MP4 file and return its ground truth.
 
     Parameters
@@ -941,7 +950,7 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
     occlusions : sequence of (int, int, int)
         ``(marker_index, first_frame, last_frame)``, frames inclusive: the dot
         is hidden by a finger tip (see :func:`render_frame`).
-    crf, codec, preset
+    crf, codec, preset, creation_time
         See :func:`write_video`.
     seed : int or numpy.random.Generator
         Seed of the sensor noise.
@@ -982,7 +991,7 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
     truth = scene.truth()
     rel_times = None if times_s is None else scene.times - scene.times[0]
     write_video(path, scene.frames(), fps=scene.fps, times_s=rel_times, codec=codec, crf=crf,
-                preset=preset)
+                preset=preset, creation_time=creation_time)
     return truth
 
 
