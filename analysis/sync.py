@@ -206,15 +206,19 @@ def _crossing(t: np.ndarray, f: np.ndarray, i0: int, level: float) -> float:
     return float(t[j - 1] + (f[j - 1] - level) / (f[j - 1] - f[j]) * (t[j] - t[j - 1]))
 
 
+def _finite_series(log: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(log_time_s, col)`` as float arrays, non-finite rows dropped, sorted by time (stable)."""
+    t = pd.to_numeric(log["log_time_s"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    y = pd.to_numeric(log[col], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    ok = np.isfinite(t) & np.isfinite(y)
+    order = np.argsort(t[ok], kind="stable")
+    return t[ok][order], y[ok][order]
+
+
 def _log_force_drops(ft_log: pd.DataFrame, prm: FlipoutParams) -> list[_LogDrop]:
     """Sharp, lasting drops of ``preload_N`` in a raw F/T log."""
     _require(ft_log, ("log_time_s", "preload_N"), "F/T log")
-    t = pd.to_numeric(ft_log["log_time_s"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    f = pd.to_numeric(ft_log["preload_N"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    ok = np.isfinite(t) & np.isfinite(f)
-    t, f = t[ok], f[ok]
-    order = np.argsort(t, kind="stable")
-    t, f = t[order], f[order]
+    t, f = _finite_series(ft_log, "preload_N")
     if t.size < 10:
         return []
     keep = np.concatenate([[True], np.diff(t) > 0])
@@ -307,12 +311,7 @@ def _video_rate(fr, t_cut: float | None, h: float, sigma_s: float) -> tuple[np.n
 
 def _pressure_rate(pressure_log: pd.DataFrame, h: float, sigma_s: float) -> tuple[float, np.ndarray]:
     _require(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
-    t = pd.to_numeric(pressure_log["log_time_s"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    p = pd.to_numeric(pressure_log["pressure_bar"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    ok = np.isfinite(t) & np.isfinite(p)
-    t, p = t[ok], p[ok]
-    order = np.argsort(t, kind="stable")
-    t, p = t[order], p[order]
+    t, p = _finite_series(pressure_log, "pressure_bar")
     if t.size < 2 or t[-1] <= t[0]:
         raise InputError(f"auto sync: cannot estimate video_start: the pressure log has fewer than 2 samples; {_HINT}")
     n = int(math.floor((t[-1] - t[0]) / h)) + 1
