@@ -194,3 +194,20 @@ def test_real_pivot_disc_dark_dots():
     # the spin decays smoothly once the hand lets go: no frame-to-frame jumps
     w = np.diff(df["theta_deg"].to_numpy())
     assert np.max(np.abs(np.diff(w))) < 2.0
+
+
+def test_point_map_measures_theta_in_the_mapped_plane(scene_dir):
+    """An anisotropic map (the image squashed 2:1 in y) bends image angles; θ follows the plane."""
+    path = scene_dir / "pm.mp4"
+    theta = ramp(40, 60.0)
+    A.render_video(path, theta, spec=SMALL, fps=30.0, seed=12)
+    df_img, _ = track_video(path)
+    squash = np.array([1.0, 0.5])
+    df_pl, _ = track_video(path, TrackParams(point_map=lambda xy: xy * squash))
+    # in the squashed plane the stick (pointing up at θ=0) turns by atan(tan(θ+90°)...) ≠ θ
+    phi0 = np.radians(90.0)
+    ang = np.radians(theta) + phi0
+    expected = np.degrees(np.unwrap(np.arctan2(0.5 * np.sin(ang), np.cos(ang)))) - 90.0
+    assert np.max(np.abs(df_img["theta_deg"] - theta)) < 0.3
+    assert np.max(np.abs(df_pl["theta_deg"] - expected)) < 0.5
+    assert np.max(np.abs(expected - theta)) > 10  # the map really changed the angles

@@ -76,6 +76,13 @@ class TrackParams:
         Once lost for longer than ``max_gap_frames``, the whole frame (or
         roi) is searched only every this many frames (bounded cost after
         the object has flown out of view).
+    point_map : callable or None
+        Maps measured dot positions, image px ``(N, 2)``, to the object's
+        plane (e.g. ``calibration.plane.PlaneMap.apply``: lens undistortion
+        then a homography).  θ is then the rotation of the pattern *in that
+        plane* (same handedness as the image, so CCW on screen stays
+        positive); detection, gating and the residual stay in image px.
+        None: θ in the image.
     confirm_frames : int
         A pattern found on a first frame is accepted only once it has been
         tracked on this many consecutive frames (including the first) with a
@@ -97,6 +104,7 @@ class TrackParams:
     max_gap_frames: int = 6
     reacquire_every: int = 5
     confirm_frames: int = 10
+    point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         if self.n_dots is not None and self.n_dots < 2:
@@ -196,6 +204,7 @@ class PatternTracker:
         self._ref_c: np.ndarray | None = None  # centred reference
         self.radius = 0.0
         self._theta = 0.0  # unwrapped, rad
+        self._theta_img_last = 0.0  # image θ of the last tracked frame, rad
         self._c = np.zeros(2)  # pattern centroid translation, px
         self._omega = 0.0
         self._vel = np.zeros(2)
@@ -246,6 +255,13 @@ class PatternTracker:
             max(0.5 * r, 1.0), 2.0 * r + 1.0, self.params.max_elongation + 0.8, max(self.params.min_fill - 0.15, 0.3)
         )
         self._theta, self._c = 0.0, xy.mean(0)
+        self._ref_plane = self._to_plane(xy)
+        self._theta_plane = self._theta_img_last = 0.0
+
+    def _to_plane(self, xy: np.ndarray) -> np.ndarray:
+        if self.params.point_map is None:
+            return xy
+        return np.asarray(self.params.point_map(np.asarray(xy, np.float64)), np.float64).reshape(-1, 2)
 
     # ------------------------------------------------------------------ update
     def update(self, frame: Frame) -> str:
@@ -301,7 +317,17 @@ class PatternTracker:
         else:
             self._omega, self._vel = 0.0, np.zeros(2)
         self._theta, self._c, self._t_last, self._lost_run = theta, c_new, time_s, 0
-        self._record(index, time_s, "tracked", np.degrees(theta), int(seen.sum()), res, xy)
+        if self.params.point_map is not None:
+            # θ in the object's plane, unwrapped against its own last value
+            # plus the image's angular change (the two differ by a few degrees at most)
+            th_plane, _, _ = rigid_fit(self._ref_plane[seen], self._to_plane(xy[seen]))
+            guess = self._theta_plane + (theta - self._theta_img_last)
+            self._theta_plane = guess + _wrap(th_plane - guess)
+            out = self._theta_plane
+        else:
+            out = theta
+        self._theta_img_last = theta
+        self._record(index, time_s, "tracked", np.degrees(out), int(seen.sum()), res, xy)
         return "tracked"
 
     def _reject_tentative(self) -> None:
