@@ -200,22 +200,21 @@ class ModelCfg:
     Attributes
     ----------
     k_n : float or None
-        Normal stiffness of a finger, N/mm (> 0).  Required unless
-        ``finger_table`` is given.
+        Normal stiffness of a finger, N/mm (> 0).  Given with ``k_t``, or
+        neither when ``finger_table`` is given.
     k_t : float or None
-        Tangential stiffness of a finger, N/mm (> 0).  Required unless
-        ``finger_table`` is given.
+        Tangential stiffness of a finger, N/mm (> 0).
     mu : float
         Friction coefficient (>= 0).
     finger_table : Path or None
-        Reserved for calibration: a finger calibration table (resolved path).
-        Stored only; its interpolation is not implemented yet.
+        A finger calibration table (``rotrack calibrate stiffness``,
+        docs/finger-table.md): preload, k_n and k_t are then interpolated
+        over the pressure instead of constants.
     offset_mm : float or None
-        Reserved: position of the contact along the finger for the table, mm.
-        Needs ``finger_table``.
+        The grasp offset to read the table at, mm (required with the table).
     axis : {"x", "z"} or None
-        Reserved: which table axis ``offset_mm`` is along.  Needs
-        ``finger_table``.
+        The object's rotation axis (required with the table): about x,
+        k_n = k_y and k_t = k_z; about z, k_n = k_y and k_t = k_x.
     """
 
     k_n: float | None
@@ -557,6 +556,10 @@ def _model(t: _Table) -> ModelCfg:
     for k in ("offset_mm", "axis"):
         if k in t.data and table is None:
             raise InputError(f"{t.mf}: [model] {k} needs [model] finger_table (the finger calibration table)")
+        if k not in t.data and table is not None:
+            raise InputError(f"{t.mf}: missing required key '{k}' in [model] (needed with finger_table)")
+    if table is not None and ("k_n" in t.data or "k_t" in t.data):
+        raise InputError(f"{t.mf}: [model] give either k_n and k_t or finger_table, not both")
     return ModelCfg(k_n=k_n, k_t=k_t, mu=mu, finger_table=table, offset_mm=offset, axis=axis)
 
 

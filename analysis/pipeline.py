@@ -34,6 +34,7 @@ from analysis.manifest import Experiment, load_experiment
 from analysis.outputs import write_theta_csv
 from analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from calibration.errors import InputError
+from calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
 from calibration.fileio import atomic_open
 from tracker.colour import PRESETS, parse_colour
 from tracker.track import TrackParams, TrackSummary, track_video
@@ -146,67 +147,136 @@ def preload_at_theta0(p: mdl.FingerParams, normal_N, theta_deg):
     return f + p.k_n_N_per_mm * p.radius_mm * (1.0 - np.cos(th))
 
 
-def model_section(exp: Experiment, synced: pd.DataFrame, events: dict) -> tuple[dict | None, dict | None, pd.DataFrame | None]:
+class _Fingers:
+    """Finger parameters and preload for the model, from constants or a finger table.
+
+    ``at(event)`` gives ``(FingerParams, f_p)`` for an event or plateau dict
+    (with ``pressure_bar``, ``preload_N``, ``theta_deg``), or None when the
+    model cannot be evaluated there.  Constants: f_p is recovered from the
+    measured normal force (:func:`preload_at_theta0`).  Table: k_n, k_t and
+    f_p are the table's values at the event's pressure.
+    """
+
+    def __init__(self, exp: Experiment) -> None:
+        cfg = exp.model
+        self.mu, self.r = cfg.mu, exp.object.radius_mm
+        self.curve = None
+        self.const = None
+        if cfg.finger_table is not None:
+            self.curve = FingerCurve.from_table(read_finger_table(cfg.finger_table), offset_mm=cfg.offset_mm,
+                                                axis=cfg.axis)
+        else:
+            self.const = mdl.FingerParams(cfg.k_n, cfg.k_t, cfg.mu, self.r)
+
+    def params(self, pressure_bar) -> mdl.FingerParams | None:
+        if self.const is not None:
+            return self.const
+        P = _finite(pressure_bar)
+        if P is None or not self.curve.pressure_min_bar <= P <= self.curve.pressure_max_bar:
+            return None
+        pt = finger_params_at(self.curve, P, mu=self.mu, radius_mm=self.r)
+        return mdl.FingerParams(**pt.params_kwargs())
+
+    def at(self, ev: dict | None) -> tuple[mdl.FingerParams, float] | None:
+        if ev is None:
+            return None
+        p = self.params(ev.get("pressure_bar"))
+        if p is None:
+            return None
+        if self.curve is not None:
+            f = _finite(self.curve.preload_N(float(ev["pressure_bar"])))
+        elif _finite(ev.get("preload_N")) is None or _finite(ev.get("theta_deg")) is None:
+            f = None
+        else:
+            f = float(preload_at_theta0(p, ev["preload_N"], ev["theta_deg"]))
+        return None if f is None else (p, f)
+
+    def table_preload(self, pressure_bar: np.ndarray) -> np.ndarray:
+        return np.asarray(self.curve.preload_N(np.asarray(pressure_bar, float)), float)
+
+
+def model_section(
+    exp: Experiment, synced: pd.DataFrame, events: dict, fingers: "_Fingers | None" = None
+) -> tuple[dict | None, dict | None, pd.DataFrame | None]:
     """The ``model`` and ``comparison`` parts of events.json and the predicted θ_r(t).
 
     Measured angles are compared by magnitude: the model predicts |θ| (the
-    object may turn either way).  The model's inputs are preloads at θ = 0,
-    recovered from the measured normal force by :func:`preload_at_theta0`.
-    Returns (None, None, None) without ``[model]`` constants.
+    object may turn either way).  The model's inputs are preloads at θ = 0:
+    with constant ``k_n``, ``k_t`` recovered from the measured normal force
+    (:func:`preload_at_theta0`); with a finger table, the table's preload
+    at the pressure.  Returns (None, None, None) without ``[model]``.
     """
-    cfg = exp.model
-    if cfg is None or cfg.k_n is None or cfg.k_t is None:
+    if exp.model is None:
         return None, None, None
-    p = mdl.FingerParams(cfg.k_n, cfg.k_t, cfg.mu, exp.object.radius_mm)
-
-    def fp(ev: dict | None) -> float | None:
-        if ev is None or _finite(ev.get("preload_N")) is None or _finite(ev.get("theta_deg")) is None:
-            return None
-        return float(preload_at_theta0(p, ev["preload_N"], ev["theta_deg"]))
-
-    model = mdl.predictions(p)
+    fingers = fingers or _Fingers(exp)
+    r = exp.object.radius_mm
+    if fingers.const is not None:
+        model = mdl.predictions(fingers.const)
+        model["source"] = "constants"
+    else:
+        c = fingers.curve
+        model = {"source": "finger_table", "finger_table": str(exp.model.finger_table), "offset_mm": exp.model.offset_mm,
+                 "axis": exp.model.axis, "mu": exp.model.mu, "radius_mm": r,
+                 "pressure_range_bar": [c.pressure_min_bar, c.pressure_max_bar],
+                 "predicted_onset_pressure_bar": predicted_onset_pressure(c, radius_mm=r)}
     plateaus = []
-    for r in events["rest_angles"]:
-        f = fp(r)
-        plateaus.append({"pressure_bar": r.get("pressure_bar"), **({} if f is None else mdl.predictions(p, f))})
+    for row in events["rest_angles"]:
+        pf = fingers.at(row)
+        plateaus.append({"pressure_bar": row.get("pressure_bar"), **({} if pf is None else mdl.predictions(*pf))})
     model["plateaus"] = plateaus
+
     comparison: dict = {}
     on = events.get("onset")
+    pf_on = fingers.at(on)
+    if fingers.const is not None:
+        pred_on = model["instability_preload_N"]
+    else:
+        p_on = model["predicted_onset_pressure_bar"]
+        pred_on = None if p_on is None else _finite(fingers.curve.k_t(p_on) * r)
+        comparison["onset_pressure"] = {
+            "unit": "bar",
+            "predicted": p_on,
+            "measured": None if on is None else _finite(on.get("pressure_bar")),
+            "what": "pressure where the table's preload(P) first reaches k_t(P) r vs the pressure on the onset frame",
+        }
     comparison["onset_preload"] = {
         "unit": "N",
-        "predicted": model["instability_preload_N"],
-        "measured": fp(on),
+        "predicted": pred_on,
+        "measured": None if pf_on is None else pf_on[1],
         "what": "instability preload f_p^i = k_t r vs the preload (at theta = 0) on the onset frame",
     }
     fo = events.get("flipout")
-    f_fo = fp(fo)
+    pf_fo = fingers.at(fo)
     comparison["flipout_angle"] = {
         "unit": "deg",
-        "predicted": None if f_fo is None else _finite(mdl.slip_angle_deg(p, f_fo)),
+        "predicted": None if pf_fo is None else _finite(mdl.slip_angle_deg(*pf_fo)),
         "measured": None if fo is None else abs(fo["theta_deg"]),
         "what": "slip angle theta_f at the flip-out preload vs |theta| on the last held frame",
     }
     rows = []
-    for r in events["rest_angles"]:
-        f = fp(r)
-        pred = None if f is None else _finite(mdl.rest_angle_deg(p, f))
-        meas = abs(r["theta_deg"])
+    for row in events["rest_angles"]:
+        pf = fingers.at(row)
+        pred = None if pf is None else _finite(mdl.rest_angle_deg(*pf))
+        meas = abs(row["theta_deg"])
         rows.append(
             {
-                "pressure_bar": r.get("pressure_bar"),
-                "preload_N": f,
+                "pressure_bar": row.get("pressure_bar"),
+                "preload_N": None if pf is None else pf[1],
                 "predicted_deg": pred,
                 "measured_deg": meas,
                 "error_deg": None if pred is None else meas - pred,
             }
         )
     comparison["rest_angles"] = rows
+
+    # the model's rest angle over the video, frame by frame
+    tr = np.full(len(synced), np.nan)
+    for k, row in enumerate(synced[["pressure_bar", "preload_N", "theta_deg"]].to_dict("records")):
+        pf = fingers.at(row)
+        if pf is not None:
+            tr[k] = mdl.rest_angle_deg(*pf)
     theta_r = None
-    if synced["preload_N"].notna().any():
-        f = preload_at_theta0(p, synced["preload_N"], synced["theta_deg"])
-        ok = np.isfinite(f)
-        tr = np.full(len(f), np.nan)
-        tr[ok] = mdl.rest_angle_deg(p, np.abs(f[ok]))
+    if np.isfinite(tr).any():
         theta_r = pd.DataFrame({"time_s": synced["time_s"].to_numpy(float), "theta_r_deg": tr})
     return model, comparison, theta_r
 
@@ -293,13 +363,17 @@ def process_experiment(
     )
     if video_start is None:
         synced["log_time_s"] = np.nan
+    fingers = None if exp.model is None else _Fingers(exp)
+    if ft is None and fingers is not None and fingers.curve is not None:
+        # no F/T log: the preload comes from the finger calibration table
+        synced["preload_N"] = fingers.table_preload(synced["pressure_bar"].to_numpy(float))
     onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
     flip = ev.detect_flipout(synced, markers=theta)
     rest = []
     if pressure is not None:
         rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
     events = {"onset": onset, "flipout": flip, "rest_angles": rest, "model": None, "comparison": None}
-    model, comparison, theta_r = model_section(exp, synced, events)
+    model, comparison, theta_r = model_section(exp, synced, events, fingers)
     events["model"], events["comparison"] = model, comparison
 
     out.mkdir(parents=True, exist_ok=True)

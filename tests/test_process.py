@@ -158,3 +158,33 @@ def test_auto_sync_refuses_when_undecidable(tmp_path, capsys):
     assert code == 2 and "auto sync: cannot estimate video_start" in err and "[sync] video_start" in err
     assert err.count("\n") == 1
     assert not (tmp_path / "results").exists()
+
+
+def test_finger_table_replaces_constants_and_predicts_onset_pressure(slip_experiment, tmp_path):
+    """A finger table saying what the generator used (f_p = 10 N/bar · P, k_y = 0.5, k_z = 0.16 N/mm)."""
+    d, truth, res_const = slip_experiment
+    exp = tmp_path / "table"
+    exp.mkdir()
+    for f in ("video.mp4", "pressure.csv"):
+        (exp / f).write_bytes((d / f).read_bytes())
+    rows = ["offset_mm,pressure_bar,preload_N,k_x_N_per_mm,k_y_N_per_mm,k_z_N_per_mm"]
+    for off in (20.0, 40.0):
+        for P in (0.2, 0.4, 0.6, 0.8):
+            rows.append(f"{off},{P},{10 * P},0.3,0.5,0.16")
+    (exp / "fingers.csv").write_text("\n".join(rows) + "\n")
+    text = (d / "experiment.toml").read_text()
+    text = text[: text.index("[force]")] + text[text.index("[sync]"):]  # no F/T log
+    text = text.replace("k_n = 0.5\nk_t = 0.16\n", 'finger_table = "fingers.csv"\noffset_mm = 30.0\naxis = "x"\n')
+    (exp / "experiment.toml").write_text(text)
+    res = process_experiment(exp, recording=False)
+    ev = res.events
+    assert ev["model"]["source"] == "finger_table"
+    assert ev["model"]["predicted_onset_pressure_bar"] == pytest.approx(0.48, abs=1e-6)  # 10 P = 0.16 * 30
+    assert ev["comparison"]["onset_pressure"]["measured"] == pytest.approx(0.52, abs=0.01)
+    synced = pd.read_csv(exp / "results" / "synced.csv")
+    assert synced["preload_N"].to_numpy() == pytest.approx(10 * synced["pressure_bar"].to_numpy(), abs=2e-5)
+    # same fingers as the constants: the same rest-angle predictions per plateau
+    for a, b in zip(ev["comparison"]["rest_angles"], res_const.events["comparison"]["rest_angles"]):
+        assert a["predicted_deg"] == pytest.approx(b["predicted_deg"], abs=0.5)
+    assert abs(ev["onset"]["frame"] - truth.onset_frame) <= 1
+    assert ev["flipout"] is not None and abs(ev["flipout"]["frame"] - truth.flipout_frame) <= 1
