@@ -368,7 +368,10 @@ def process_experiment(
         # no F/T log: the preload comes from the finger calibration table
         synced["preload_N"] = fingers.table_preload(synced["pressure_bar"].to_numpy(float))
     onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
-    flip = ev.detect_flipout(synced, markers=theta)
+    # a preload read off the finger table is no force measurement: the
+    # flip-out is then decided by the video alone
+    measured_force = synced if ft is not None else synced.assign(preload_N=np.nan)
+    flip = ev.detect_flipout(measured_force, markers=theta)
     rest = []
     if pressure is not None:
         rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
