@@ -144,6 +144,52 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _xy(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected X,Y in px (e.g. 640,360)") from None
+    return x, y
+
+
+def _frame_at(video: Path, n: int):
+    from tracker.video import VideoReader
+
+    if n < 0:
+        raise InputError(f"--frame: got {n}, expected a frame number >= 0")
+    for fr in VideoReader(video):
+        if fr.index == n:
+            return fr.bgr().copy()
+    raise InputError(f"--frame: {video} has no frame {n} (it decodes {fr.index + 1} frames)")
+
+
+def cmd_calibrate_colour(args: argparse.Namespace) -> int:
+    from calibration.colour_learn import learn_colour, write_colour_file
+    from tracker.colour import ColourSpec
+    from tracker.detect import BlobGate, find_blobs
+    from tracker.pattern import find_pattern
+
+    video = Path(args.video)
+    img = _frame_at(video, args.frame)
+    learned = learn_colour(img, at_xy=args.at, name=args.name or f"{video.stem}-marker")
+    spec = ColourSpec(learned.name, learned.mode, learned.hsv_ranges, learned.contrast)
+    r = learned.marker_radius_px
+    blobs = find_blobs(img, spec, BlobGate(max(1.0, 0.5 * r), 2.0 * r + 1.0))
+    h, w = img.shape[:2]
+    idx = find_pattern(blobs, max_span_px=0.6 * min(h, w))
+    n_dots = 0 if idx is None else len(idx)
+    out = Path(args.out)
+    write_colour_file(learned, out, extra={"video": str(video), "frame": args.frame, "pattern_dots": n_dots})
+    boxes = "; ".join(f"H {lo[0]}-{hi[0]}, S {lo[1]}-{hi[1]}, V {lo[2]}-{hi[2]}" for lo, hi in learned.hsv_ranges)
+    print(
+        f"learned '{learned.name}' from the dot at {args.at[0]:.0f},{args.at[1]:.0f} of frame {args.frame} "
+        f"(radius {r:.1f} px, {learned.n_pixels} px): {boxes}; {learned.n_similar_blobs} other blob(s) look alike; "
+        f"the tracker's pattern search finds {n_dots} dot(s) with it."
+    )
+    print(f"wrote {out} (use: rotrack track VIDEO --colour {out})")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
@@ -230,6 +276,22 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
     g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
     g.set_defaults(func=cmd_simulate)
+
+    cal = sub.add_parser("calibrate", help="turn lab measurements into calibration files")
+    csub = cal.add_subparsers(dest="what", required=True, metavar="WHAT")
+    cc = csub.add_parser(
+        "colour",
+        aliases=["color"],
+        help="learn the marker colour from one clicked dot",
+        description="Learn the marker's HSV range from the dot at X,Y (and the dots that look alike) and write "
+        "a colour file for --colour / [markers] colour (docs/colour.md, docs/finger-table.md).",
+    )
+    cc.add_argument("video", help="the video")
+    cc.add_argument("--at", type=_xy, required=True, metavar="X,Y", help="a pixel on one marker dot (px)")
+    cc.add_argument("--frame", type=int, default=0, metavar="N", help="frame to learn from (default 0)")
+    cc.add_argument("--out", default="colour.json", metavar="FILE", help="colour file to write (default colour.json)")
+    cc.add_argument("--name", default=None, help="name stored in the file")
+    cc.set_defaults(func=cmd_calibrate_colour)
     return p
 
 

@@ -99,3 +99,19 @@ def test_console_script_help():
     assert r.returncode == 0
     for opt in ("--out", "--colour", "--roi", "--dots", "--max-gap"):
         assert opt in r.stdout
+
+
+def test_calibrate_colour_from_a_click_then_track_with_it(tmp_path, capsys):
+    spec = A.SceneSpec(width=640, height=480, object_radius_px=120.0, marker_offsets_px=(0.0, 50.0, 92.0),
+                       marker_radius_px=6.0, marker_bgr=(20, 140, 235))  # orange dots: no preset fits
+    path = tmp_path / "orange.mp4"
+    truth = A.render_video(path, ramp(30, 12.0), spec=spec, fps=30.0, seed=4)
+    x, y = truth.loc[0, "m1_x_px"], truth.loc[0, "m1_y_px"]
+    code, out, err = run(capsys, "calibrate", "colour", path, "--at", f"{x:.0f},{y:.0f}", "--out", tmp_path / "c.json")
+    assert code == 0, err
+    assert "2 other blob(s) look alike" in out and "finds 3 dot(s)" in out
+    code, out, err = run(capsys, "track", path, "--colour", tmp_path / "c.json", "--out", tmp_path / "o")
+    assert code == 0 and "30 tracked (100.0 %)" in out
+    code, _, err = run(capsys, "calibrate", "colour", path, "--at", "5,5", "--out", tmp_path / "bad.json")
+    assert code == 2 and "--at 5,5: no marker there" in err
+    assert not (tmp_path / "bad.json").exists()
