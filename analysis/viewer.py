@@ -714,3 +714,62 @@ def _write_contents(
         ),
         static=True,
     )
+
+
+# --------------------------------------------------------------------------
+# calibration plots: the finger table over pressure
+# --------------------------------------------------------------------------
+
+_STIFF_SERIES = (
+    ("k_x_N_per_mm", "k_x", "N/mm"),
+    ("k_y_N_per_mm", "k_y", "N/mm"),
+    ("k_z_N_per_mm", "k_z", "N/mm"),
+    ("preload_N", "preload", "N"),
+)
+
+
+def write_stiffness_recording(path: str | os.PathLike, table: pd.DataFrame, *, name: str = "finger stiffness",
+                              recording_id: str | None = None) -> Path:
+    """The paper's Fig. "stiff_measure" as a rerun recording.
+
+    The x axis is pressure: a sequence timeline ``pressure_mbar`` (integer
+    millibar).  One series per offset under ``/stiffness/k_x``,
+    ``/stiffness/k_y``, ``/stiffness/k_z`` (N/mm) and ``/stiffness/preload``
+    (N), e.g. ``/stiffness/k_y/offset_30mm``; a blueprint with one
+    time-series view each.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.rrd`` to write (atomically).
+    table : DataFrame
+        The finger table (``offset_mm, pressure_bar, preload_N,
+        k_x_N_per_mm, k_y_N_per_mm, k_z_N_per_mm``, docs/finger-table.md).
+    """
+    path = Path(path)
+    _require(table, ("offset_mm", "pressure_bar") + tuple(c for c, _, _ in _STIFF_SERIES), "finger table")
+    rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
+    views = [rrb.TimeSeriesView(origin=f"/stiffness/{label}", name=f"{label} ({unit})") for _, label, unit in _STIFF_SERIES]
+    blueprint = rrb.Blueprint(rrb.Grid(*views), rrb.TimePanel(timeline="pressure_mbar"))
+    palette = [(230, 57, 70), (29, 53, 87), (69, 123, 157), (42, 157, 143), (233, 196, 106), (244, 162, 97)]
+    with atomic_path(path) as tmp:
+        with catch_and_log_exceptions("write_stiffness_recording", strict=True):
+            try:
+                rec.save(tmp, default_blueprint=blueprint)
+                rec.send_recording_name(name)
+                for j, (off, g) in enumerate(table.sort_values("pressure_bar").groupby("offset_mm", sort=True)):
+                    mbar = np.round(g["pressure_bar"].to_numpy(float) * 1000).astype(np.int64)
+                    for col, label, _ in _STIFF_SERIES:
+                        v = g[col].to_numpy(float)
+                        keep = np.isfinite(v)
+                        if not keep.any():
+                            continue
+                        entity = f"/stiffness/{label}/offset_{off:g}mm"
+                        _style(rec, entity, f"offset {off:g} mm", palette[j % len(palette)])
+                        rec.log(entity, rr.SeriesPoints(names=f"offset {off:g} mm",
+                                                        colors=[palette[j % len(palette)]]), static=True)
+                        rec.send_columns(entity, indexes=[rr.TimeColumn("pressure_mbar", sequence=mbar[keep])],
+                                         columns=rr.Scalars.columns(scalars=v[keep]))
+            finally:
+                rec.disconnect()
+    return path

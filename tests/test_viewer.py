@@ -361,3 +361,19 @@ def test_no_markers_no_status_minimal(h264, tmp_path):
     ents = _read(out)
     assert "/camera/video" in ents and "/plots/theta/measured" in ents and "/phase" in ents
     assert "/camera/markers" not in ents and "/plots/pressure" not in ents
+
+
+def test_stiffness_recording_plots_over_pressure(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from analysis.viewer import write_stiffness_recording
+
+    rows = [dict(offset_mm=off, pressure_bar=P, preload_N=10 * P, k_x_N_per_mm=0.3, k_y_N_per_mm=0.5 + P,
+                 k_z_N_per_mm=0.16 + off / 1000) for off in (20.0, 30.0) for P in (0.2, 0.4, 0.6)]
+    path = write_stiffness_recording(tmp_path / "st.rrd", pd.DataFrame(rows))
+    counts: dict[str, int] = {}
+    for ch in RrdReader(str(path)).stream().filter(is_static=False):
+        counts[str(ch.entity_path)] = counts.get(str(ch.entity_path), 0) + ch.to_record_batch().num_rows
+    assert counts["/stiffness/k_y/offset_30mm"] == 3
+    assert set(counts) >= {f"/stiffness/{k}/offset_{o}mm" for k in ("k_x", "k_y", "k_z", "preload") for o in (20, 30)}
+    assert [p.name for p in tmp_path.iterdir()] == ["st.rrd"]
