@@ -43,6 +43,22 @@ def _progress_bar(enabled: bool, desc: str):
     return update, bar.close
 
 
+def point_map(camera: str | None, plane: str | None):
+    """Image px → object plane from optional camera.json / plane.json files (docs/camera-plane.md)."""
+    from calibration.camera import CameraModel
+    from calibration.plane import PlaneMap
+
+    cam = CameraModel.from_json(camera) if camera else None
+    pl = PlaneMap.from_json(plane) if plane else None
+    if pl is not None and cam is not None and pl.camera is None:
+        return lambda xy: pl.apply(cam.undistort_points(xy))
+    if pl is not None:
+        return pl.apply
+    if cam is not None:
+        return cam.undistort_points
+    return None
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     from analysis.outputs import write_theta_csv
     from tracker.colour import parse_colour
@@ -53,6 +69,7 @@ def cmd_track(args: argparse.Namespace) -> int:
         roi=args.roi,
         n_dots=args.dots,
         max_gap_frames=args.max_gap,
+        point_map=point_map(args.camera, args.plane),
     )
     video = Path(args.video)
     out = Path(args.out)
@@ -190,6 +207,76 @@ def cmd_calibrate_colour(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _board(text: str) -> tuple[int, int]:
+    try:
+        c, r = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected COLSxROWS inner corners (e.g. 9x6)") from None
+    return c, r
+
+
+def cmd_calibrate_camera(args: argparse.Namespace) -> int:
+    from calibration.camera import calibrate_camera, frames_from_images, frames_from_video
+
+    src = [Path(s) for s in args.source]
+    for p in src:
+        if not p.exists():
+            raise InputError(f"{p}: no such file or folder")
+    if len(src) == 1 and src[0].is_file() and src[0].suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
+        images, name = frames_from_video(src[0], max_frames=args.max_frames), str(src[0])
+    else:
+        images, name = frames_from_images(src[0] if len(src) == 1 and src[0].is_dir() else src), ", ".join(map(str, src))
+    cam = calibrate_camera(images, board=args.board, square_mm=args.square_mm, source=name)
+    cam.to_json(args.out)
+    print(
+        f"camera from {cam.n_views_used} views ({cam.n_views_skipped} without the board skipped): "
+        f"fx {cam.fx:.1f}, fy {cam.fy:.1f}, cx {cam.cx:.1f}, cy {cam.cy:.1f} px, "
+        f"distortion {', '.join(f'{d:.4f}' for d in cam.dist_coeffs)}; reprojection RMS {cam.rms_px:.3f} px"
+    )
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+def _read_points_csv(path: Path):
+    import pandas as pd
+
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    df = pd.read_csv(path)
+    need = ["image_x_px", "image_y_px", "plane_x_mm", "plane_y_mm"]
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; the file has {', '.join(map(str, df.columns))}")
+    try:
+        vals = df[need].astype(float).to_numpy()
+    except ValueError as exc:
+        raise InputError(f"{path}: a point is not a number ({exc})") from None
+    return vals[:, :2], vals[:, 2:]
+
+
+def cmd_calibrate_plane(args: argparse.Namespace) -> int:
+    from calibration.camera import CameraModel
+    from calibration.plane import plane_from_ellipse, plane_from_points
+
+    cam = CameraModel.from_json(args.camera) if args.camera else None
+    if args.points:
+        img, mm = _read_points_csv(Path(args.points))
+        pl = plane_from_points(img, mm, camera=cam, source=str(args.points))
+    else:
+        if not args.video:
+            raise InputError("calibrate plane: give --points FILE, or --video VIDEO for the object's outline")
+        image = _frame_at(Path(args.video), args.frame)
+        pl = plane_from_ellipse(image, near_xy=args.near, radius_mm=args.radius_mm, centre_xy=args.centre, camera=cam,
+                                source=f"{args.video} frame {args.frame}")
+    pl.to_json(args.out)
+    print(
+        f"plane map ({pl.method}, {pl.n_points} points, units {pl.units}): tilt {pl.tilt_deg:.1f} deg, "
+        f"residual RMS {pl.residual_rms:.3g} {pl.units}"
+    )
+    print(f"wrote {args.out} (use: rotrack track VIDEO --plane {args.out})")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
@@ -226,6 +313,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=6,
         metavar="FRAMES",
         help="longest run of lost frames filled by interpolation (default 6; 0: never interpolate)",
+    )
+    t.add_argument("--camera", metavar="FILE", help="camera.json (rotrack calibrate camera): undistort the marker points")
+    t.add_argument(
+        "--plane", metavar="FILE", help="plane.json (rotrack calibrate plane): measure theta in the object's plane"
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
@@ -292,6 +383,36 @@ def build_parser() -> argparse.ArgumentParser:
     cc.add_argument("--out", default="colour.json", metavar="FILE", help="colour file to write (default colour.json)")
     cc.add_argument("--name", default=None, help="name stored in the file")
     cc.set_defaults(func=cmd_calibrate_colour)
+
+    cm = csub.add_parser(
+        "camera",
+        help="camera intrinsics and lens distortion from checkerboard images or a video",
+        description="cv2.findChessboardCorners + calibrateCamera; frames without the board are skipped and "
+        "counted (docs/camera-plane.md).",
+    )
+    cm.add_argument("source", nargs="+", help="a checkerboard video, a folder of images, or image files")
+    cm.add_argument("--board", type=_board, required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6")
+    cm.add_argument("--square-mm", type=float, required=True, metavar="MM", help="square size, mm")
+    cm.add_argument("--max-frames", type=int, default=40, metavar="N", help="video: frames sampled (default 40)")
+    cm.add_argument("--out", default="camera.json", metavar="FILE", help="default camera.json")
+    cm.set_defaults(func=cmd_calibrate_camera)
+
+    cp = csub.add_parser(
+        "plane",
+        help="map image points to the object's rotation plane (>= 4 known points, or the object's outline)",
+        description="A homography from >= 4 image points with known plane positions (--points CSV with columns "
+        "image_x_px,image_y_px,plane_x_mm,plane_y_mm; plane y pointing down like the image), or the rectification "
+        "of the object's circular outline seen as an ellipse (--video). docs/camera-plane.md.",
+    )
+    cp.add_argument("--points", metavar="CSV", help="known points: image_x_px,image_y_px,plane_x_mm,plane_y_mm")
+    cp.add_argument("--video", metavar="VIDEO", help="find the object's elliptical outline in this video")
+    cp.add_argument("--frame", type=int, default=0, metavar="N", help="frame of --video (default 0)")
+    cp.add_argument("--near", type=_xy, metavar="X,Y", help="a pixel inside the object (picks the outline)")
+    cp.add_argument("--centre", "--center", type=_xy, metavar="X,Y", help="image of the circle's centre (exact perspective)")
+    cp.add_argument("--radius-mm", type=float, metavar="MM", help="object radius: plane units become mm")
+    cp.add_argument("--camera", metavar="FILE", help="camera.json: undistort first")
+    cp.add_argument("--out", default="plane.json", metavar="FILE", help="default plane.json")
+    cp.set_defaults(func=cmd_calibrate_plane)
     return p
 
 

@@ -115,3 +115,34 @@ def test_calibrate_colour_from_a_click_then_track_with_it(tmp_path, capsys):
     code, _, err = run(capsys, "calibrate", "colour", path, "--at", "5,5", "--out", tmp_path / "bad.json")
     assert code == 2 and "--at 5,5: no marker there" in err
     assert not (tmp_path / "bad.json").exists()
+
+
+def test_tilted_camera_calibrate_plane_then_track_in_the_plane(tmp_path, capsys):
+    """20° tilt: raw image angles bend by ~3.5°; `calibrate plane` from the outline + `track --plane` fixes it."""
+    import cv2
+
+    from tests.test_plane import mapped, tilt_homography
+
+    spec = A.SceneSpec(motion_blur_samples=1, distractors=False)
+    theta = np.linspace(0.0, 150.0, 60)
+    truth, frames = A.render_frames(theta, spec=spec, fps=30.0, seed=3)
+    Hm, _ = tilt_homography((1.0, 1.0, 0.0))
+    path = tmp_path / "tilted.mp4"
+    A.write_video(path, (cv2.warpPerspective(f, Hm, (spec.width, spec.height), flags=cv2.INTER_LINEAR) for f in frames),
+                  fps=30.0, crf=18)
+    centre = mapped(Hm, truth[["m0_x_px", "m0_y_px"]].to_numpy()[:1])[0]
+    code, out, err = run(capsys, "calibrate", "plane", "--video", path, "--centre", f"{centre[0]:.2f},{centre[1]:.2f}",
+                         "--radius-mm", "40", "--out", tmp_path / "plane.json")
+    assert code == 0, err
+    assert "tilt 20" in out or "tilt 19" in out
+    code, _, err = run(capsys, "track", path, "--out", tmp_path / "raw", "-q")
+    assert code == 0, err
+    code, _, err = run(capsys, "track", path, "--plane", tmp_path / "plane.json", "--out", tmp_path / "rect", "-q")
+    assert code == 0, err
+    raw = pd.read_csv(tmp_path / "raw" / "theta.csv")
+    rect = pd.read_csv(tmp_path / "rect" / "theta.csv")
+    assert (rect["status"] == "tracked").all()
+    # in the image the tilted pattern is not rigid: where it stays within the 2 px residual gate its angle is bent
+    assert np.nanmax(np.abs(raw["theta_deg"].to_numpy() - theta)) > 2.0
+    assert np.max(np.abs(rect["theta_deg"].to_numpy() - theta)) <= 0.2
+    assert rect["residual_px"].max() < 0.5

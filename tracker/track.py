@@ -257,6 +257,11 @@ class PatternTracker:
         self._theta, self._c = 0.0, xy.mean(0)
         self._ref_plane = self._to_plane(xy)
         self._theta_plane = self._theta_img_last = 0.0
+        # plane units per image px around the pattern: residuals are judged and
+        # reported in (equivalent) image px whatever the plane's units
+        span_img = np.linalg.norm(xy - xy.mean(0), axis=1).mean()
+        span_pl = np.linalg.norm(self._ref_plane - self._ref_plane.mean(0), axis=1).mean()
+        self._plane_scale = float(span_pl / span_img) if span_img > 0 else 1.0
 
     def _to_plane(self, xy: np.ndarray) -> np.ndarray:
         if self.params.point_map is None:
@@ -320,7 +325,8 @@ class PatternTracker:
         if self.params.point_map is not None:
             # θ in the object's plane, unwrapped against its own last value
             # plus the image's angular change (the two differ by a few degrees at most)
-            th_plane, _, _ = rigid_fit(self._ref_plane[seen], self._to_plane(xy[seen]))
+            th_plane, _, res_pl = rigid_fit(self._ref_plane[seen], self._to_plane(xy[seen]))
+            res = res_pl / self._plane_scale
             guess = self._theta_plane + (theta - self._theta_img_last)
             self._theta_plane = guess + _wrap(th_plane - guess)
             out = self._theta_plane
@@ -373,14 +379,15 @@ class PatternTracker:
             seen = np.flatnonzero(~np.isnan(xy[:, 0]))
             if len(seen) < 2:
                 return None
-            theta, t, res = rigid_fit(self.ref[seen], xy[seen])
-            # 2 dots: the residual is the change of their distance
-            if res <= self.params.max_residual_px:
+            ref, cur = self._ref_plane[seen], self._to_plane(xy[seen])
+            theta, t, res = rigid_fit(ref, cur)
+            # 2 dots: the residual is half the change of their distance
+            if res / self._plane_scale <= self.params.max_residual_px:
                 return xy
             if len(seen) == 2:
                 return None
-            fit = self.ref[seen] @ rotation_matrix(theta).T + t
-            worst = seen[np.argmax(np.hypot(*(fit - xy[seen]).T))]
+            fit = ref @ rotation_matrix(theta).T + t
+            worst = seen[np.argmax(np.hypot(*(fit - cur).T))]
             xy[worst] = np.nan
 
     def _reacquire(self, frame: Frame, theta_p: float) -> np.ndarray | None:
@@ -390,7 +397,8 @@ class PatternTracker:
             return None
         best = None
         for cand in (xy, xy[::-1]):
-            theta, _, res = rigid_fit(self.ref, cand)
+            theta, _, _ = rigid_fit(self.ref, cand)
+            res = rigid_fit(self._ref_plane, self._to_plane(cand))[2] / self._plane_scale
             if res <= self.params.max_residual_px:
                 key = (round(res, 1), abs(_wrap(theta - theta_p)))
                 if best is None or key < best[0]:
