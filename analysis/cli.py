@@ -43,24 +43,9 @@ def _progress_bar(enabled: bool, desc: str):
     return update, bar.close
 
 
-def point_map(camera: str | None, plane: str | None):
-    """Image px → object plane from optional camera.json / plane.json files (docs/camera-plane.md)."""
-    from calibration.camera import CameraModel
-    from calibration.plane import PlaneMap
-
-    cam = CameraModel.from_json(camera) if camera else None
-    pl = PlaneMap.from_json(plane) if plane else None
-    if pl is not None and cam is not None and pl.camera is None:
-        return lambda xy: pl.apply(cam.undistort_points(xy))
-    if pl is not None:
-        return pl.apply
-    if cam is not None:
-        return cam.undistort_points
-    return None
-
-
 def cmd_track(args: argparse.Namespace) -> int:
     from analysis.outputs import write_theta_csv
+    from calibration.plane import load_point_map
     from tracker.colour import parse_colour
     from tracker.track import TrackParams, track_video
 
@@ -69,7 +54,7 @@ def cmd_track(args: argparse.Namespace) -> int:
         roi=args.roi,
         n_dots=args.dots,
         max_gap_frames=args.max_gap,
-        point_map=point_map(args.camera, args.plane),
+        point_map=load_point_map(args.camera, args.plane),
     )
     video = Path(args.video)
     out = Path(args.out)

@@ -92,6 +92,23 @@ class MarkersCfg:
 
 
 @dataclass(frozen=True)
+class CalibrationCfg:
+    """``[calibration]``: camera and plane files applied to the marker points.
+
+    Attributes
+    ----------
+    camera : Path or None
+        ``camera.json`` from ``rotrack calibrate camera`` (lens undistortion).
+    plane : Path or None
+        ``plane.json`` from ``rotrack calibrate plane``: θ is measured in the
+        object's plane (docs/camera-plane.md).
+    """
+
+    camera: Path | None = None
+    plane: Path | None = None
+
+
+@dataclass(frozen=True)
 class ObjectCfg:
     """``[object]``: the grasped object.
 
@@ -271,16 +288,18 @@ class Experiment:
     model: ModelCfg | None
     onset: OnsetCfg = OnsetCfg()
     notes: str | None = None
+    calibration: CalibrationCfg = CalibrationCfg()
 
 
 # --------------------------------------------------------------------------- #
 # validation helpers
 
-_TOP_KEYS = ("name", "video", "notes", "markers", "object", "pressure", "force", "sync", "model", "onset")
+_TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset")
 _FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
 _TABLE_KEYS = {
     "markers": ("colour", "roi", "dots"),
     "object": ("radius_mm",),
+    "calibration": ("camera", "plane"),
     "pressure": ("path", "time", "value") + _FORMAT_KEYS,
     "force": ("path", "time", "normal", "channels") + _FORMAT_KEYS,
     "sync": ("video_start", "search_s"),
@@ -627,6 +646,9 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         return top.sub(k) if k in data else _Table(mf, k, {}, root)
 
     markers = _markers(table("markers"))
+    cal_t = table("calibration")
+    cal_t.check_keys(_TABLE_KEYS["calibration"])
+    calibration = CalibrationCfg(camera=cal_t.path("camera"), plane=cal_t.path("plane"))
     obj_t = table("object")
     obj_t.check_keys(_TABLE_KEYS["object"])
     obj = ObjectCfg(radius_mm=obj_t.number("radius_mm", minimum=0, strict=True))
@@ -658,4 +680,5 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         model=model,
         onset=onset,
         notes=notes,
+        calibration=calibration,
     )

@@ -36,6 +36,7 @@ from analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offse
 from calibration.errors import InputError
 from calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
 from calibration.fileio import atomic_open
+from calibration.plane import load_point_map
 from tracker.colour import PRESETS, parse_colour
 from tracker.track import TrackParams, TrackSummary, track_video
 from tracker.video import probe
@@ -100,7 +101,8 @@ def tracker_params(exp: Experiment) -> TrackParams:
     """Tracker settings from the manifest's ``[markers]``."""
     m = exp.markers
     colour = PRESETS["red"] if m.colour is None else parse_colour(str(m.colour))
-    return TrackParams(colour=colour, roi=m.roi, n_dots=m.dots)
+    cal = exp.calibration
+    return TrackParams(colour=colour, roi=m.roi, n_dots=m.dots, point_map=load_point_map(cal.camera, cal.plane))
 
 
 def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[float | None, SyncEstimate | None]:

@@ -744,3 +744,22 @@ def _ellipse_distance(ell, pts: np.ndarray) -> np.ndarray:
     r = np.hypot(u, v)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.abs(r - np.where(rho > 0, r / rho, 0.0))
+
+
+def load_point_map(camera=None, plane=None):
+    """Image px → object plane from optional ``camera.json`` / ``plane.json`` paths.
+
+    Returns a function mapping (N, 2) image px to the plane (or to ideal,
+    undistorted px with a camera alone), or None when neither is given.  A
+    plane map without an embedded camera is combined with ``camera`` (lens
+    undistortion first).  For :class:`tracker.track.TrackParams.point_map`.
+    """
+    cam = CameraModel.from_json(camera) if camera else None
+    pl = PlaneMap.from_json(plane) if plane else None
+    if pl is not None and cam is not None and pl.camera is None:
+        return lambda xy: pl.apply(cam.undistort_points(xy))
+    if pl is not None:
+        return pl.apply
+    if cam is not None:
+        return cam.undistort_points
+    return None

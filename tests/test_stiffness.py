@@ -1,0 +1,251 @@
+"""Finger stiffness from generated lab logs with known k (calibration.stiffness)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.figures import plot_stiffness
+from calibration.errors import InputError
+from calibration.simlogs import StiffnessSimSpec, simulate_stiffness_logs
+from calibration.stiffness import (
+    FINGER_TABLE_COLUMNS,
+    StiffnessParams,
+    TcpLogSpec,
+    analyse_stiffness,
+    cluster_1d,
+    measure_stiffness,
+    read_finger_table,
+    read_tcp_log,
+    write_finger_table,
+)
+
+TOL = 0.03  # the brief: k within 3 %
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    return simulate_stiffness_logs(tmp_path_factory.mktemp("stiffness"))
+
+
+@pytest.fixture(scope="module")
+def result(session):
+    return analyse_stiffness(session.ft, session.tcp, session.pressure)
+
+
+def _truth(session) -> pd.DataFrame:
+    return pd.DataFrame(session.truth["rows"]).sort_values(["offset_mm", "pressure_bar"]).reset_index(drop=True)
+
+
+def _worst(table, truth, col):
+    return float(np.max(np.abs(table[col].to_numpy() / truth[col].to_numpy() - 1)))
+
+
+# --------------------------------------------------------------------------- #
+# recovery
+
+
+def test_table_columns_exact(result):
+    assert tuple(result.table.columns) == FINGER_TABLE_COLUMNS
+    for c in ("n_pauses", "n_x", "n_y", "n_z"):
+        assert result.table[c].dtype == np.int64
+    for c in FINGER_TABLE_COLUMNS[:10]:
+        assert result.table[c].dtype == np.float64
+
+
+def test_groups_per_offset_and_pressure(session, result):
+    truth = _truth(session)
+    t = result.table
+    assert list(zip(t["offset_mm"], t["pressure_bar"])) == list(zip(truth["offset_mm"], truth["pressure_bar"]))
+    reps = StiffnessSimSpec().repeats
+    assert (t[["n_x", "n_y", "n_z"]].to_numpy() == 2 * reps).all()
+    assert (t["n_pauses"] == 1 + 6 * reps).all()  # the base pause + one after each move
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_k_recovered_within_3_percent(session, result, axis):
+    col = f"k_{axis}_N_per_mm"
+    assert _worst(result.table, _truth(session), col) < TOL
+
+
+def test_preload_recovered(session, result):
+    # preload is an absolute force: the slow F/T drift (amplitude 0.05 N) is in it
+    err = np.abs(result.table["preload_N"].to_numpy() - _truth(session)["preload_N"].to_numpy())
+    assert err.max() < StiffnessSimSpec().ft_drift_N + 0.01
+    assert _worst(result.table, _truth(session), "preload_N") < TOL
+
+
+def test_spreads_small_and_moves_signed(result):
+    t = result.table
+    for a in "xyz":
+        assert (t[f"k_{a}_spread_N_per_mm"] < 0.02 * t[f"k_{a}_N_per_mm"]).all()
+    m = result.moves
+    assert set(m["axis"]) == {"x", "y", "z"}
+    assert (m["displacement_mm"] > 0).sum() == (m["displacement_mm"] < 0).sum()  # out and back
+    assert (m["k_N_per_mm"] > 0).all()
+
+
+def test_pressureless_pauses_are_not_rows(result):
+    # the 0 bar pauses between offsets have no moves: not in the table
+    p = result.pauses
+    assert (p.loc[p["usable"], "pressure_level_bar"] == 0).any()
+    assert (result.table["pressure_bar"] > 0).all()
+
+
+def test_offsets_from_origin_sign_and_constant(session):
+    z0 = session.truth["base_mm"][2]
+    t = measure_stiffness(session.ft, session.tcp, session.pressure,
+                          params=StiffnessParams(offset_origin_mm=z0 + 20.0, offset_sign=-1))
+    assert sorted(t["offset_mm"].unique()) == [0.0, 10.0, 20.0]
+    # a wrong axis: the z moves never exceed the gap, x sees a single offset
+    t = measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_axis="x"))
+    assert t["offset_mm"].unique().tolist() == [0.0]
+    t = measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_mm=7.5))
+    assert t["offset_mm"].unique().tolist() == [7.5]
+    assert len(t) == 3  # 3 pressures; the three offsets are merged
+
+
+def test_run_table_gives_offset_and_pressure(session, result, tmp_path):
+    # spans from the detected pauses: one run per offset, pressure from the table
+    p = result.pauses[result.pauses["usable"] & (result.pauses["pressure_level_bar"] > 0)]
+    rows = []
+    for (o, lev), g in p.groupby(["offset_mm", "pressure_level_bar"]):
+        rows.append({"start_s": g["start_s"].min() - 0.1, "end_s": g["end_s"].max() + 0.1,
+                     "offset_mm": o + 100.0, "pressure_bar": lev})
+    path = tmp_path / "runs.csv"
+    pd.DataFrame(rows).to_csv(path, sep=";", index=False)
+    t = measure_stiffness(session.ft, session.tcp, None, runs=path)
+    truth = _truth(session)
+    np.testing.assert_allclose(t["offset_mm"], truth["offset_mm"] + 100.0)
+    np.testing.assert_allclose(t["pressure_bar"], truth["pressure_bar"])
+    assert _worst(t, truth, "k_z_N_per_mm") < TOL
+
+
+# --------------------------------------------------------------------------- #
+# files
+
+
+def test_finger_table_roundtrip(result, tmp_path):
+    path = tmp_path / "finger.csv"
+    write_finger_table(result.table, path)
+    header = path.read_text().splitlines()[0]
+    assert header == ",".join(FINGER_TABLE_COLUMNS)
+    back = read_finger_table(path)
+    assert tuple(back.columns) == FINGER_TABLE_COLUMNS
+    np.testing.assert_allclose(back["k_y_N_per_mm"], result.table["k_y_N_per_mm"], rtol=1e-5)
+    assert (back["n_x"] == result.table["n_x"]).all()
+    assert not list(tmp_path.glob(".*part*"))
+
+
+def test_read_finger_table_errors(result, tmp_path):
+    path = tmp_path / "finger.csv"
+    write_finger_table(result.table, path)
+    text = path.read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(text.replace("preload_N", "preload", 1))
+    with pytest.raises(InputError, match=r"bad\.csv: not a finger table: column 3 is 'preload', expected 'preload_N'"):
+        read_finger_table(bad)
+    lines = text.splitlines()
+    lines.append(lines[1])
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"bad\.csv: line \d+: offset_mm 0, pressure_bar 0\.4 appears twice"):
+        read_finger_table(bad)
+    cells = lines[1].split(",")
+    cells[3] = ""
+    bad.write_text("\n".join([lines[0], ",".join(cells)]) + "\n")
+    with pytest.raises(InputError, match=r"line 2: column 'k_x_N_per_mm' is empty but n_x > 0"):
+        read_finger_table(bad)
+    with pytest.raises(InputError, match=r"folder does not exist"):
+        write_finger_table(result.table, tmp_path / "nope" / "f.csv")
+
+
+def test_plot_stiffness_png(result, tmp_path):
+    out = plot_stiffness(result.table, tmp_path / "stiff.png", title="generated")
+    img = mpimg.imread(out)
+    assert img.shape[0] > 0 and img.shape[1] > 0 and out.stat().st_size > 0
+    with pytest.raises(InputError, match=r"must end in \.png"):
+        plot_stiffness(result.table, tmp_path / "stiff.jpg")
+    with pytest.raises(InputError, match=r"no column 'k_x_N_per_mm'"):
+        plot_stiffness(result.table.drop(columns="k_x_N_per_mm"), tmp_path / "x.png")
+
+
+def test_rtde_reader_units_and_clock(session):
+    raw = read_tcp_log(session.tcp.path)
+    shifted = session.tcp.read()
+    np.testing.assert_allclose(shifted["log_time_s"] - raw["log_time_s"], session.truth["tcp_time_offset_s"])
+    assert abs(raw["x_mm"].iloc[0] - session.truth["base_mm"][0]) < 0.02  # metres -> mm
+
+
+# --------------------------------------------------------------------------- #
+# bad input
+
+
+def _rtde(path, t, xyz_mm):
+    df = pd.DataFrame({"timestamp": t})
+    for i in range(3):
+        df[f"actual_TCP_pose_{i}"] = xyz_mm[:, i] / 1000.0
+    df.to_csv(path, sep=" ", index=False)
+    return path
+
+
+def _ft(t, n):
+    return pd.DataFrame({"log_time_s": t, "fx_N": np.zeros(n), "fy_N": -np.ones(n), "fz_N": np.zeros(n)})
+
+
+def test_no_pauses(tmp_path):
+    t = np.arange(0, 20, 0.008)
+    xyz = np.column_stack([400 + 5 * t, np.zeros_like(t), np.zeros_like(t)])  # always moving at 5 mm/s
+    path = _rtde(tmp_path / "moving.csv", t, xyz)
+    with pytest.raises(InputError) as e:
+        measure_stiffness(_ft(t, len(t)), TcpLogSpec(path), 0.8)
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert re.match(r"no pauses found in .*moving\.csv: the TCP never stands still for 0\.5 s", msg)
+
+
+def test_no_moves(tmp_path):
+    t = np.arange(0, 20, 0.008)
+    xyz = np.column_stack([np.full_like(t, 400.0), np.zeros_like(t), np.zeros_like(t)])  # never moves
+    path = _rtde(tmp_path / "still.csv", t, xyz)
+    with pytest.raises(InputError, match=r"no moves found in .*still\.csv: no two consecutive pauses"):
+        measure_stiffness(_ft(t, len(t)), TcpLogSpec(path), 0.8)
+
+
+def test_missing_column_lists_columns(session, tmp_path):
+    with pytest.raises(InputError) as e:
+        measure_stiffness(session.ft, dataclasses.replace(session.tcp, y="actual_TCP_pose_9"), session.pressure)
+    msg = str(e.value)
+    assert "rtde.csv: no column 'actual_TCP_pose_9' (TCP y position); the columns are 'timestamp'" in msg
+    assert "\n" not in msg
+    with pytest.raises(InputError, match=r"ft\.tsv: no column 'Time' \(time\); the columns are 'Time \[s\]'"):
+        measure_stiffness(dataclasses.replace(session.ft, time="Time"), session.tcp, session.pressure)
+
+
+def test_wrong_clock_offset(session):
+    tcp = dataclasses.replace(session.tcp, time_offset_s=0.0)  # robot clock left as is
+    with pytest.raises(InputError, match=r"does not overlap the TCP log .*check time_offset_s"):
+        measure_stiffness(session.ft, tcp, session.pressure)
+
+
+def test_no_pressure_source(session):
+    with pytest.raises(InputError, match=r"pressure_log: none given"):
+        measure_stiffness(session.ft, session.tcp, None)
+
+
+def test_bad_params():
+    with pytest.raises(InputError, match=r"StiffnessParams\.offset_axis: got 'w'"):
+        StiffnessParams(offset_axis="w")
+    with pytest.raises(InputError, match=r"StiffnessParams\.still_speed_mm_s: got -1"):
+        StiffnessParams(still_speed_mm_s=-1)
+    with pytest.raises(InputError, match=r"StiffnessParams\.settle_s"):
+        StiffnessParams(settle_s=0.6)
+
+
+def test_cluster_1d():
+    lab = cluster_1d([0.4, 0.81, 0.0, np.nan, 0.79, 0.42], 0.05)
+    assert lab.tolist() == [1, 2, 0, -1, 2, 1]
