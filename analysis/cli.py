@@ -262,6 +262,59 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
+    from analysis.calibspec import load_calibration_spec
+    from analysis.figures import plot_stiffness
+    from calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+
+    spec = load_calibration_spec(args.spec)
+    runs = read_stiffness_runs(spec.runs) if spec.runs else None
+    table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    png = Path(args.png) if args.png else Path(args.out).with_suffix(".png")
+    plot_stiffness(table, png)
+    written = [str(args.out), str(png)]
+    if args.rrd:
+        from analysis.viewer import write_stiffness_recording
+
+        write_stiffness_recording(args.rrd, table)
+        written.append(str(args.rrd))
+    write_finger_table(table, args.out)
+    offs = sorted(table["offset_mm"].unique())
+    print(
+        f"finger table: {len(table)} rows, offsets {', '.join(f'{o:g}' for o in offs)} mm, "
+        f"pressures {table['pressure_bar'].min():g}-{table['pressure_bar'].max():g} bar; "
+        f"k_x {table['k_x_N_per_mm'].min():.3g}-{table['k_x_N_per_mm'].max():.3g}, "
+        f"k_y {table['k_y_N_per_mm'].min():.3g}-{table['k_y_N_per_mm'].max():.3g}, "
+        f"k_z {table['k_z_N_per_mm'].min():.3g}-{table['k_z_N_per_mm'].max():.3g} N/mm; "
+        f"preload {table['preload_N'].min():.3g}-{table['preload_N'].max():.3g} N"
+    )
+    print("wrote " + ", ".join(written))
+    return EXIT_OK
+
+
+def cmd_calibrate_friction(args: argparse.Namespace) -> int:
+    from analysis.calibspec import load_calibration_spec
+    from analysis.figures import plot_friction
+    from calibration.friction import measure_friction, read_friction_runs, write_friction_table
+
+    spec = load_calibration_spec(args.spec)
+    runs = read_friction_runs(spec.runs) if spec.runs else None
+    per_run, summary = measure_friction(spec.ft, spec.tcp, params=spec.friction, pressure_log=spec.pressure, runs=runs)
+    out = Path(args.out)
+    png = Path(args.png) if args.png else out.with_suffix(".png")
+    runs_out = out.with_name(out.stem + "_runs.csv")
+    plot_friction(summary, png, reference_mu=None)
+    write_friction_table(per_run, runs_out)
+    write_friction_table(summary, out)
+    print(
+        f"friction: {len(per_run)} slide(s) in {len(summary)} parameter set(s); "
+        f"mu {summary['mu'].min():.3f}-{summary['mu'].max():.3f}, "
+        f"stick stiffness k_y {summary['k_y_N_per_mm'].min():.3g}-{summary['k_y_N_per_mm'].max():.3g} N/mm"
+    )
+    print(f"wrote {out}, {runs_out}, {png}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
@@ -398,6 +451,31 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--camera", metavar="FILE", help="camera.json: undistort first")
     cp.add_argument("--out", default="plane.json", metavar="FILE", help="default plane.json")
     cp.set_defaults(func=cmd_calibrate_plane)
+
+    cs = csub.add_parser(
+        "stiffness",
+        help="finger stiffness and preload per offset and pressure -> the finger table",
+        description="From the F/T, robot TCP and valve logs named in a calibration.toml (analysis/calibspec.py, "
+        "docs/stiffness.md): find the pauses, pair the moves, k = df/dx per axis; write the finger table CSV, "
+        "a PNG (the paper's Fig. stiff_measure) and optionally a rerun recording.",
+    )
+    cs.add_argument("spec", metavar="CALIBRATION_TOML", help="where the logs are and how they are laid out")
+    cs.add_argument("--out", default="fingers.csv", metavar="FILE", help="finger table (default fingers.csv)")
+    cs.add_argument("--png", metavar="FILE", help="figure (default: the table's name with .png)")
+    cs.add_argument("--rrd", metavar="FILE", help="also a rerun recording of the table over pressure")
+    cs.set_defaults(func=cmd_calibrate_stiffness)
+
+    cf = csub.add_parser(
+        "friction",
+        help="Coulomb friction mu and stick stiffness from sliding runs",
+        description="From the F/T and TCP logs named in a calibration.toml (docs/friction.md): split each +y slide "
+        "into stick, transition and sliding; k_y from the stick slope, mu from the sliding f_t/f_n; repeats give "
+        "mean and min/max. Writes the summary CSV, the per-run CSV (NAME_runs.csv) and a PNG.",
+    )
+    cf.add_argument("spec", metavar="CALIBRATION_TOML", help="where the logs are and how they are laid out")
+    cf.add_argument("--out", default="friction.csv", metavar="FILE", help="summary table (default friction.csv)")
+    cf.add_argument("--png", metavar="FILE", help="figure (default: the table's name with .png)")
+    cf.set_defaults(func=cmd_calibrate_friction)
     return p
 
 

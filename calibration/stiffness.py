@@ -1019,6 +1019,8 @@ def read_finger_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) 
         although its count is > 0, a negative count, or a repeated
         (offset, pressure) row.
     """
+    from calibration.fingers import read_finger_table as _read  # the project's one table reader
+
     df = read_table(path, fmt=fmt)
     cols = [str(c) for c in df.columns]
     for i, want in enumerate(FINGER_TABLE_COLUMNS):
@@ -1026,29 +1028,12 @@ def read_finger_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) 
             got = f"is {cols[i]!r}" if i < len(cols) else "is missing"
             raise InputError(f"{path}: not a finger table: column {i + 1} {got}, expected {want!r} "
                              f"(the columns must start with {', '.join(FINGER_TABLE_COLUMNS)})")
-    if len(df) == 0:
-        raise InputError(f"{path}: the finger table has no rows")
-    lines = df.index.to_numpy()
-    out = pd.DataFrame(index=range(len(df)))
-    for c in FINGER_TABLE_COLUMNS:
-        req = c in ("offset_mm", "pressure_bar", "preload_N") or c in _COUNT_COLUMNS
-        out[c] = _to_float(df, c, path, fmt, required=req, field=c)
+    out = _read(path)[list(FINGER_TABLE_COLUMNS)].reset_index(drop=True)
     for c in _COUNT_COLUMNS:
         v = out[c].to_numpy()
-        bad = np.nonzero((v < 0) | (v != np.round(v)))[0]
+        bad = np.nonzero(np.isnan(v) | (v != np.round(v)))[0]
         if bad.size:
-            raise InputError(f"{path}: line {lines[bad[0]]}, column {c!r}: {df[c].iloc[bad[0]]!r} is not a count (integer >= 0)")
+            raise InputError(f"{path}: row {bad[0] + 1}, column {c!r}: {v[bad[0]]!r} is not a count (integer >= 0)")
         out[c] = v.astype(np.int64)
-    for a in AXES:
-        k = out[f"k_{a}_N_per_mm"].to_numpy()
-        bad = np.nonzero(np.isnan(k) & (out[f"n_{a}"].to_numpy() > 0))[0]
-        if bad.size:
-            raise InputError(f"{path}: line {lines[bad[0]]}: column 'k_{a}_N_per_mm' is empty but n_{a} > 0")
-    dup = out.duplicated(["offset_mm", "pressure_bar"]).to_numpy()
-    if dup.any():
-        i = int(np.argmax(dup))
-        raise InputError(f"{path}: line {lines[i]}: offset_mm {out['offset_mm'].iat[i]:g}, pressure_bar "
-                         f"{out['pressure_bar'].iat[i]:g} appears twice; one row per (offset, pressure)")
-    out = out.sort_values(["offset_mm", "pressure_bar"], kind="stable").reset_index(drop=True)
     out.attrs["source"] = str(path)
     return out

@@ -153,12 +153,12 @@ def test_read_finger_table_errors(result, tmp_path):
     lines = text.splitlines()
     lines.append(lines[1])
     bad.write_text("\n".join(lines) + "\n")
-    with pytest.raises(InputError, match=r"bad\.csv: line \d+: offset_mm 0, pressure_bar 0\.4 appears twice"):
+    with pytest.raises(InputError, match=r"bad\.csv: lines \d+, \d+: duplicate \(offset_mm, pressure_bar\) = \(0, 0\.4\)"):
         read_finger_table(bad)
     cells = lines[1].split(",")
     cells[3] = ""
     bad.write_text("\n".join([lines[0], ",".join(cells)]) + "\n")
-    with pytest.raises(InputError, match=r"line 2: column 'k_x_N_per_mm' is empty but n_x > 0"):
+    with pytest.raises(InputError, match=r"line 2, column 'k_x_N_per_mm': missing value although n_x > 0"):
         read_finger_table(bad)
     with pytest.raises(InputError, match=r"folder does not exist"):
         write_finger_table(result.table, tmp_path / "nope" / "f.csv")

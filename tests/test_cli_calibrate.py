@@ -1,0 +1,90 @@
+"""`rotrack calibrate camera|stiffness|friction` end to end on generated data with known truth."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.calibspec import load_calibration_spec, write_calibration_spec
+from analysis.cli import main
+from calibration.camera import CameraModel
+from calibration.simlogs import simulate_friction_logs, simulate_stiffness_logs
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_calibrate_camera_from_image_files(tmp_path, capsys):
+    from tests.test_camera import K_TRUE, board_picture, distortion_map, random_poses, render_view
+
+    pic, maps = board_picture(), distortion_map()
+    paths = []
+    for k, (rvec, tvec) in enumerate(random_poses(10, seed=4)):
+        p = tmp_path / f"view{k:02d}.png"
+        cv2.imwrite(str(p), render_view(pic, maps, rvec, tvec))
+        paths.append(p)
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((720, 1280, 3), 128, np.uint8))
+    code, out, err = run(capsys, "calibrate", "camera", *paths, blank, "--board", "9x6", "--square-mm", "25",
+                         "--out", tmp_path / "camera.json")
+    assert code == 0, err
+    assert "1 without the board skipped" in out
+    cam = CameraModel.from_json(tmp_path / "camera.json")
+    assert cam.fx == pytest.approx(K_TRUE[0, 0], rel=0.01)
+    code, _, err = run(capsys, "calibrate", "camera", blank, "--board", "9x6", "--square-mm", "25",
+                       "--out", tmp_path / "none.json")
+    assert code == 2 and "never found" in err and not (tmp_path / "none.json").exists()
+
+
+@pytest.fixture(scope="module")
+def stiffness_session(tmp_path_factory):
+    d = tmp_path_factory.mktemp("stiff")
+    logs = simulate_stiffness_logs(d)
+    spec = write_calibration_spec(d / "calibration.toml", ft=logs.ft, tcp=logs.tcp, pressure=logs.pressure)
+    return d, logs, spec
+
+
+def test_calibrate_stiffness_writes_table_png_and_recording(stiffness_session, capsys):
+    d, logs, spec = stiffness_session
+    code, out, err = run(capsys, "calibrate", "stiffness", spec, "--out", d / "fingers.csv", "--rrd", d / "st.rrd")
+    assert code == 0, err
+    table = pd.read_csv(d / "fingers.csv")
+    assert list(table.columns[:6]) == ["offset_mm", "pressure_bar", "preload_N", "k_x_N_per_mm", "k_y_N_per_mm",
+                                       "k_z_N_per_mm"]
+    truth = {(round(g["offset_mm"], 3), round(g["pressure_bar"], 3)): g for g in logs.truth["rows"]}
+    for _, row in table.iterrows():
+        t = truth[(round(row["offset_mm"], 3), round(row["pressure_bar"], 3))]
+        for ax in "xyz":
+            assert row[f"k_{ax}_N_per_mm"] == pytest.approx(t[f"k_{ax}_N_per_mm"], rel=0.03)
+    assert (d / "fingers.png").stat().st_size > 10_000 and (d / "st.rrd").stat().st_size > 0
+
+
+def test_calibration_spec_unknown_key_and_missing_log(stiffness_session, tmp_path, capsys):
+    d, _, spec = stiffness_session
+    bad = d / "bad.toml"
+    bad.write_text(spec.read_text().replace("[tcp]\n", "[tcp]\nunits = \"m\"\n"))
+    code, _, err = run(capsys, "calibrate", "stiffness", bad, "--out", tmp_path / "f.csv")
+    assert code == 2 and "unknown key 'units' in [tcp]; did you mean 'unit'?" in err
+    bad.write_text(spec.read_text().replace('path = "rtde.csv"', 'path = "gone.csv"'))
+    code, _, err = run(capsys, "calibrate", "stiffness", bad, "--out", tmp_path / "f.csv")
+    assert code == 2 and "gone.csv" in err and not (tmp_path / "f.csv").exists()
+
+
+def test_calibrate_friction_recovers_mu(tmp_path, capsys):
+    logs = simulate_friction_logs(tmp_path)
+    spec = write_calibration_spec(tmp_path / "calibration.toml", ft=logs.ft, tcp=logs.tcp, pressure=logs.pressure,
+                                  runs=logs.runs)
+    assert load_calibration_spec(spec).runs is not None
+    code, out, err = run(capsys, "calibrate", "friction", spec, "--out", tmp_path / "friction.csv")
+    assert code == 0, err
+    runs = pd.read_csv(tmp_path / "friction_runs.csv")
+    true_mu = {r["run"]: r["mu"] for r in logs.truth["runs"] if r["slides"]}
+    assert len(runs) == len(true_mu)
+    for _, r in runs.iterrows():
+        assert r["mu"] == pytest.approx(true_mu[r["run"]], rel=0.03)
+    assert (tmp_path / "friction.png").stat().st_size > 10_000
