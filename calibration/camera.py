@@ -193,12 +193,7 @@ class CameraModel:
     @classmethod
     def from_dict(cls, d: Any, where: str) -> "CameraModel":
         """Build a model from a parsed JSON object; ``where`` names it in errors."""
-        if not isinstance(d, dict):
-            raise InputError(f"{where}: expected a JSON object")
-        if d.get("format", CAMERA_FORMAT) != CAMERA_FORMAT:
-            raise InputError(f"{where}: field 'format' is {d.get('format')!r}, expected {CAMERA_FORMAT!r}")
-        if d.get("version", _VERSION) != _VERSION:
-            raise InputError(f"{where}: field 'version' is {d.get('version')!r}, expected {_VERSION}")
+        _check_header(d, CAMERA_FORMAT, where)
         size = _field_numbers(d, "image_size_px", where, shape=(2,))
         if not all(v >= 1 and v == int(v) for v in size):
             raise InputError(f"{where}: field 'image_size_px': expected [width, height], positive integers")
@@ -499,6 +494,16 @@ def _count_frames(container, stream) -> int:
 
 def _nested(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in np.asarray(a, dtype=float))
+
+
+def _check_header(d: Any, fmt: str, where: str) -> None:
+    """A calibration JSON object with the expected ``format`` and ``version`` (absent = accepted)."""
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected a JSON object")
+    if d.get("format", fmt) != fmt:
+        raise InputError(f"{where}: field 'format' is {d.get('format')!r}, expected {fmt!r}")
+    if d.get("version", _VERSION) != _VERSION:
+        raise InputError(f"{where}: field 'version' is {d.get('version')!r}, expected {_VERSION}")
 
 
 def _read_json(path) -> Any:

@@ -41,7 +41,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from calibration.camera import CameraModel, _field_int, _field_numbers, _nested, _read_json
+from calibration.camera import CameraModel, _check_header, _field_int, _field_numbers, _nested, _read_json
 from calibration.errors import InputError
 from calibration.fileio import atomic_open
 
@@ -214,12 +214,7 @@ class PlaneMap:
     @classmethod
     def from_dict(cls, d: Any, where: str) -> "PlaneMap":
         """Build a map from a parsed JSON object; ``where`` names it in errors."""
-        if not isinstance(d, dict):
-            raise InputError(f"{where}: expected a JSON object")
-        if d.get("format", PLANE_FORMAT) != PLANE_FORMAT:
-            raise InputError(f"{where}: field 'format' is {d.get('format')!r}, expected {PLANE_FORMAT!r}")
-        if d.get("version", _VERSION) != _VERSION:
-            raise InputError(f"{where}: field 'version' is {d.get('version')!r}, expected {_VERSION}")
+        _check_header(d, PLANE_FORMAT, where)
         method = d.get("method")
         if method not in _METHODS:
             raise InputError(f"{where}: field 'method' is {method!r}, expected 'points' or 'ellipse'")

@@ -50,6 +50,8 @@ import pandas as pd
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.signal import savgol_filter
 
+from calibration.fingers import OPTIONAL_COLUMNS, REQUIRED_COLUMNS
+from calibration.fingers import read_finger_table as _read_table_checked  # the one table reader
 from calibration.errors import InputError
 from calibration.fileio import atomic_open
 from calibration.logs import (
@@ -87,23 +89,8 @@ __all__ = [
 #: Robot / sensor axes, in order.
 AXES = ("x", "y", "z")
 
-#: The finger table's columns, in this order (docs/stiffness.md).
-FINGER_TABLE_COLUMNS = (
-    "offset_mm",
-    "pressure_bar",
-    "preload_N",
-    "k_x_N_per_mm",
-    "k_y_N_per_mm",
-    "k_z_N_per_mm",
-    "preload_spread_N",
-    "k_x_spread_N_per_mm",
-    "k_y_spread_N_per_mm",
-    "k_z_spread_N_per_mm",
-    "n_pauses",
-    "n_x",
-    "n_y",
-    "n_z",
-)
+#: The finger table's columns, in this order (docs/stiffness.md, docs/finger-table.md).
+FINGER_TABLE_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 _COUNT_COLUMNS = ("n_pauses", "n_x", "n_y", "n_z")
 _POS = ("x_mm", "y_mm", "z_mm")
 _FORCE = ("fx_N", "fy_N", "fz_N")
@@ -1019,7 +1006,6 @@ def read_finger_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) 
         although its count is > 0, a negative count, or a repeated
         (offset, pressure) row.
     """
-    from calibration.fingers import read_finger_table as _read  # the project's one table reader
 
     df = read_table(path, fmt=fmt)
     cols = [str(c) for c in df.columns]
@@ -1028,7 +1014,7 @@ def read_finger_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) 
             got = f"is {cols[i]!r}" if i < len(cols) else "is missing"
             raise InputError(f"{path}: not a finger table: column {i + 1} {got}, expected {want!r} "
                              f"(the columns must start with {', '.join(FINGER_TABLE_COLUMNS)})")
-    out = _read(path)[list(FINGER_TABLE_COLUMNS)].reset_index(drop=True)
+    out = _read_table_checked(path)[list(FINGER_TABLE_COLUMNS)].reset_index(drop=True)
     for c in _COUNT_COLUMNS:
         v = out[c].to_numpy()
         bad = np.nonzero(np.isnan(v) | (v != np.round(v)))[0]
