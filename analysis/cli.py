@@ -315,6 +315,55 @@ def cmd_calibrate_friction(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_compare_trk(args: argparse.Namespace) -> int:
+    from analysis.trk import format_stats, run_compare
+    from calibration.fileio import atomic_open
+
+    per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
+    print(format_stats(stats))
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with atomic_open(out / "compare.csv", "w", newline="") as fh:
+            per_frame.to_csv(fh, index=False, float_format="%.6f")
+        print(f"wrote {out / 'compare.csv'}")
+    if stats.get("n_common", 0) == 0:
+        reason = stats.get("auto_error") or "rotrack and the .trk have no frame in common"
+        raise InputError(f"{args.trk}: no comparison possible: {reason}")
+    return EXIT_OK
+
+
+def cmd_export_trk(args: argparse.Namespace) -> int:
+    from analysis.outputs import read_theta_csv
+    from analysis.trk import write_tracker_txt, write_trk
+
+    theta = read_theta_csv(args.theta)
+    out = Path(args.out)
+    written = [write_trk(out.with_suffix(".trk"), theta, video_path=args.video)]
+    written.append(write_tracker_txt(out.with_suffix(".txt"), theta, video_path=args.video))
+    print("wrote " + ", ".join(map(str, written)))
+    return EXIT_OK
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
+    from calibration.pull import load_pull_spec
+
+    rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
+    cmp = None
+    if args.pull:
+        pull = load_pull_spec(args.pull)
+        cmp = compare_with_pull(rec, pull)
+        if args.png:
+            plot_pull(pull, args.png, recommendation=rec)
+    elif args.png:
+        raise InputError("--png: the pull-force figure needs measured pulls (--pull)")
+    print(format_recommendation(rec, cmp))
+    if args.png:
+        print(f"wrote {args.png}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
@@ -405,6 +454,47 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
     g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
     g.set_defaults(func=cmd_simulate)
+
+    ct = sub.add_parser(
+        "compare-trk",
+        help="hold rotrack's theta(t) against two hand-clicked Tracker tracks",
+        description="Read a Tracker .trk (docs/tracker-interop.md), take theta from track A to track B, track the "
+        ".trk's video with rotrack and report the per-frame difference, RMSE and the frames only one side has.",
+    )
+    ct.add_argument("trk", metavar="FILE.trk")
+    ct.add_argument("--tracks", required=True, metavar="A,B", help="the two PointMass tracks (direction A to B)")
+    ct.add_argument("--colour", "--color", default="red", metavar="PRESET", help="rotrack's marker colour (as for track)")
+    ct.add_argument("--roi", metavar="X,Y,W,H|clicks", help="rotrack's search region, or 'clicks' (around the clicks)")
+    ct.add_argument("--out", metavar="DIR", help="also write DIR/compare.csv")
+    ct.set_defaults(func=cmd_compare_trk)
+
+    ex = sub.add_parser(
+        "export-trk",
+        help="write rotrack's marker tracks as a Tracker .trk and Tracker's delimited text",
+        description="From a theta.csv: OUT.trk (one PointMass per dot, Tracker opens it) and OUT.txt (Tracker's "
+        "TAB-delimited layout). docs/tracker-interop.md.",
+    )
+    ex.add_argument("theta", metavar="THETA_CSV")
+    ex.add_argument("--video", required=True, help="the video the theta.csv was tracked from")
+    ex.add_argument("--out", required=True, metavar="OUT", help="output name (.trk and .txt are added)")
+    ex.set_defaults(func=cmd_export_trk)
+
+    op = sub.add_parser(
+        "optimize",
+        aliases=["optimise"],
+        help="recommend the grasp (pressure, offset) with the largest stable pull capacity",
+        description="From the finger table: maximise the predicted capacity 2 mu f_n over (pressure, offset) while "
+        "f_p < margin k_t r and theta_r < theta_f; optionally hold it against measured max-pull forces "
+        "(docs/optimize.md).",
+    )
+    op.add_argument("--table", required=True, metavar="FINGERS_CSV", help="finger table (rotrack calibrate stiffness)")
+    op.add_argument("--radius-mm", type=float, required=True, metavar="MM", help="contact radius r, mm")
+    op.add_argument("--mu", type=float, required=True, help="friction coefficient")
+    op.add_argument("--axis", choices=("x", "z"), required=True, help="rotation axis (x: k_t = k_z; z: k_t = k_x)")
+    op.add_argument("--margin", type=float, default=0.8, help="stability margin: f_p < margin k_t r (default 0.8)")
+    op.add_argument("--pull", metavar="PULLSPEC", help="measured pulls: a pull CSV, or runs=R.csv[,log=FT.csv,...]")
+    op.add_argument("--png", metavar="FILE", help="pull force over pressure with the recommendation (needs --pull)")
+    op.set_defaults(func=cmd_optimize)
 
     cal = sub.add_parser("calibrate", help="turn lab measurements into calibration files")
     csub = cal.add_subparsers(dest="what", required=True, metavar="WHAT")

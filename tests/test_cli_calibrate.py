@@ -88,3 +88,34 @@ def test_calibrate_friction_recovers_mu(tmp_path, capsys):
     for _, r in runs.iterrows():
         assert r["mu"] == pytest.approx(true_mu[r["run"]], rel=0.03)
     assert (tmp_path / "friction.png").stat().st_size > 10_000
+
+
+def test_optimize_with_measured_pulls(tmp_path, capsys):
+    from calibration.pull import simulate_pull_logs
+
+    rows = ["offset_mm,pressure_bar,preload_N,k_x_N_per_mm,k_y_N_per_mm,k_z_N_per_mm"]
+    for off, kz in ((10.0, 0.12), (30.0, 0.16)):
+        for P in (0.5, 1.0, 1.5):
+            rows.append(f"{off},{P},{4 * P},0.3,0.5,{kz}")
+    (tmp_path / "fingers.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "pull").mkdir()
+    sim = simulate_pull_logs(tmp_path / "pull")
+    spec = f"runs={sim.runs_path},log={sim.ft_log.path},time=time [s],sep=tab"
+    code, out, err = run(capsys, "optimize", "--table", tmp_path / "fingers.csv", "--radius-mm", "30", "--mu", "0.6",
+                         "--axis", "x", "--pull", spec, "--png", tmp_path / "pull.png")
+    assert code == 0, err
+    # stable only while 4 P <= 0.8 k_z r: offset 30 (k_z r = 4.8 N) allows P <= 0.96 bar, offset 10 (3.6 N) 0.72 bar
+    assert "recommended: offset 30 mm, pressure 0.96 bar" in out
+    assert (tmp_path / "pull.png").stat().st_size > 10_000
+
+
+def test_compare_trk_and_export(tmp_path, capsys):
+    from tests.conftest import realdata
+
+    trk = realdata("tracker_diabolo", "DiaboloChallengeUniOvi_Diabolo Rotation around CM.trk")
+    code, out, err = run(capsys, "compare-trk", trk, "--tracks", "masa A,masa B", "--out", tmp_path)
+    # the paper-cup diabolo carries no dots: rotrack's colour tracker does not follow it (documented);
+    # the comparison still reports the clicked frames and what each side has
+    assert "172 clicked frames" in out
+    assert (tmp_path / "compare.csv").exists()
+    assert code in (0, 2)

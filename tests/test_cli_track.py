@@ -146,3 +146,20 @@ def test_tilted_camera_calibrate_plane_then_track_in_the_plane(tmp_path, capsys)
     assert np.nanmax(np.abs(raw["theta_deg"].to_numpy() - theta)) > 2.0
     assert np.max(np.abs(rect["theta_deg"].to_numpy() - theta)) <= 0.2
     assert rect["residual_px"].max() < 0.5
+
+
+def test_export_trk_round_trip(video, tmp_path, capsys):
+    from analysis.trk import read_trk
+
+    path, _ = video
+    code, _, err = run(capsys, "track", path, "--out", tmp_path / "o", "-q")
+    assert code == 0, err
+    code, out, err = run(capsys, "export-trk", tmp_path / "o" / "theta.csv", "--video", path, "--out", tmp_path / "clip")
+    assert code == 0, err
+    trk = read_trk(tmp_path / "clip.trk")
+    theta = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert [t.name for t in trk.tracks] == ["m0", "m1", "m2"]
+    m1 = trk.track("m1").data
+    assert len(m1) == len(theta)
+    np.testing.assert_allclose(m1["x_px"].to_numpy(), theta["m1_x_px"].to_numpy(), atol=1e-5)
+    assert (tmp_path / "clip.txt").read_text().startswith("#multi:")
