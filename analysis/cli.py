@@ -60,7 +60,12 @@ def cmd_track(args: argparse.Namespace) -> int:
     out = Path(args.out)
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
     try:
-        df, summary = track_video(video, params, progress=progress)
+        if args.seed:
+            from tracker.template import track_video_template
+
+            df, summary = track_video_template(video, args.seed, progress=progress)
+        else:
+            df, summary = track_video(video, params, progress=progress)
     finally:
         close()
     out.mkdir(parents=True, exist_ok=True)
@@ -404,6 +409,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--camera", metavar="FILE", help="camera.json (rotrack calibrate camera): undistort the marker points")
     t.add_argument(
         "--plane", metavar="FILE", help="plane.json (rotrack calibrate plane): measure theta in the object's plane"
+    )
+    t.add_argument(
+        "--seed",
+        metavar="X,Y[;X,Y...]",
+        help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
+        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)

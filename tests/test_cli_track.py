@@ -163,3 +163,20 @@ def test_export_trk_round_trip(video, tmp_path, capsys):
     assert len(m1) == len(theta)
     np.testing.assert_allclose(m1["x_px"].to_numpy(), theta["m1_x_px"].to_numpy(), atol=1e-5)
     assert (tmp_path / "clip.txt").read_text().startswith("#multi:")
+
+
+def test_track_with_seeds_uses_the_template_tracker(tmp_path, capsys):
+    from tests.test_template import SEEDS, profile, write
+
+    theta = profile(60)
+    path = tmp_path / "pinwheel.mp4"
+    write(path, theta)
+    seeds = ";".join(f"{x:.0f},{y:.0f}" for x, y in SEEDS)
+    code, out, err = run(capsys, "track", path, "--seed", seeds, "--out", tmp_path / "o", "-q")
+    assert code == 0, err
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert list(df.columns[:4]) == ["frame", "time_s", "theta_deg", "status"]
+    assert (df["status"] == "tracked").all()
+    assert np.max(np.abs(df["theta_deg"] - (theta - theta[0]))) < 0.5
+    code, _, err = run(capsys, "track", path, "--seed", "5000,10", "--out", tmp_path / "bad", "-q")
+    assert code == 2 and "--seed" in err and not (tmp_path / "bad" / "theta.csv").exists()
