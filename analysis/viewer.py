@@ -773,3 +773,133 @@ def write_stiffness_recording(path: str | os.PathLike, table: pd.DataFrame, *, n
             finally:
                 rec.disconnect()
     return path
+
+
+# --------------------------------------------------------------------------
+# a campaign: the summary of many experiments
+# --------------------------------------------------------------------------
+
+#: (entity, summary column, label, unit, colour) of the campaign recording's series.
+_CAMPAIGN_SERIES = (
+    ("/campaign/onset_preload/measured", "onset_preload_N", "onset preload measured", "N", (66, 165, 245)),
+    ("/campaign/onset_preload/predicted", "predicted_instability_preload_N", "instability preload model", "N",
+     (255, 167, 38)),
+    ("/campaign/flipout_angle/measured", "flipout_angle_deg", "flip-out angle measured", "deg", (66, 165, 245)),
+    ("/campaign/flipout_angle/predicted", "predicted_flipout_angle_deg", "slip angle model", "deg", (255, 167, 38)),
+    ("/campaign/onset_pressure/measured", "onset_pressure_bar", "onset pressure measured", "bar", (66, 165, 245)),
+    ("/campaign/onset_pressure/flipout", "flipout_pressure_bar", "flip-out pressure", "bar", (239, 83, 80)),
+    ("/campaign/rest_angle_error", "rest_angle_error_deg", "rest-angle error (mean |meas − model|)", "deg",
+     (171, 71, 188)),
+    ("/campaign/tracked_fraction", "tracked_fraction", "tracked fraction", "–", (102, 187, 106)),
+    ("/campaign/sync_confidence", "sync_confidence", "sync confidence", "–", (38, 198, 218)),
+)
+
+
+def write_campaign_recording(path: str | os.PathLike, summary: pd.DataFrame, *,
+                             plateaus: pd.DataFrame | None = None,
+                             curves: Mapping[str, pd.DataFrame] | None = None,
+                             name: str = "campaign", recording_id: str | None = None) -> Path:
+    """A campaign summary (:func:`analysis.campaign.campaign_summary`) as a rerun recording.
+
+    Timeline ``experiment`` (sequence: the summary's row number): one point
+    series per summary column in :data:`_CAMPAIGN_SERIES` under
+    ``/campaign/...`` (measured and model side by side), the experiment's
+    name as a text log on ``/campaign/experiments``; ``/campaign/summary``:
+    the table as markdown (static).  With ``plateaus``
+    (:func:`analysis.campaign.plateau_table`): ``/rest_angles/measured`` and
+    ``/rest_angles/model`` on the same timeline (one point per plateau).
+    With ``curves`` (name → DataFrame ``pressure_bar, theta_deg``): θ over
+    pressure per experiment, ``/instabil_results/<name>`` on the sequence
+    timeline ``pressure_mbar`` (integer millibar).  Written atomically.
+    """
+    path = Path(path)
+    _require(summary, ("name",) + tuple(c for _, c, _, _, _ in _CAMPAIGN_SERIES), "campaign summary")
+    rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
+    idx = np.arange(len(summary), dtype=np.int64)
+    groups = ("onset_preload", "flipout_angle", "onset_pressure")
+    views = [rrb.TimeSeriesView(origin=f"/campaign/{g}", name=g.replace("_", " ")) for g in groups]
+    views += [rrb.TimeSeriesView(origin="/campaign/rest_angle_error", name="rest-angle error (deg)"),
+              rrb.TimeSeriesView(origin="/campaign/tracked_fraction", name="tracked fraction")]
+    if plateaus is not None and len(plateaus):
+        views.append(rrb.TimeSeriesView(origin="/rest_angles", name="rest angles (deg)"))
+    main = [rrb.Grid(*views), rrb.Vertical(rrb.TextDocumentView(origin="/campaign/summary"),
+                                           rrb.TextLogView(origin="/campaign/experiments"))]
+    if curves:
+        main.insert(1, rrb.TimeSeriesView(origin="/instabil_results", name="θ over pressure (deg)"))
+    blueprint = rrb.Blueprint(rrb.Horizontal(*main), rrb.TimePanel(timeline="experiment"))
+    palette = [(66, 165, 245), (255, 167, 38), (102, 187, 106), (239, 83, 80), (171, 71, 188), (38, 198, 218),
+               (255, 238, 88), (141, 110, 99), (236, 64, 122), (120, 144, 156)]
+    names = [str(n) for n in summary["name"]]
+    with atomic_path(path) as tmp:
+        with catch_and_log_exceptions("write_campaign_recording", strict=True):
+            try:
+                rec.save(tmp, default_blueprint=blueprint)
+                rec.send_recording_name(name)
+                for entity, col, label, unit, colour in _CAMPAIGN_SERIES:
+                    v = pd.to_numeric(summary[col], errors="coerce").to_numpy(float)
+                    keep = np.isfinite(v)
+                    if not keep.any():
+                        continue
+                    rec.log(entity, rr.SeriesPoints(names=f"{label} ({unit})", colors=[colour], marker_sizes=4.0),
+                            static=True)
+                    rec.send_columns(entity, indexes=[rr.TimeColumn("experiment", sequence=idx[keep])],
+                                     columns=rr.Scalars.columns(scalars=v[keep]))
+                for i, n in enumerate(names):
+                    rec.set_time("experiment", sequence=int(i))
+                    st = summary["status"].iloc[i] if "status" in summary.columns else ""
+                    rec.log("/campaign/experiments", rr.TextLog(f"{i}: {n} ({st})"))
+                rec.reset_time()
+                if plateaus is not None and len(plateaus):
+                    pos = {n: i for i, n in enumerate(names)}
+                    pi = np.array([pos.get(str(n), -1) for n in plateaus["name"]], dtype=np.int64)
+                    for entity, col, label, colour in (("/rest_angles/measured", "measured_deg", "measured", palette[0]),
+                                                       ("/rest_angles/model", "predicted_deg", "model θ_r", palette[1])):
+                        v = pd.to_numeric(plateaus[col], errors="coerce").to_numpy(float)
+                        keep = np.isfinite(v) & (pi >= 0)
+                        if not keep.any():
+                            continue
+                        rec.log(entity, rr.SeriesPoints(names=f"{label} (deg)", colors=[colour], marker_sizes=4.0),
+                                static=True)
+                        rec.send_columns(entity, indexes=[rr.TimeColumn("experiment", sequence=pi[keep])],
+                                         columns=rr.Scalars.columns(scalars=v[keep]))
+                for j, (n, c) in enumerate((curves or {}).items()):
+                    p = pd.to_numeric(c["pressure_bar"], errors="coerce").to_numpy(float)
+                    th = pd.to_numeric(c["theta_deg"], errors="coerce").to_numpy(float)
+                    keep = np.isfinite(p) & np.isfinite(th)
+                    if not keep.any():
+                        continue
+                    mbar = np.round(p[keep] * 1000).astype(np.int64)
+                    order = np.argsort(mbar, kind="stable")
+                    entity = "/instabil_results/" + "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(n))
+                    rec.log(entity, rr.SeriesPoints(names=str(n), colors=[palette[j % len(palette)]], marker_sizes=2.0),
+                            static=True)
+                    rec.send_columns(entity, indexes=[rr.TimeColumn("pressure_mbar", sequence=mbar[order])],
+                                     columns=rr.Scalars.columns(scalars=th[keep][order]))
+                rec.log("/campaign/summary", rr.TextDocument(_campaign_markdown(summary), media_type=rr.MediaType.MARKDOWN),
+                        static=True)
+            finally:
+                rec.disconnect()
+    return path
+
+
+def _campaign_markdown(summary: pd.DataFrame) -> str:
+    cols = [("name", "experiment", "{}"), ("status", "status", "{}"), ("k_t_N_per_mm", "k_t N/mm", "{:.3g}"),
+            ("radius_mm", "r mm", "{:.3g}"), ("onset_preload_N", "onset f_p N", "{:.3g}"),
+            ("predicted_instability_preload_N", "model f_p^i N", "{:.3g}"),
+            ("flipout_angle_deg", "flip-out deg", "{:.3g}"), ("predicted_flipout_angle_deg", "model θ_f deg", "{:.3g}"),
+            ("rest_angle_error_deg", "rest err deg", "{:.2g}"), ("tracked_fraction", "tracked", "{:.0%}")]
+    cols = [c for c in cols if c[0] in summary.columns]
+
+    def cell(v, fmt):
+        if v is None or (isinstance(v, float) and not math.isfinite(v)) or v is pd.NA:
+            return "–"
+        try:
+            return fmt.format(v)
+        except (ValueError, TypeError):
+            return str(v)
+
+    lines = [f"# Campaign: {len(summary)} experiment(s)", "",
+             "| " + " | ".join(h for _, h, _ in cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in summary.iterrows():
+        lines.append("| " + " | ".join(cell(r[c], f) for c, _, f in cols) + " |")
+    return "\n".join(lines) + "\n"
