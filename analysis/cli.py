@@ -320,6 +320,30 @@ def cmd_calibrate_friction(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_batch(args: argparse.Namespace) -> int:
+    from analysis.campaign import run_campaign
+
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments")
+    try:
+        report, summary = run_campaign(
+            args.root,
+            out=args.campaign_out,
+            workers=args.workers,
+            force=args.force,
+            scheduler=args.scheduler,
+            batch_out=args.out,
+            progress=progress,
+        )
+    finally:
+        close()
+    print(report.table())
+    campaign = Path(args.campaign_out) if args.campaign_out else Path(args.root) / "campaign"
+    print(f"campaign summary: {len(summary)} experiment(s) in {campaign / 'summary.csv'}; figures and campaign.rrd beside it")
+    if report.exit_code:
+        print(f"rotrack: error: {report.n_failed} experiment(s) failed (see the table above)", file=sys.stderr)
+    return report.exit_code
+
+
 def cmd_compare_trk(args: argparse.Namespace) -> int:
     from analysis.trk import format_stats, run_compare
     from calibration.fileio import atomic_open
@@ -465,6 +489,23 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
     g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
     g.set_defaults(func=cmd_simulate)
+
+    b = sub.add_parser(
+        "batch",
+        help="process every experiment under a folder in parallel and summarise the campaign",
+        description="Find every experiment.toml under ROOT, process them on N processes (skipping those whose "
+        "outputs are newer than their inputs, unless --force), never letting one broken experiment stop the others; "
+        "print a table of what succeeded, was skipped or failed (exit status 1 if any failed); write the campaign "
+        "summary.csv, the paper's summary figures and campaign.rrd (docs/batch.md).",
+    )
+    b.add_argument("root", metavar="ROOT", help="the campaign's folder")
+    b.add_argument("--out", metavar="DIR", help="experiment outputs in DIR/<name>/ (default: results/ beside each manifest)")
+    b.add_argument("--campaign-out", metavar="DIR", help="summary, figures and campaign.rrd (default: ROOT/campaign)")
+    b.add_argument("--workers", type=int, metavar="N", help="parallel processes (default: the cores)")
+    b.add_argument("--force", action="store_true", help="redo experiments that are up to date")
+    b.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler (pip install 'rotrack[dask]')")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=cmd_batch)
 
     ct = sub.add_parser(
         "compare-trk",

@@ -119,3 +119,25 @@ def test_compare_trk_and_export(tmp_path, capsys):
     assert "172 clicked frames" in out
     assert (tmp_path / "compare.csv").exists()
     assert code in (0, 2)
+
+
+def test_batch_command_table_exit_status_and_campaign(tmp_path, capsys):
+    import shutil
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[1] / "videos" / "sample"
+    for name in ("a", "b"):
+        shutil.copytree(sample, tmp_path / name)
+        m = tmp_path / name / "experiment.toml"
+        m.write_text(m.read_text().replace('name = "sample"', f'name = "{name}"'))
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "experiment.toml").write_text('video = "nope.mp4"\n')
+    code, out, err = run(capsys, "batch", tmp_path, "--workers", "2", "-q")
+    assert code == 1 and "1 experiment(s) failed" in err
+    assert "2 done, 0 skipped, 1 failed" in out and "nope.mp4" in out
+    summary = pd.read_csv(tmp_path / "campaign" / "summary.csv")
+    assert len(summary) == 3
+    for f in ("instabil_comparison.png", "instabil_results.png", "campaign.rrd"):
+        assert (tmp_path / "campaign" / f).stat().st_size > 0
+    code, out, _ = run(capsys, "batch", tmp_path, "-q")
+    assert "0 done, 2 skipped, 1 failed" in out
