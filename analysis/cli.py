@@ -320,6 +320,40 @@ def cmd_calibrate_friction(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _campaign_recommendations(report, campaign: Path) -> list[str]:
+    """Grip recommendations for the finger tables the campaign's manifests use (one per table, r, mu, axis).
+
+    Written to ``campaign/recommendation[_k].txt``; experiments with model
+    constants only give none (the recommendation needs the table over
+    pressure and offset).
+    """
+    from analysis.manifest import load_experiment
+    from analysis.optimize import format_recommendation, recommend_grip
+    from calibration.fileio import atomic_open
+
+    groups: dict[tuple, list[str]] = {}
+    for row in report.rows:
+        try:
+            exp = load_experiment(row.path)
+        except InputError:
+            continue
+        m = exp.model
+        if m is not None and m.finger_table is not None:
+            groups.setdefault((str(m.finger_table), exp.object.radius_mm, m.mu, m.axis), []).append(exp.name)
+    texts = []
+    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items())):
+        try:
+            text = format_recommendation(recommend_grip(table, radius_mm=r, mu=mu, axis=axis))
+        except InputError as exc:
+            text = f"no recommendation for {table}: {exc}"
+        text = f"grip recommendation for {', '.join(names)}:\n{text}"
+        path = campaign / ("recommendation.txt" if len(groups) == 1 else f"recommendation_{k + 1}.txt")
+        with atomic_open(path, "w") as fh:
+            fh.write(text + "\n")
+        texts.append(text)
+    return texts
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
     from analysis.campaign import run_campaign
 
@@ -339,6 +373,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
     print(report.table())
     campaign = Path(args.campaign_out) if args.campaign_out else Path(args.root) / "campaign"
     print(f"campaign summary: {len(summary)} experiment(s) in {campaign / 'summary.csv'}; figures and campaign.rrd beside it")
+    for text in _campaign_recommendations(report, campaign):
+        print(text)
     if report.exit_code:
         print(f"rotrack: error: {report.n_failed} experiment(s) failed (see the table above)", file=sys.stderr)
     return report.exit_code

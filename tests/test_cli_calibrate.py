@@ -130,6 +130,12 @@ def test_batch_command_table_exit_status_and_campaign(tmp_path, capsys):
         shutil.copytree(sample, tmp_path / name)
         m = tmp_path / name / "experiment.toml"
         m.write_text(m.read_text().replace('name = "sample"', f'name = "{name}"'))
+    # experiment b uses a finger table: the campaign also recommends a grasp
+    rows = ["offset_mm,pressure_bar,preload_N,k_x_N_per_mm,k_y_N_per_mm,k_z_N_per_mm"]
+    rows += [f"{o},{P},{10 * P},0.3,0.5,{kz}" for o, kz in ((20.0, 0.12), (40.0, 0.2)) for P in (0.2, 0.4, 0.6, 0.8)]
+    (tmp_path / "b" / "fingers.csv").write_text("\n".join(rows) + "\n")
+    m = tmp_path / "b" / "experiment.toml"
+    m.write_text(m.read_text().replace("k_n = 0.5\nk_t = 0.16\n", 'finger_table = "fingers.csv"\noffset_mm = 30.0\naxis = "x"\n'))
     (tmp_path / "broken").mkdir()
     (tmp_path / "broken" / "experiment.toml").write_text('video = "nope.mp4"\n')
     code, out, err = run(capsys, "batch", tmp_path, "--workers", "2", "-q")
@@ -137,6 +143,9 @@ def test_batch_command_table_exit_status_and_campaign(tmp_path, capsys):
     assert "2 done, 0 skipped, 1 failed" in out and "nope.mp4" in out
     summary = pd.read_csv(tmp_path / "campaign" / "summary.csv")
     assert len(summary) == 3
+    # stable while 10 P <= 0.8 k_z r: offset 40 mm (k_z r = 6 N) up to 0.48 bar beats offset 20 (3.6 N, 0.288 bar)
+    rec = (tmp_path / "campaign" / "recommendation.txt").read_text()
+    assert "grip recommendation for b" in rec and "recommended: offset 40 mm, pressure 0.48 bar" in rec
     for f in ("instabil_comparison.png", "instabil_results.png", "campaign.rrd"):
         assert (tmp_path / "campaign" / f).stat().st_size > 0
     code, out, _ = run(capsys, "batch", tmp_path, "-q")
