@@ -49,7 +49,7 @@ import pandas as pd
 
 from calibration.errors import InputError
 from tracker.pattern import rigid_fit, rotation_matrix
-from tracker.track import STATUSES, PatternTracker, TrackParams, TrackSummary
+from tracker.track import STATUSES, PatternTracker, TrackParams, TrackSummary, feed, summarise
 from tracker.video import Frame, VideoReader
 
 __all__ = ["TemplateParams", "TemplateTracker", "parse_seeds", "track_video_template", "STATUSES"]
@@ -541,29 +541,6 @@ def track_video_template(
     reader = VideoReader(path)
     info = reader.info
     tracker = TemplateTracker(seeds, params, (info.width, info.height), source=str(path))
-    expected = info.n_frames
-    for fr in reader:
-        tracker.update(fr)
-        if progress is not None and fr.index % 16 == 0:
-            progress(fr.index + 1, expected)
-    if progress is not None:
-        progress(reader.frames_read, expected)
+    feed(tracker, reader, progress)
     df = tracker.table()
-    elapsed = time.perf_counter() - t_start
-    counts = df["status"].value_counts()
-    th = df["theta_deg"].dropna()
-    summary = TrackSummary(
-        path=str(path),
-        n_frames=len(df),
-        n_tracked=int(counts.get("tracked", 0)),
-        n_interpolated=int(counts.get("interpolated", 0)),
-        n_lost=int(counts.get("lost", 0)),
-        n_dots=len(seeds),
-        dot_radius_px=tracker.radius,
-        first_tracked_frame=int(tracker.first_tracked),
-        theta_min_deg=float(th.min()),
-        theta_max_deg=float(th.max()),
-        elapsed_s=elapsed,
-        truncated=reader.truncated,
-    )
-    return df, summary
+    return df, summarise(df, path=path, n_dots=len(seeds), tracker=tracker, reader=reader, t_start=t_start)

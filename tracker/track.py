@@ -488,34 +488,43 @@ def track_video(
     reader = VideoReader(path)
     info = reader.info
     tracker = PatternTracker(params, (info.width, info.height), source=str(path))
-    expected = info.n_frames
-    for fr in reader:
-        tracker.update(fr)
-        if progress is not None and fr.index % 16 == 0:
-            progress(fr.index + 1, expected)
-    if progress is not None:
-        progress(reader.frames_read, expected)
+    feed(tracker, reader, progress)
     if tracker.ref is None:
         raise InputError(
             f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
             f"{reader.frames_read} frames; check --colour, --roi and --dots"
         )
     df = tracker.table()
-    elapsed = time.perf_counter() - t_start
+    return df, summarise(df, path=path, n_dots=len(tracker.ref), tracker=tracker, reader=reader, t_start=t_start)
+
+
+def feed(tracker: "PatternTracker", reader: VideoReader, progress=None) -> None:
+    """Run every frame of ``reader`` through ``tracker.update``, reporting progress every 16 frames."""
+    expected = reader.info.n_frames
+    for fr in reader:
+        tracker.update(fr)
+        if progress is not None and fr.index % 16 == 0:
+            progress(fr.index + 1, expected)
+    if progress is not None:
+        progress(reader.frames_read, expected)
+
+
+def summarise(df: pd.DataFrame, *, path, n_dots: int, tracker: "PatternTracker", reader: VideoReader,
+              t_start: float) -> TrackSummary:
+    """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start)."""
     counts = df["status"].value_counts()
     th = df["theta_deg"].dropna()
-    summary = TrackSummary(
+    return TrackSummary(
         path=str(path),
         n_frames=len(df),
         n_tracked=int(counts.get("tracked", 0)),
         n_interpolated=int(counts.get("interpolated", 0)),
         n_lost=int(counts.get("lost", 0)),
-        n_dots=len(tracker.ref),
+        n_dots=n_dots,
         dot_radius_px=tracker.radius,
         first_tracked_frame=int(tracker.first_tracked),
         theta_min_deg=float(th.min()),
         theta_max_deg=float(th.max()),
-        elapsed_s=elapsed,
+        elapsed_s=time.perf_counter() - t_start,
         truncated=reader.truncated,
     )
-    return df, summary
