@@ -36,9 +36,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from analysis.figures import save_png  # noqa: E402
+
 from analysis.batch import BatchReport, BatchRow, run_batch  # noqa: E402
 from calibration.errors import InputError  # noqa: E402
-from calibration.fileio import atomic_open, atomic_path  # noqa: E402
+from calibration.fileio import atomic_open  # noqa: E402
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -69,7 +71,6 @@ SUMMARY_COLUMNS = (
     "sync_method", "video_start_s", "sync_confidence",
 )
 
-_DPI = 150
 
 
 # --------------------------------------------------------------------------
@@ -272,13 +273,7 @@ def write_summary_csv(df: pd.DataFrame, path: str | os.PathLike) -> Path:
 # --------------------------------------------------------------------------
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InputError(f"{path}: cannot write: the folder {str(path.parent)!r} does not exist")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=_DPI)
-    return path
+_save = save_png
 
 
 def _bisector(ax, x, y) -> None:

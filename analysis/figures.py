@@ -35,6 +35,11 @@ __all__ = ["plot_stiffness", "plot_friction"]
 _DPI = 150
 
 
+def check_out(path) -> Path:
+    """A figure path: ends in .png, its folder exists (InputError otherwise)."""
+    return _check_out(path)
+
+
 def _check_out(path) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
@@ -52,12 +57,18 @@ def _need(df: pd.DataFrame, cols, what: str) -> None:
         raise InputError(f"{what}: the table has no rows, nothing to plot")
 
 
-def _save(fig: Figure, path: Path) -> None:
+def save_png(fig: Figure, path) -> Path:
+    """Save ``fig`` as a PNG at 150 dpi, atomically; the one way rotrack writes figures."""
+    path = _check_out(path)
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=_DPI)
     except OSError as exc:
         raise InputError(f"{path}: cannot write ({exc.strerror})") from None
+    return path
+
+
+_save = save_png
 
 
 def _yerr(spread: np.ndarray) -> np.ndarray | None:

@@ -38,9 +38,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from analysis.figures import check_out, save_png  # noqa: E402
+
 from analysis.model import FingerParams, rest_angle_deg, slip_angle_deg  # noqa: E402
 from calibration.errors import InputError  # noqa: E402
-from calibration.fileio import atomic_path  # noqa: E402
 from calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table  # noqa: E402
 
 __all__ = [
@@ -67,7 +68,6 @@ CANDIDATE_COLUMNS = (
     "limit_N", "utilisation", "rest_angle_deg", "slip_angle_deg", "f_n_N", "capacity_N", "stable", "reason",
 )
 _REL_TOL = 1e-9
-_DPI = 150
 
 
 def _g(x: float) -> str:
@@ -572,13 +572,7 @@ def format_recommendation(rec: Recommendation, comparison: pd.DataFrame | None =
 # --------------------------------------------------------------------------
 
 
-def _check_out(path) -> Path:
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise InputError(f"{path}: figure path must end in .png")
-    if not path.parent.is_dir():
-        raise InputError(f"{path}: cannot write: the folder {str(path.parent)!r} does not exist")
-    return path
+_check_out = check_out
 
 
 def plot_pull(df: pd.DataFrame, path: str | os.PathLike, *, recommendation: Recommendation | None = None,
@@ -640,9 +634,4 @@ def plot_pull(df: pd.DataFrame, path: str | os.PathLike, *, recommendation: Reco
     ax.legend(fontsize="small")
     if title:
         ax.set_title(title)
-    try:
-        with atomic_path(out) as tmp:
-            fig.savefig(tmp, format="png", dpi=_DPI)
-    except OSError as exc:
-        raise InputError(f"{out}: cannot write ({exc.strerror})") from None
-    return out
+    return save_png(fig, out)
