@@ -433,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="rotrack",
         description="Track the rotation of a grasped object's marker pattern in lab video.",
+        epilog="Exit status: 0 done; 1 a batch had failed experiments; 2 bad input (one line on stderr naming the "
+        "file or option, nothing written); 3 the video was truncated (the frames that decoded were processed).",
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -474,7 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed",
         metavar="X,Y[;X,Y...]",
         help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
-        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
+        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots/--max-gap/--camera/--plane "
+        "are then not used",
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
