@@ -1,6 +1,7 @@
 """The ``rotrack`` command line: parse arguments, build parameters, call a function.
 
-Exit codes: 0 success; 2 bad input or usage (one line on stderr naming the
+Exit codes: 0 success; 1 ``batch``: some experiment failed (the table says
+which); 2 bad input or usage (one line on stderr naming the
 file or option); 3 the video was truncated or damaged: the frames that
 decoded were processed and the outputs are complete for them, the warning
 says where decoding stopped.
