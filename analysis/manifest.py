@@ -84,11 +84,15 @@ class MarkersCfg:
         ``docs/conventions.md``); ``None`` = the whole frame.
     dots : int or None
         Expected number of marker dots; ``None`` = not checked.
+    seed : tuple of (x, y) or None
+        Points (px, first frame) on markers that are not coloured dots: the
+        template tracker follows them (docs/template-tracking.md).
     """
 
     colour: str | Path | None = None
     roi: tuple[int, int, int, int] | None = None
     dots: int | None = None
+    seed: tuple[tuple[float, float], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -297,7 +301,7 @@ class Experiment:
 _TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset")
 _FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
 _TABLE_KEYS = {
-    "markers": ("colour", "roi", "dots"),
+    "markers": ("colour", "roi", "dots", "seed"),
     "object": ("radius_mm",),
     "calibration": ("camera", "plane"),
     "pressure": ("path", "time", "value") + _FORMAT_KEYS,
@@ -493,7 +497,19 @@ def _markers(t: _Table) -> MarkersCfg:
             raise t.fail("roi", v, "expected x, y >= 0 and w, h > 0 (px)")
         roi = tuple(v)
     dots = t.integer("dots", minimum=1)
-    return MarkersCfg(colour=colour, roi=roi, dots=dots)
+    seed = None
+    if "seed" in t.data:
+        v = t.data["seed"]
+        ok = isinstance(v, list) and len(v) >= 1 and all(
+            isinstance(q, list) and len(q) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in q)
+            for q in v
+        )
+        if not ok:
+            raise t.fail("seed", v, "expected an array of [x, y] points in px, e.g. [[640, 360]]")
+        if colour is not None or roi is not None or dots is not None:
+            raise t.fail("seed", v, "expected seed alone: it starts the template tracker, which uses no colour/roi/dots")
+        seed = tuple((float(x), float(y)) for x, y in v)
+    return MarkersCfg(colour=colour, roi=roi, dots=dots, seed=seed)
 
 
 def _pressure(t: _Table) -> PressureCfg:

@@ -353,7 +353,12 @@ def process_experiment(
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
-    theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
+    if exp.markers.seed:
+        from tracker.template import track_video_template
+
+        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), progress=progress)
+    else:
+        theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
     video_start, sync_est = _video_start(exp, theta, pressure, ft)
     if sync_est is not None:
         say(

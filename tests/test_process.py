@@ -188,3 +188,25 @@ def test_finger_table_replaces_constants_and_predicts_onset_pressure(slip_experi
         assert a["predicted_deg"] == pytest.approx(b["predicted_deg"], abs=0.5)
     assert abs(ev["onset"]["frame"] - truth.onset_frame) <= 1
     assert ev["flipout"] is not None and abs(ev["flipout"]["frame"] - truth.flipout_frame) <= 1
+
+
+def test_manifest_seed_uses_the_template_tracker(tmp_path):
+    from tests.test_template import SEEDS, profile, write
+
+    theta = profile(40)
+    write(tmp_path / "video.mp4", theta)
+    pts = ", ".join(f"[{x:.0f}, {y:.0f}]" for x, y in SEEDS)
+    (tmp_path / "experiment.toml").write_text(f'video = "video.mp4"\n\n[markers]\nseed = [{pts}]\n')
+    res = process_experiment(tmp_path, recording=False)
+    synced = pd.read_csv(tmp_path / "results" / "synced.csv")
+    assert (synced["status"] == "tracked").all()
+    assert np.max(np.abs(synced["theta_deg"] - (theta - theta[0]))) < 0.5
+    assert res.events["onset"] is not None  # the print turns past 5°
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "video.mp4").write_bytes((tmp_path / "video.mp4").read_bytes())
+    (bad / "experiment.toml").write_text('video = "video.mp4"\n[markers]\nseed = [[1, 2]]\ncolour = "red"\n')
+    from calibration.errors import InputError
+
+    with pytest.raises(InputError, match=r"\[markers\] seed .*expected seed alone"):
+        process_experiment(bad)
