@@ -64,7 +64,10 @@ def cmd_track(args: argparse.Namespace) -> int:
         if args.seed:
             from tracker.template import track_video_template
 
-            df, summary = track_video_template(video, args.seed, progress=progress)
+            from tracker.template import TemplateParams
+
+            tp = TemplateParams(max_gap_frames=args.max_gap, point_map=params.point_map)
+            df, summary = track_video_template(video, args.seed, params=tp, progress=progress)
         else:
             df, summary = track_video(video, params, progress=progress)
     finally:
@@ -477,8 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed",
         metavar="X,Y[;X,Y...]",
         help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
-        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots/--max-gap/--camera/--plane "
-        "are then not used",
+        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)

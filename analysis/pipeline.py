@@ -354,9 +354,10 @@ def process_experiment(
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
     if exp.markers.seed:
-        from tracker.template import track_video_template
+        from tracker.template import TemplateParams, track_video_template
 
-        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), progress=progress)
+        tp = TemplateParams(point_map=tracker_params(exp).point_map)
+        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
     else:
         theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
     video_start, sync_est = _video_start(exp, theta, pressure, ft)

@@ -302,3 +302,18 @@ def test_same_table_shape_as_dot_tracker(spin_video):
     assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score"]
     assert df["frame"].dtype == np.int64 and df["dots_used"].dtype == np.int64
     assert str(df["status"].dtype) == "category"
+
+
+@pytest.mark.parametrize("n_seeds", [1, 2])
+def test_point_map_gives_theta_in_the_mapped_plane(spin_video, n_seeds):
+    """An anisotropic map (y squashed 2:1) bends the angles; θ follows the plane, for 1 and for 2 seeds."""
+    path, theta = spin_video[0], spin_video[1]
+    squash = np.array([1.0, 0.5])
+    df, _ = track_video_template(path, SEEDS[:n_seeds], params=TemplateParams(point_map=lambda xy: xy * squash))
+    # the line from the pinwheel centre to the cross (pointing right, +x, at θ = 0) seen in the squashed plane
+    a = np.radians(theta - theta[0])
+    expected = np.degrees(np.unwrap(np.arctan2(0.5 * np.sin(a), np.cos(a))))
+    ok = df["status"] == "tracked"
+    assert ok.mean() > 0.95
+    assert np.max(np.abs(df.loc[ok, "theta_deg"] - expected[ok.to_numpy()])) < 1.0
+    assert np.max(np.abs(expected - (theta - theta[0]))) > 10

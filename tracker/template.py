@@ -104,6 +104,10 @@ class TemplateParams:
         Gaussian smoothing (σ, px) of the reference and of the frame before
         the fine alignment (0: none); it suppresses noise, codec blocks and
         the bias of bilinear interpolation on sharp print edges.
+    point_map : callable or None
+        Image px (N, 2) → the object's plane (``calibration.plane.
+        load_point_map``), as for the dot tracker: θ is then measured in the
+        plane (``--camera``/``--plane``); matching stays in the image.
     """
 
     template_px: int = 48
@@ -118,6 +122,7 @@ class TemplateParams:
     reacquire_every: int = 5
     reacquire_px: float | None = None
     fine_sigma_px: float = 1.0
+    point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.template_px, (int, np.integer)) and 12 <= self.template_px <= 512):
@@ -317,6 +322,7 @@ class TemplateTracker(PatternTracker):
             source=source,
         )
         self.tparams = params
+        self._plane_last = 0.0
         seeds = parse_seeds(seeds)
         w, h = self.width, self.height
         half = params.template_px / 2.0
@@ -463,10 +469,36 @@ class TemplateTracker(PatternTracker):
         rot = rotation_matrix(math.radians(theta))
         tr = (xy[seen] - self.seeds[seen] @ rot.T).mean(0)
         self._pos = np.where(seen[:, None], xy, self.seeds @ rot.T + tr)
+        theta_out = theta if p.point_map is None else self._plane_theta(theta, xy, seen)
         self._theta_deg, self._t_last, self._lost_run = theta, time_s, 0
-        self._record(index, time_s, "tracked", theta, used, res, xy)
+        self._record(index, time_s, "tracked", theta_out, used, res, xy)
         self._scores.append(score)
         return "tracked"
+
+    def _plane_theta(self, theta_img: float, xy: np.ndarray, seen: np.ndarray) -> float:
+        """θ in the object's plane (``TemplateParams.point_map``), unwrapped against the last plane θ.
+
+        ≥ 2 seeds: the rigid fit of the mapped positions.  One seed: the
+        template's orientation mapped through the map at the seed (a 10 px
+        vector, i.e. the map's local linear part), relative to frame 0's.
+        """
+        pm = self.tparams.point_map
+        idx = np.flatnonzero(seen)
+        if len(idx) >= 2:
+            th = math.degrees(rigid_fit(pm(self.seeds[idx]), pm(xy[idx]))[0])
+        else:
+            i = idx[0]
+
+            def heading(pos, a_deg):
+                a = math.radians(a_deg)
+                q = pm(np.array([pos, pos + 10.0 * np.array([math.cos(a), -math.sin(a)])]))
+                d = q[1] - q[0]
+                return math.degrees(math.atan2(-d[1], d[0]))
+
+            th = heading(xy[i], theta_img) - heading(self.seeds[i], 0.0)
+        guess = self._plane_last + (theta_img - self._theta_deg)
+        self._plane_last = guess + _wrap_deg(th - guess)
+        return self._plane_last
 
     def _combine(self, results: list, theta_p: float):
         """θ, positions (NaN where unmatched), seeds used, residual, lowest score; or None."""
