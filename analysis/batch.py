@@ -7,7 +7,7 @@
   are up to date, and report one row per experiment (:class:`BatchReport`).
 
 One broken experiment never stops the others: bad input
-(:class:`~calibration.errors.InputError`) becomes ``failed: <one line>``,
+(:class:`~rotrack.errors.InputError`) becomes ``failed: <one line>``,
 and a worker process that dies (``os._exit``, a segfault in a native
 library, the OOM killer) becomes ``failed: worker crashed (...)`` for that
 experiment only.  By default every experiment runs in a fresh process of
@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 __all__ = [
     "OUTPUT_FILES",
@@ -235,7 +235,7 @@ def _process_one(task: dict) -> dict:
     if task.get("crash") is not None and task.get("crash") == task["name"]:
         os._exit(3)  # test-only hook (ROTRACK_TEST_CRASH), see the module docstring
     try:
-        from analysis.pipeline import process_experiment
+        from rotrack.analysis.pipeline import process_experiment
 
         res = process_experiment(task["manifest"], out_dir=task["out_dir"], recording=True)
         reason = f"warning: {_one_line(res.track.truncated)}" if res.track.truncated else ""
@@ -303,8 +303,8 @@ def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Ca
         return
     ctx = _mp_context()
     if ctx.get_start_method() == "fork":
-        import analysis.pipeline  # noqa: F401  imported once here, inherited by every child
-        import analysis.viewer  # noqa: F401  (rerun: imported, no recording stream in this process)
+        import rotrack.analysis.pipeline  # noqa: F401  imported once here, inherited by every child
+        import rotrack.analysis.viewer  # noqa: F401  (rerun: imported, no recording stream in this process)
 
     queue = collections.deque(tasks)
     running: dict[int, tuple] = {}  # sentinel -> (process, connection, i, task, t0)
@@ -457,7 +457,7 @@ def run_batch(
     -------
     BatchReport
     """
-    from analysis.manifest import load_experiment
+    from rotrack.analysis.manifest import load_experiment
 
     t_start = time.perf_counter()
     root = Path(root)

@@ -37,10 +37,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from analysis.manifest import _FORMAT_KEYS, _log_format, _Table
-from calibration.errors import InputError
-from calibration.friction import FrictionParams
-from calibration.stiffness import FtLogSpec, PressureLogSpec, StiffnessParams, TcpLogSpec
+from rotrack.analysis.manifest import _FORMAT_KEYS, _log_format, _Table
+from rotrack.errors import InputError
+from rotrack.calibration.friction import FrictionParams
+from rotrack.calibration.stiffness import FtLogSpec, PressureLogSpec, StiffnessParams, TcpLogSpec
 
 __all__ = ["CalibrationSpec", "load_calibration_spec", "write_calibration_spec"]
 
@@ -149,7 +149,7 @@ def write_calibration_spec(path: str | Path, *, ft: FtLogSpec, tcp: TcpLogSpec,
                            pressure: PressureLogSpec | float | None = None, runs: Path | None = None,
                            stiffness: dict[str, Any] | None = None, friction: dict[str, Any] | None = None) -> Path:
     """Write a ``calibration.toml`` for the given log specs (paths made relative to its folder)."""
-    from calibration.fileio import atomic_open
+    from rotrack.fileio import atomic_open
 
     path = Path(path)
     root = path.resolve().parent

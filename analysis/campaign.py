@@ -36,11 +36,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from analysis.figures import save_png  # noqa: E402
+from rotrack.analysis.figures import save_png  # noqa: E402
 
-from analysis.batch import BatchReport, BatchRow, run_batch  # noqa: E402
-from calibration.errors import InputError  # noqa: E402
-from calibration.fileio import atomic_open  # noqa: E402
+from rotrack.analysis.batch import BatchReport, BatchRow, run_batch  # noqa: E402
+from rotrack.errors import InputError  # noqa: E402
+from rotrack.fileio import atomic_open  # noqa: E402
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -129,8 +129,8 @@ def _sync_info(exp, out_dir: Path, synced: pd.DataFrame | None) -> tuple[str | N
     if mode != "auto":
         return mode, start, math.nan
     try:  # the estimate is not stored: redo it from the outputs (no video decoding)
-        from analysis.outputs import read_theta_csv
-        from analysis.sync import SyncParams, estimate_offset
+        from rotrack.analysis.outputs import read_theta_csv
+        from rotrack.analysis.sync import SyncParams, estimate_offset
 
         theta = read_theta_csv(out_dir / "theta.csv")
         params = SyncParams() if exp.sync.search_s is None else SyncParams(search_s=exp.sync.search_s)
@@ -142,7 +142,7 @@ def _sync_info(exp, out_dir: Path, synced: pd.DataFrame | None) -> tuple[str | N
 
 
 def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> dict:
-    from analysis.manifest import load_experiment
+    from rotrack.analysis.manifest import load_experiment
 
     row: dict[str, Any] = {c: math.nan for c in SUMMARY_COLUMNS}
     row.update(name=name if name is not None else manifest.parent.name, status=status, manifest=str(manifest),
@@ -422,7 +422,7 @@ def run_campaign(
     plot_instabil_comparison(summary, out / "instabil_comparison.png", plateaus=plateaus)
     plot_instabil_results(summary, out / "instabil_results.png", curves=curves)
     if recording:
-        from analysis.viewer import write_campaign_recording  # the only module importing rerun
+        from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
 
         write_campaign_recording(out / "campaign.rrd", summary, plateaus=plateaus, curves=curves)
     return report, summary

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 EXIT_OK, EXIT_INPUT, EXIT_TRUNCATED = 0, 2, 3
 
@@ -45,10 +45,10 @@ def _progress_bar(enabled: bool, desc: str):
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from analysis.outputs import write_theta_csv
-    from calibration.plane import load_point_map
-    from tracker.colour import parse_colour
-    from tracker.track import TrackParams, track_video
+    from rotrack.analysis.outputs import write_theta_csv
+    from rotrack.calibration.plane import load_point_map
+    from rotrack.tracker.colour import parse_colour
+    from rotrack.tracker.track import TrackParams, track_video
 
     params = TrackParams(
         colour=parse_colour(args.colour),
@@ -62,9 +62,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
     try:
         if args.seed:
-            from tracker.template import track_video_template
+            from rotrack.tracker.template import track_video_template
 
-            from tracker.template import TemplateParams
+            from rotrack.tracker.template import TemplateParams
 
             tp = TemplateParams(max_gap_frames=args.max_gap, point_map=params.point_map)
             df, summary = track_video_template(video, args.seed, params=tp, progress=progress)
@@ -83,7 +83,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_process(args: argparse.Namespace) -> int:
-    from analysis.pipeline import process_experiment
+    from rotrack.analysis.pipeline import process_experiment
 
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, Path(args.experiment).name)
     try:
@@ -105,7 +105,10 @@ def cmd_process(args: argparse.Namespace) -> int:
 
 def _sample_dir() -> Path:
     """The bundled sample experiment: videos/sample of the source tree, or of the working folder."""
-    candidates = [Path(__file__).resolve().parents[1] / "videos" / "sample", Path.cwd() / "videos" / "sample"]
+    import rotrack
+
+    checkout = Path(rotrack.__file__).resolve().parents[1]  # the source tree when run from a checkout
+    candidates = [checkout / "videos" / "sample", Path.cwd() / "videos" / "sample"]
     for here in candidates:
         if (here / "experiment.toml").is_file():
             return here
@@ -123,7 +126,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_model(args: argparse.Namespace) -> int:
-    from analysis.model import FingerParams, format_report
+    from rotrack.model import FingerParams, format_report
 
     names = {"k_n_N_per_mm": "--k-n", "k_t_N_per_mm": "--k-t", "mu": "--mu", "radius_mm": "--radius-mm", "preload_N": "--preload"}
     try:
@@ -142,7 +145,7 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
 
     spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
     truth = simulate_experiment(args.out, spec)
@@ -164,7 +167,7 @@ def _xy(text: str) -> tuple[float, float]:
 
 
 def _frame_at(video: Path, n: int):
-    from tracker.video import VideoReader
+    from rotrack.tracker.video import VideoReader
 
     if n < 0:
         raise InputError(f"--frame: got {n}, expected a frame number >= 0")
@@ -175,10 +178,10 @@ def _frame_at(video: Path, n: int):
 
 
 def cmd_calibrate_colour(args: argparse.Namespace) -> int:
-    from calibration.colour_learn import learn_colour, write_colour_file
-    from tracker.colour import ColourSpec
-    from tracker.detect import BlobGate, find_blobs
-    from tracker.pattern import find_pattern
+    from rotrack.calibration.colour_learn import learn_colour, write_colour_file
+    from rotrack.tracker.colour import ColourSpec
+    from rotrack.tracker.detect import BlobGate, find_blobs
+    from rotrack.tracker.pattern import find_pattern
 
     video = Path(args.video)
     img = _frame_at(video, args.frame)
@@ -210,7 +213,7 @@ def _board(text: str) -> tuple[int, int]:
 
 
 def cmd_calibrate_camera(args: argparse.Namespace) -> int:
-    from calibration.camera import calibrate_camera, frames_from_images, frames_from_video
+    from rotrack.calibration.camera import calibrate_camera, frames_from_images, frames_from_video
 
     src = [Path(s) for s in args.source]
     for p in src:
@@ -249,8 +252,8 @@ def _read_points_csv(path: Path):
 
 
 def cmd_calibrate_plane(args: argparse.Namespace) -> int:
-    from calibration.camera import CameraModel
-    from calibration.plane import plane_from_ellipse, plane_from_points
+    from rotrack.calibration.camera import CameraModel
+    from rotrack.calibration.plane import plane_from_ellipse, plane_from_points
 
     cam = CameraModel.from_json(args.camera) if args.camera else None
     if args.points:
@@ -272,9 +275,9 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
-    from analysis.calibspec import load_calibration_spec
-    from analysis.figures import plot_stiffness
-    from calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+    from rotrack.analysis.calibspec import load_calibration_spec
+    from rotrack.analysis.figures import plot_stiffness
+    from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
 
     spec = load_calibration_spec(args.spec)
     runs = read_stiffness_runs(spec.runs) if spec.runs else None
@@ -283,7 +286,7 @@ def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     plot_stiffness(table, png)
     written = [str(args.out), str(png)]
     if args.rrd:
-        from analysis.viewer import write_stiffness_recording
+        from rotrack.analysis.viewer import write_stiffness_recording
 
         write_stiffness_recording(args.rrd, table)
         written.append(str(args.rrd))
@@ -302,9 +305,9 @@ def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate_friction(args: argparse.Namespace) -> int:
-    from analysis.calibspec import load_calibration_spec
-    from analysis.figures import plot_friction
-    from calibration.friction import measure_friction, read_friction_runs, write_friction_table
+    from rotrack.analysis.calibspec import load_calibration_spec
+    from rotrack.analysis.figures import plot_friction
+    from rotrack.calibration.friction import measure_friction, read_friction_runs, write_friction_table
 
     spec = load_calibration_spec(args.spec)
     runs = read_friction_runs(spec.runs) if spec.runs else None
@@ -331,9 +334,9 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
     constants only give none (the recommendation needs the table over
     pressure and offset).
     """
-    from analysis.manifest import load_experiment
-    from analysis.optimize import format_recommendation, recommend_grip
-    from calibration.fileio import atomic_open
+    from rotrack.analysis.manifest import load_experiment
+    from rotrack.analysis.optimize import format_recommendation, recommend_grip
+    from rotrack.fileio import atomic_open
 
     groups: dict[tuple, list[str]] = {}
     for row in report.rows:
@@ -359,7 +362,7 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    from analysis.campaign import run_campaign
+    from rotrack.analysis.campaign import run_campaign
 
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments")
     try:
@@ -385,8 +388,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_compare_trk(args: argparse.Namespace) -> int:
-    from analysis.trk import format_stats, run_compare
-    from calibration.fileio import atomic_open
+    from rotrack.analysis.trk import format_stats, run_compare
+    from rotrack.fileio import atomic_open
 
     per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
     print(format_stats(stats))
@@ -403,8 +406,8 @@ def cmd_compare_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_export_trk(args: argparse.Namespace) -> int:
-    from analysis.outputs import read_theta_csv
-    from analysis.trk import write_tracker_txt, write_trk
+    from rotrack.analysis.outputs import read_theta_csv
+    from rotrack.analysis.trk import write_tracker_txt, write_trk
 
     theta = read_theta_csv(args.theta)
     out = Path(args.out)
@@ -415,8 +418,8 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
-    from calibration.pull import load_pull_spec
+    from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
+    from rotrack.calibration.pull import load_pull_spec
 
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
@@ -440,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit status: 0 done; 1 a batch had failed experiments; 2 bad input (one line on stderr naming the "
         "file or option, nothing written); 3 the video was truncated (the frames that decoded were processed).",
     )
+    from rotrack import __version__
+
+    p.add_argument("--version", action="version", version=f"rotrack {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     t = sub.add_parser(

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 __all__ = [
     "FlipoutParams",

@@ -9,7 +9,7 @@
 
 Figures are drawn with matplotlib's Agg backend on :class:`~matplotlib.figure.Figure`
 objects (no pyplot state) and written atomically
-(:func:`calibration.fileio.atomic_path`): the PNG is complete or absent.
+(:func:`rotrack.fileio.atomic_path`): the PNG is complete or absent.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from calibration.errors import InputError  # noqa: E402
-from calibration.fileio import atomic_path  # noqa: E402
-from calibration.stiffness import read_finger_table  # noqa: E402
+from rotrack.errors import InputError  # noqa: E402
+from rotrack.fileio import atomic_path  # noqa: E402
+from rotrack.calibration.stiffness import read_finger_table  # noqa: E402
 
 __all__ = ["plot_stiffness", "plot_friction"]
 

@@ -9,7 +9,7 @@ unit is documented in ``docs/experiment-manifest.md``.
 Validation is strict so that an unattended run fails at once, before any
 video is decoded: an unknown key, a wrong type or value, a missing required
 key or a referenced file that does not exist is an
-:class:`~calibration.errors.InputError` with a one-line message naming the
+:class:`~rotrack.errors.InputError` with a one-line message naming the
 manifest, the table and the key, e.g.
 ``experiment.toml: unknown key 'radius' in [object]; did you mean 'radius_mm'?``.
 """
@@ -27,8 +27,8 @@ from typing import Any
 
 import pandas as pd
 
-from calibration.errors import InputError
-from calibration.logs import (
+from rotrack.errors import InputError
+from rotrack.calibration.logs import (
     FT_CHANNELS,
     SEP_WHITESPACE,
     TIME_FORMATS,

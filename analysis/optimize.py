@@ -9,7 +9,7 @@ max-pull experiments (:mod:`calibration.pull`).  Here (``docs/optimize.md``):
   normal force per finger -- ``f_n = f_p`` (the preload) while the object
   sits at ``θ = 0``, ``f_n = k_t r cos θ_r`` at a rest angle ``θ_r > 0``;
 - **stability**: ``f_p <= margin · k_t r`` (the instability preload
-  ``f_p^i = k_t r`` of :func:`analysis.model.instability_preload`, scaled by
+  ``f_p^i = k_t r`` of :func:`rotrack.model.instability_preload`, scaled by
   the margin, default 0.8), and -- where rotation is predicted at all
   (``margin > 1``) -- a rest angle that does not slip, ``θ_r < θ_f``.
 
@@ -38,11 +38,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from analysis.figures import check_out, save_png  # noqa: E402
+from rotrack.analysis.figures import check_out, save_png  # noqa: E402
 
-from analysis.model import FingerParams, rest_angle_deg, slip_angle_deg  # noqa: E402
-from calibration.errors import InputError  # noqa: E402
-from calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table  # noqa: E402
+from rotrack.model import FingerParams, rest_angle_deg, slip_angle_deg  # noqa: E402
+from rotrack.errors import InputError  # noqa: E402
+from rotrack.calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table  # noqa: E402
 
 __all__ = [
     "N_FINGERS",

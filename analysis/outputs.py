@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from calibration.fileio import atomic_open
+from rotrack.fileio import atomic_open
 
 THETA_FIRST_COLUMNS = ("frame", "time_s", "theta_deg", "status")
 
@@ -30,7 +30,7 @@ def write_theta_csv(df: pd.DataFrame, path: str | Path) -> Path:
 
 def read_theta_csv(path: str | Path) -> pd.DataFrame:
     """Read a ``theta.csv`` back (status as a categorical)."""
-    from tracker.track import STATUSES
+    from rotrack.tracker.track import STATUSES
 
     df = pd.read_csv(path)
     df["status"] = pd.Categorical(df["status"], categories=STATUSES)

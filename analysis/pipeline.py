@@ -10,7 +10,7 @@ Stages (each a plain function on DataFrames, see the modules named):
    → ``synced.csv``;
 5. events: onset, flip-out, rest angles per pressure plateau
    (:mod:`analysis.events`);
-6. the model's predictions beside the measurements (:mod:`analysis.model`)
+6. the model's predictions beside the measurements (:mod:`rotrack.model`)
    → ``events.json``;
 7. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
 
@@ -28,18 +28,18 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from analysis import events as ev
-from analysis import model as mdl
-from analysis.manifest import Experiment, load_experiment
-from analysis.outputs import write_theta_csv
-from analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
-from calibration.errors import InputError
-from calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
-from calibration.fileio import atomic_open
-from calibration.plane import load_point_map
-from tracker.colour import PRESETS, parse_colour
-from tracker.track import TrackParams, TrackSummary, track_video
-from tracker.video import probe
+from rotrack.analysis import events as ev
+from rotrack import model as mdl
+from rotrack.analysis.manifest import Experiment, load_experiment
+from rotrack.analysis.outputs import write_theta_csv
+from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
+from rotrack.errors import InputError
+from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
+from rotrack.fileio import atomic_open
+from rotrack.calibration.plane import load_point_map
+from rotrack.tracker.colour import PRESETS, parse_colour
+from rotrack.tracker.track import TrackParams, TrackSummary, track_video
+from rotrack.tracker.video import probe
 
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
 
@@ -135,27 +135,13 @@ def _finite(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def preload_at_theta0(p: mdl.FingerParams, normal_N, theta_deg):
-    """The preload f_p (normal force at θ = 0) from a normal force measured at θ.
-
-    The sensor reads ``f_n(θ) = f_p − k_n r (1 − cos θ)`` (docs/model.md):
-    while the object is turned the grip is partly relaxed, so the reading
-    is below the preload the model's predictions take.  Inverting with the
-    model's own ``k_n`` and ``r`` gives ``f_p = f_n + k_n r (1 − cos θ)``.
-    NaN in gives NaN out.
-    """
-    f = np.abs(np.asarray(normal_N, float))
-    th = np.radians(np.asarray(theta_deg, float))
-    return f + p.k_n_N_per_mm * p.radius_mm * (1.0 - np.cos(th))
-
-
 class _Fingers:
     """Finger parameters and preload for the model, from constants or a finger table.
 
     ``at(event)`` gives ``(FingerParams, f_p)`` for an event or plateau dict
     (with ``pressure_bar``, ``preload_N``, ``theta_deg``), or None when the
     model cannot be evaluated there.  Constants: f_p is recovered from the
-    measured normal force (:func:`preload_at_theta0`).  Table: k_n, k_t and
+    measured normal force (:func:`rotrack.model.preload_from_normal_N`).  Table: k_n, k_t and
     f_p are the table's values at the event's pressure.
     """
 
@@ -190,7 +176,7 @@ class _Fingers:
         elif _finite(ev.get("preload_N")) is None or _finite(ev.get("theta_deg")) is None:
             f = None
         else:
-            f = float(preload_at_theta0(p, ev["preload_N"], ev["theta_deg"]))
+            f = float(mdl.preload_from_normal_N(p, ev["preload_N"], ev["theta_deg"]))
         return None if f is None else (p, f)
 
     def table_preload(self, pressure_bar: np.ndarray) -> np.ndarray:
@@ -205,7 +191,7 @@ def model_section(
     Measured angles are compared by magnitude: the model predicts |θ| (the
     object may turn either way).  The model's inputs are preloads at θ = 0:
     with constant ``k_n``, ``k_t`` recovered from the measured normal force
-    (:func:`preload_at_theta0`); with a finger table, the table's preload
+    (:func:`rotrack.model.preload_from_normal_N`); with a finger table, the table's preload
     at the pressure.  Returns (None, None, None) without ``[model]``.
     """
     if exp.model is None:
@@ -354,7 +340,7 @@ def process_experiment(
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
     if exp.markers.seed:
-        from tracker.template import TemplateParams, track_video_template
+        from rotrack.tracker.template import TemplateParams, track_video_template
 
         tp = TemplateParams(point_map=tracker_params(exp).point_map)
         theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
@@ -390,7 +376,7 @@ def process_experiment(
     out.mkdir(parents=True, exist_ok=True)
     rec_path = None
     if recording:
-        from analysis.viewer import write_recording  # the only module importing rerun
+        from rotrack.analysis.viewer import write_recording  # the only module importing rerun
 
         info = probe(exp.video)
         rec_path = write_recording(

@@ -1,9 +1,9 @@
 """Generated experiments with known truth: video, valve log, F/T log, manifest.
 
-The physics is the paper's model (:mod:`analysis.model`) with a small grip
+The physics is the paper's model (:mod:`rotrack.model`) with a small grip
 asymmetry (a constant bias torque): the valve pressure rises in a staircase,
 the preload follows it linearly (a finger calibration ``f_p = a P + b``),
-the object's angle is integrated with :func:`analysis.model.simulate` until
+the object's angle is integrated with :func:`rotrack.model.simulate` until
 the Coulomb limit is reached (slip), after which the object spins and flies
 out of the frame.  The scene is drawn by :mod:`tracker.artificial`; the
 logs are written in the messy forms real labs produce (semicolon and
@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import model as mdl
-from calibration.fileio import atomic_open
-from tracker import artificial as A
+from rotrack import model as mdl
+from rotrack.fileio import atomic_open
+from rotrack.tracker import artificial as A
 
 __all__ = ["ExperimentSpec", "SimTruth", "simulate_experiment", "SAMPLE_SPEC"]
 
@@ -58,7 +58,7 @@ class ExperimentSpec:
         Grip asymmetry: constant torque, N·mm (its sign is the turning
         direction).
     damping_ratio, inertia_kg_mm2 : float
-        :class:`analysis.model.Dynamics`.
+        :class:`rotrack.model.Dynamics`.
     video_start_s : float
         Log-clock time of video frame 0, s.
     fps : float
@@ -264,10 +264,10 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
     p_meas = _staircase(spec, t_pl) + rng.normal(0, spec.pressure_noise_bar, t_pl.size)
     _write_pressure(folder / "pressure.csv", t_pl, p_meas, spec.log_epoch)
     t_ft = np.arange(0.0, t_end, 1.0 / spec.ft_rate_hz) + 0.0031
-    th_ft = np.radians(np.interp(t_ft, sim["time_s"], sim["theta_deg"]))
+    th_ft = np.interp(t_ft, sim["time_s"], sim["theta_deg"])
     fp_ft = spec.preload_offset_N + spec.preload_per_bar * _staircase(spec, t_ft)
-    f_n = fp_ft - p.k_n_N_per_mm * p.radius_mm * (1 - np.cos(th_ft))
-    f_t = p.k_t_N_per_mm * p.radius_mm * np.sin(th_ft)
+    f_n = mdl.normal_force_N(p, fp_ft, th_ft)
+    f_t = mdl.transverse_force_N(p, th_ft)
     if slip is not None:  # the object is gone: the grip force collapses within a few samples
         after = t_ft > slip
         decay = np.exp(-(t_ft[after] - slip) / 0.008)

@@ -30,7 +30,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.signal import fftconvolve, lfilter
 from scipy.special import erf
 
-from analysis.events import (
+from rotrack.analysis.events import (
     FlipoutParams,
     detect_onset,
     _frames,
@@ -41,8 +41,8 @@ from analysis.events import (
     _theta_losses,
     _ThetaLoss,
 )
-from calibration.errors import InputError
-from calibration.logs import overlap_check
+from rotrack.errors import InputError
+from rotrack.calibration.logs import overlap_check
 
 __all__ = [
     "SyncEstimate",

@@ -39,8 +39,8 @@ from xml.sax.saxutils import escape as _xml_escape
 import numpy as np
 import pandas as pd
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 
 __all__ = [
     "CoordFrame",
@@ -671,9 +671,9 @@ def run_compare(
     """
     from dataclasses import replace
 
-    from tracker.colour import parse_colour
-    from tracker.track import TrackParams, track_video
-    from tracker.video import probe
+    from rotrack.tracker.colour import parse_colour
+    from rotrack.tracker.track import TrackParams, track_video
+    from rotrack.tracker.video import probe
 
     if isinstance(tracks, str):
         parts = [p.strip() for p in tracks.split(",")]
@@ -776,7 +776,7 @@ def _d(v: float) -> str:
 
 def _video_size(video_path: Path) -> tuple[int, int] | None:
     try:
-        from tracker.video import probe
+        from rotrack.tracker.video import probe
 
         info = probe(video_path)
         return info.width, info.height

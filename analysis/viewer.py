@@ -29,8 +29,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.error_utils import catch_and_log_exceptions
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_path
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_path
 
 __all__ = [
     "VIDEO_TIMELINE",

@@ -23,11 +23,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from analysis.pipeline import process_experiment, tracker_params  # noqa: E402
-from analysis.manifest import load_experiment  # noqa: E402
-from analysis.simulate import ExperimentSpec, simulate_experiment  # noqa: E402
-from tracker import artificial as A  # noqa: E402
-from tracker.track import track_video  # noqa: E402
+from rotrack.analysis.pipeline import process_experiment, tracker_params  # noqa: E402
+from rotrack.analysis.manifest import load_experiment  # noqa: E402
+from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment  # noqa: E402
+from rotrack.tracker import artificial as A  # noqa: E402
+from rotrack.tracker.track import track_video  # noqa: E402
 
 SPEC = ExperimentSpec(
     name="bench-1080p",

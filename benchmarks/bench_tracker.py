@@ -32,9 +32,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tracker import artificial as A  # noqa: E402
-from tracker.colour import PRESETS  # noqa: E402
-from tracker.track import TrackParams, track_video  # noqa: E402
+from rotrack.tracker import artificial as A  # noqa: E402
+from rotrack.tracker.colour import PRESETS  # noqa: E402
+from rotrack.tracker.track import TrackParams, track_video  # noqa: E402
 
 SPEC_1080 = A.SceneSpec(width=1920, height=1080, object_radius_px=240.0, marker_offsets_px=(0.0, 105.0, 188.0),
                         marker_radius_px=10.5, fingers="red", noise_sigma=5.0)
@@ -70,7 +70,7 @@ def cli(path: Path, out: Path) -> tuple[float, int, float]:
     # peak RSS from /proc/self/status VmHWM (getrusage's ru_maxrss survives
     # fork+exec on Linux and would report the benchmark's own size)
     code = (
-        "import sys, time; from analysis.cli import main; t=time.perf_counter(); "
+        "import sys, time; from rotrack.analysis.cli import main; t=time.perf_counter(); "
         f"rc=main(['track', {str(path)!r}, '--out', {str(out)!r}, '-q']); "
         "print('WALL', time.perf_counter()-t); "
         "hwm=[l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]; "

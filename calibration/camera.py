@@ -29,8 +29,8 @@ from typing import Any, Iterable, Iterator
 import cv2
 import numpy as np
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 
 __all__ = [
     "CameraModel",

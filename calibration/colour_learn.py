@@ -52,8 +52,8 @@ from typing import Any, Mapping, Sequence
 import cv2
 import numpy as np
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 
 __all__ = ["LearnedColour", "learn_colour", "write_colour_file"]
 
@@ -395,7 +395,7 @@ def write_colour_file(
 ) -> None:
     """Write ``learned`` as a colour file (JSON, :meth:`LearnedColour.to_json`), atomically.
 
-    The file is complete or absent (``calibration.fileio.atomic_open``).
+    The file is complete or absent (``rotrack.fileio.atomic_open``).
     ``extra`` adds informational fields (e.g. ``{"video": ..., "frame": 12}``).
 
     Raises

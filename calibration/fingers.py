@@ -10,8 +10,8 @@ module reads that table and turns it into the model's inputs:
   ``f_p(P)`` and the stiffnesses ``k_n(P)``, ``k_t(P)`` as functions of the
   pressure ``P`` (linear interpolation, no extrapolation);
 - :func:`predicted_onset_pressure` -- the pressure at which the preload first
-  reaches the instability preload ``k_t(P) r`` (``analysis.model``);
-- :func:`finger_params_at` -- the numbers for ``analysis.model.FingerParams``
+  reaches the instability preload ``k_t(P) r`` (``rotrack.model``);
+- :func:`finger_params_at` -- the numbers for ``rotrack.model.FingerParams``
   at one pressure.
 
 Axis mapping (the paper): for a rotation about **x** the normal stiffness is
@@ -33,8 +33,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
-from calibration.errors import InputError
-from calibration.logs import LogFormat, read_table
+from rotrack.errors import InputError
+from rotrack.calibration.logs import LogFormat, read_table
 
 __all__ = [
     "REQUIRED_COLUMNS",
@@ -444,7 +444,7 @@ def predicted_onset_pressure(curve: FingerCurve, *, radius_mm: float) -> float |
 
 
 class FingerPoint(NamedTuple):
-    """The finger at one pressure: what ``analysis.model.FingerParams`` needs, plus the preload.
+    """The finger at one pressure: what ``rotrack.model.FingerParams`` needs, plus the preload.
 
     ``FingerParams(**point.params_kwargs())`` builds the model's parameters;
     ``point.preload_N`` is the preload to predict at.
@@ -458,7 +458,7 @@ class FingerPoint(NamedTuple):
     radius_mm: float
 
     def params_kwargs(self) -> dict[str, float]:
-        """Keyword arguments of ``analysis.model.FingerParams``."""
+        """Keyword arguments of ``rotrack.model.FingerParams``."""
         return {"k_n_N_per_mm": self.k_n_N_per_mm, "k_t_N_per_mm": self.k_t_N_per_mm,
                 "mu": self.mu, "radius_mm": self.radius_mm}
 

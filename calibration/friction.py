@@ -40,10 +40,10 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import curve_fit
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
-from calibration.logs import FT_CHANNELS, LogFormat
-from calibration.stiffness import (
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
+from rotrack.calibration.logs import FT_CHANNELS, LogFormat
+from rotrack.calibration.stiffness import (
     AXES,
     _choice,
     _ft_frame,

@@ -11,7 +11,7 @@ objects in the units of ``docs/conventions.md``:
 - :func:`read_ft_log` -- ``log_time_s``, ``fx_N`` ... ``tz_Nm``, ``preload_N``;
 - :func:`overlap_check` -- does a log cover the video's span?
 
-Every problem with a file is an :class:`~calibration.errors.InputError` whose
+Every problem with a file is an :class:`~rotrack.errors.InputError` whose
 one-line message names the file and the column / line.  The file formats are
 described in ``docs/log-formats.md``.
 
@@ -43,7 +43,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 __all__ = [
     "LogFormat",

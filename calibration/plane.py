@@ -41,9 +41,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from calibration.camera import CameraModel, _check_header, _field_int, _field_numbers, _nested, _read_json
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
+from rotrack.calibration.camera import CameraModel, _check_header, _field_int, _field_numbers, _nested, _read_json
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 
 __all__ = [
     "PlaneMap",

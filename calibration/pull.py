@@ -52,10 +52,10 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import pandas as pd
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
-from calibration.logs import LogFormat, read_table
-from calibration.stiffness import FtLogSpec, _read_small_table
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
+from rotrack.calibration.logs import LogFormat, read_table
+from rotrack.calibration.stiffness import FtLogSpec, _read_small_table
 
 __all__ = [
     "PULL_RUN_COLUMNS",

@@ -38,9 +38,9 @@ import numpy as np
 import pandas as pd
 from scipy.signal import lfilter
 
-from calibration.fileio import atomic_open
-from calibration.logs import LogFormat
-from calibration.stiffness import AXES, FtLogSpec, PressureLogSpec, TcpLogSpec
+from rotrack.fileio import atomic_open
+from rotrack.calibration.logs import LogFormat
+from rotrack.calibration.stiffness import AXES, FtLogSpec, PressureLogSpec, TcpLogSpec
 
 __all__ = [
     "StiffnessSimSpec",

@@ -50,11 +50,11 @@ import pandas as pd
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.signal import savgol_filter
 
-from calibration.fingers import OPTIONAL_COLUMNS, REQUIRED_COLUMNS
-from calibration.fingers import read_finger_table as _read_table_checked  # the one table reader
-from calibration.errors import InputError
-from calibration.fileio import atomic_open
-from calibration.logs import (
+from rotrack.calibration.fingers import OPTIONAL_COLUMNS, REQUIRED_COLUMNS
+from rotrack.calibration.fingers import read_finger_table as _read_table_checked  # the one table reader
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
+from rotrack.calibration.logs import (
     FT_CHANNELS,
     LogFormat,
     read_ft_log,
@@ -64,7 +64,7 @@ from calibration.logs import (
 
 # The private helpers of calibration.logs do the column lookup (with the
 # "the columns are ..." message), number and time parsing: one CSV parser.
-from calibration.logs import _check_increasing, _find_column, _parse_times, _to_float  # noqa: E402
+from rotrack.calibration.logs import _check_increasing, _find_column, _parse_times, _to_float  # noqa: E402
 
 __all__ = [
     "AXES",

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tracker import artificial as A
+from rotrack.tracker import artificial as A
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 

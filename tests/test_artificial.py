@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tracker import artificial as A
+from rotrack.tracker import artificial as A
 
 # A small scene keeps the video tests fast.
 SMALL = dict(width=320, height=240, object_radius_px=60.0, marker_offsets_px=(0.0, 25.0, 45.0),

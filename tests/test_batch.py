@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from analysis.batch import OUTPUT_FILES, BatchReport, find_experiments, run_batch
-from analysis.simulate import ExperimentSpec, simulate_experiment
-from tracker import artificial as A
+from rotrack.analysis.batch import OUTPUT_FILES, BatchReport, find_experiments, run_batch
+from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
+from rotrack.tracker import artificial as A
 
 SCENE = A.SceneSpec(width=640, height=480, object_radius_px=110.0, marker_offsets_px=(0.0, 48.0, 88.0),
                     marker_radius_px=6.0)

@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 import pytest
 
-from calibration.camera import CameraModel, calibrate_camera, frames_from_images, frames_from_video
-from calibration.errors import InputError
+from rotrack.calibration.camera import CameraModel, calibrate_camera, frames_from_images, frames_from_video
+from rotrack.errors import InputError
 
 W, H = 1280, 720
 K_TRUE = np.array([[900.0, 0.0, 643.0], [0.0, 900.0, 357.0], [0.0, 0.0, 1.0]])
@@ -152,7 +152,7 @@ def test_undistort_points_maps_corners_to_ideal_positions(model, views):
 
 def test_detected_corners_match_truth(views):
     """The synthetic images are really distorted: OpenCV finds the corners where projectPoints says."""
-    from calibration.camera import _find_corners
+    from rotrack.calibration.camera import _find_corners
 
     poses, imgs = views
     objp = object_points()
@@ -218,7 +218,7 @@ def test_json_round_trip(model, tmp_path):
 
 
 def test_frames_from_video_and_images(views, tmp_path):
-    from tracker.artificial import write_video
+    from rotrack.tracker.artificial import write_video
 
     imgs = views[1]
     seq = [imgs[0], blank(0)] + list(imgs[1:6]) + [blank(1)]          # 8 frames, 6 with the board

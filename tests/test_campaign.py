@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.campaign import (SUMMARY_COLUMNS, campaign_summary, plateau_table, plot_instabil_comparison,
+from rotrack.analysis.campaign import (SUMMARY_COLUMNS, campaign_summary, plateau_table, plot_instabil_comparison,
                                run_campaign, write_summary_csv)
-from analysis.simulate import ExperimentSpec, simulate_experiment
-from tracker import artificial as A
+from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
+from rotrack.tracker import artificial as A
 
 SCENE = A.SceneSpec(width=640, height=480, object_radius_px=110.0, marker_offsets_px=(0.0, 48.0, 88.0),
                     marker_radius_px=6.0)

@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.calibspec import load_calibration_spec, write_calibration_spec
-from analysis.cli import main
-from calibration.camera import CameraModel
-from calibration.simlogs import simulate_friction_logs, simulate_stiffness_logs
+from rotrack.analysis.calibspec import load_calibration_spec, write_calibration_spec
+from rotrack.analysis.cli import main
+from rotrack.calibration.camera import CameraModel
+from rotrack.calibration.simlogs import simulate_friction_logs, simulate_stiffness_logs
 
 
 def run(capsys, *argv):
@@ -91,7 +91,7 @@ def test_calibrate_friction_recovers_mu(tmp_path, capsys):
 
 
 def test_optimize_with_measured_pulls(tmp_path, capsys):
-    from calibration.pull import simulate_pull_logs
+    from rotrack.calibration.pull import simulate_pull_logs
 
     rows = ["offset_mm,pressure_bar,preload_N,k_x_N_per_mm,k_y_N_per_mm,k_z_N_per_mm"]
     for off, kz in ((10.0, 0.12), (30.0, 0.16)):

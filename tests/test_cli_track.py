@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.cli import main
+from rotrack.analysis.cli import main
 from tests.conftest import SMALL, ramp
-from tracker import artificial as A
+from rotrack.tracker import artificial as A
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_truncated_video_keeps_decoded_frames(tmp_path, capsys):
 
 
 def test_console_script_help():
-    r = subprocess.run([sys.executable, "-m", "analysis.cli", "track", "--help"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "rotrack", "track", "--help"], capture_output=True, text=True)
     assert r.returncode == 0
     for opt in ("--out", "--colour", "--roi", "--dots", "--max-gap"):
         assert opt in r.stdout
@@ -149,7 +149,7 @@ def test_tilted_camera_calibrate_plane_then_track_in_the_plane(tmp_path, capsys)
 
 
 def test_export_trk_round_trip(video, tmp_path, capsys):
-    from analysis.trk import read_trk
+    from rotrack.analysis.trk import read_trk
 
     path, _ = video
     code, _, err = run(capsys, "track", path, "--out", tmp_path / "o", "-q")

@@ -9,12 +9,12 @@ import cv2
 import numpy as np
 import pytest
 
-from calibration.colour_learn import LearnedColour, learn_colour, write_colour_file
-from calibration.errors import InputError
+from rotrack.calibration.colour_learn import LearnedColour, learn_colour, write_colour_file
+from rotrack.errors import InputError
 from tests.conftest import SMALL, ramp
-from tracker import artificial as A
-from tracker.colour import ColourSpec, candidate_mask, parse_colour
-from tracker.track import TrackParams, track_video
+from rotrack.tracker import artificial as A
+from rotrack.tracker.colour import ColourSpec, candidate_mask, parse_colour
+from rotrack.tracker.track import TrackParams, track_video
 
 CENTRE = ((SMALL.width - 1) / 2, (SMALL.height - 1) / 2)
 THETA = 20.0

@@ -1,7 +1,7 @@
 """Tests of analysis.events on simulated experiments with known truth.
 
 :func:`simulate_experiment` (also used by ``tests/test_sync.py``) runs the
-paper's model (:func:`analysis.model.simulate`) under a pressure staircase,
+paper's model (:func:`rotrack.model.simulate`) under a pressure staircase,
 turns it into what the lab records -- a 30 fps tracker table with noise and
 marker positions, a 50 Hz pressure log and a 125 Hz F/T log on a log clock
 shifted by a known ``video_start`` -- and returns the truth alongside.
@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.events import FlipoutParams, detect_flipout, detect_onset, find_plateaus, rest_angles
-from analysis.model import FingerParams, instability_preload, rest_angle_deg, simulate
-from analysis.sync import build_synced
-from calibration.errors import InputError
+from rotrack.analysis.events import FlipoutParams, detect_flipout, detect_onset, find_plateaus, rest_angles
+from rotrack.model import FingerParams, instability_preload, rest_angle_deg, simulate
+from rotrack.analysis.sync import build_synced
+from rotrack.errors import InputError
 
 #: k_n r = 15 N, k_t r = 4.8 N (instability), slip preload 5.877 N.
 FINGERS = FingerParams(k_n_N_per_mm=0.5, k_t_N_per_mm=0.16, mu=0.5, radius_mm=30.0)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from calibration.errors import InputError
-from calibration.fingers import (
+from rotrack.errors import InputError
+from rotrack.calibration.fingers import (
     FingerCurve,
     finger_params_at,
     predicted_onset_pressure,
@@ -247,7 +247,7 @@ def test_finger_params_at(table):
 
 
 def test_onset_matches_model_instability_preload(table):
-    from analysis.model import FingerParams, instability_preload
+    from rotrack.model import FingerParams, instability_preload
 
     c = FingerCurve.from_table(read_finger_table(table), offset_mm=15, axis="x")
     p_on = predicted_onset_pressure(c, radius_mm=20.0)

@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.figures import plot_friction
-from calibration.errors import InputError
-from calibration.friction import (
+from rotrack.analysis.figures import plot_friction
+from rotrack.errors import InputError
+from rotrack.calibration.friction import (
     RUN_COLUMNS,
     SUMMARY_COLUMNS,
     FrictionParams,
@@ -22,7 +22,7 @@ from calibration.friction import (
     read_friction_runs,
     write_friction_table,
 )
-from calibration.simlogs import FrictionRunSpec, FrictionSimSpec, simulate_friction_logs
+from rotrack.calibration.simlogs import FrictionRunSpec, FrictionSimSpec, simulate_friction_logs
 
 TOL = 0.03  # the brief: μ and k within 3 %
 

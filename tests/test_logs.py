@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from calibration.errors import InputError
-from calibration.logs import (
+from rotrack.errors import InputError
+from rotrack.calibration.logs import (
     LogFormat,
     channel_key,
     clean_column_name,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.manifest import (
+from rotrack.analysis.manifest import (
     Experiment,
     ForceCfg,
     MarkersCfg,
@@ -17,8 +17,8 @@ from analysis.manifest import (
     SyncCfg,
     load_experiment,
 )
-from calibration.errors import InputError
-from calibration.logs import LogFormat
+from rotrack.errors import InputError
+from rotrack.calibration.logs import LogFormat
 
 FULL = """\
 name = "red-60mm-h20"

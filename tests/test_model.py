@@ -1,4 +1,4 @@
-"""Tests of analysis.model: closed forms by hand, against root finding, and against the dynamics."""
+"""Tests of rotrack.model: closed forms by hand, against root finding, and against the dynamics."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from analysis.model import (
+from rotrack.model import (
     Dynamics,
     FingerParams,
     format_report,
@@ -23,7 +23,7 @@ from analysis.model import (
     slip_preload,
     transverse_force_N,
 )
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 # k_n = 0.5 N/mm, k_t = 0.16 N/mm, r = 30 mm  ->  k_n r = 15 N, k_t r = 4.8 N
 P = FingerParams(k_n_N_per_mm=0.5, k_t_N_per_mm=0.16, mu=0.5, radius_mm=30.0)

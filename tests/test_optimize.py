@@ -8,17 +8,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.model import FingerParams, slip_preload
-from analysis.optimize import (
+from rotrack.model import FingerParams, slip_preload
+from rotrack.analysis.optimize import (
     CANDIDATE_COLUMNS,
     compare_with_pull,
     format_recommendation,
     plot_pull,
     recommend_grip,
 )
-from calibration.errors import InputError
-from calibration.fingers import read_finger_table
-from calibration.pull import (
+from rotrack.errors import InputError
+from rotrack.calibration.fingers import read_finger_table
+from rotrack.calibration.pull import (
     PULL_SUMMARY_COLUMNS,
     PullParams,
     load_pull_spec,

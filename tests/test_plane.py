@@ -15,11 +15,11 @@ import cv2
 import numpy as np
 import pytest
 
-from calibration.camera import CameraModel
-from calibration.errors import InputError
-from calibration.plane import (PlaneMap, plane_from_ellipse, plane_from_ellipse_params,
+from rotrack.calibration.camera import CameraModel
+from rotrack.errors import InputError
+from rotrack.calibration.plane import (PlaneMap, plane_from_ellipse, plane_from_ellipse_params,
                                plane_from_points, procrustes_angle_deg, rectified_angle_deg)
-from tracker import artificial as A
+from rotrack.tracker import artificial as A
 
 # 1280x720, disc radius 160 px, dots at 0, 70, 125 px, sensor noise 5; each frame a still pose (θ jumps
 # 15° between frames, which would otherwise be motion-blurred into arcs)

@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.cli import main
-from analysis.pipeline import EVENTS_KEYS, process_experiment
-from analysis.simulate import ExperimentSpec, simulate_experiment
-from tracker import artificial as A
+from rotrack.analysis.cli import main
+from rotrack.analysis.pipeline import EVENTS_KEYS, process_experiment
+from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
+from rotrack.tracker import artificial as A
 
 SCENE = A.SceneSpec(width=640, height=480, object_radius_px=110.0, marker_offsets_px=(0.0, 48.0, 88.0),
                     marker_radius_px=6.0)
@@ -206,7 +206,7 @@ def test_manifest_seed_uses_the_template_tracker(tmp_path):
     bad.mkdir()
     (bad / "video.mp4").write_bytes((tmp_path / "video.mp4").read_bytes())
     (bad / "experiment.toml").write_text('video = "video.mp4"\n[markers]\nseed = [[1, 2]]\ncolour = "red"\n')
-    from calibration.errors import InputError
+    from rotrack.errors import InputError
 
     with pytest.raises(InputError, match=r"\[markers\] seed .*expected seed alone"):
         process_experiment(bad)

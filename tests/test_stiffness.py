@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.figures import plot_stiffness
-from calibration.errors import InputError
-from calibration.simlogs import StiffnessSimSpec, simulate_stiffness_logs
-from calibration.stiffness import (
+from rotrack.analysis.figures import plot_stiffness
+from rotrack.errors import InputError
+from rotrack.calibration.simlogs import StiffnessSimSpec, simulate_stiffness_logs
+from rotrack.calibration.stiffness import (
     FINGER_TABLE_COLUMNS,
     StiffnessParams,
     TcpLogSpec,

@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.sync import FT_COLUMNS, SyncEstimate, SyncParams, build_synced, estimate_offset
-from calibration.errors import InputError
+from rotrack.analysis.sync import FT_COLUMNS, SyncEstimate, SyncParams, build_synced, estimate_offset
+from rotrack.errors import InputError
 from test_events import (
     DURATIONS,
     HOLD_LEVELS,

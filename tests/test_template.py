@@ -8,11 +8,11 @@ import cv2
 import numpy as np
 import pytest
 
-from calibration.errors import InputError
-from tracker.artificial import write_video
-from tracker.template import TemplateParams, TemplateTracker, parse_seeds, track_video_template
-from tracker.track import STATUSES, TrackSummary
-from tracker.video import Frame
+from rotrack.errors import InputError
+from rotrack.tracker.artificial import write_video
+from rotrack.tracker.template import TemplateParams, TemplateTracker, parse_seeds, track_video_template
+from rotrack.tracker.track import STATUSES, TrackSummary
+from rotrack.tracker.video import Frame
 
 W, H = 480, 360
 CX, CY = 240.0, 180.0

@@ -6,13 +6,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 from tests.conftest import SMALL, ramp, realdata
-from tracker import artificial as A
-from tracker.colour import PRESETS, parse_colour
-from tracker.detect import BlobGate, find_blobs
-from tracker.pattern import rigid_fit
-from tracker.track import TrackParams, track_video
+from rotrack.tracker import artificial as A
+from rotrack.tracker.colour import PRESETS, parse_colour
+from rotrack.tracker.detect import BlobGate, find_blobs
+from rotrack.tracker.pattern import rigid_fit
+from rotrack.tracker.track import TrackParams, track_video
 
 
 def errors(df: pd.DataFrame, truth: pd.DataFrame, status="tracked") -> np.ndarray:

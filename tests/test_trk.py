@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.trk import (
+from rotrack.analysis.trk import (
     compare_trk,
     format_stats,
     format_tracker_number,
@@ -21,7 +21,7 @@ from analysis.trk import (
     write_tracker_txt,
     write_trk,
 )
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 DIABOLO = ("tracker_diabolo", "DiaboloChallengeUniOvi_Diabolo Rotation around CM.trk")

@@ -14,9 +14,9 @@ av = pytest.importorskip("av")
 rr = pytest.importorskip("rerun")
 rc = pytest.importorskip("rerun.chunk")
 
-from analysis import viewer  # noqa: E402
-from analysis.viewer import write_recording  # noqa: E402
-from calibration.errors import InputError  # noqa: E402
+from rotrack.analysis import viewer  # noqa: E402
+from rotrack.analysis.viewer import write_recording  # noqa: E402
+from rotrack.errors import InputError  # noqa: E402
 
 N_FRAMES = 64
 W, H = 320, 240
@@ -366,7 +366,7 @@ def test_no_markers_no_status_minimal(h264, tmp_path):
 def test_stiffness_recording_plots_over_pressure(tmp_path):
     from rerun.chunk import RrdReader
 
-    from analysis.viewer import write_stiffness_recording
+    from rotrack.analysis.viewer import write_stiffness_recording
 
     rows = [dict(offset_mm=off, pressure_bar=P, preload_N=10 * P, k_x_N_per_mm=0.3, k_y_N_per_mm=0.5 + P,
                  k_z_N_per_mm=0.16 + off / 1000) for off in (20.0, 30.0) for P in (0.2, 0.4, 0.6)]

@@ -38,8 +38,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from calibration.errors import InputError
-from calibration.fileio import atomic_path
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_path
 
 __all__ = [
     "SceneSpec",

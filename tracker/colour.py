@@ -34,7 +34,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 __all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage"]
 

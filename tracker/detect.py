@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tracker.colour import ColourSpec, candidate_mask, coverage
+from rotrack.tracker.colour import ColourSpec, candidate_mask, coverage
 
 __all__ = ["BlobGate", "Blobs", "find_blobs", "refine_centroid"]
 

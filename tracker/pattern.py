@@ -11,7 +11,7 @@ import itertools
 
 import numpy as np
 
-from tracker.detect import Blobs
+from rotrack.tracker.detect import Blobs
 
 __all__ = ["rigid_fit", "find_pattern", "order_along_line"]
 

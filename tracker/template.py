@@ -47,10 +47,10 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from calibration.errors import InputError
-from tracker.pattern import rigid_fit, rotation_matrix
-from tracker.track import STATUSES, PatternTracker, TrackParams, TrackSummary, feed, summarise
-from tracker.video import Frame, VideoReader
+from rotrack.errors import InputError
+from rotrack.tracker.pattern import rigid_fit, rotation_matrix
+from rotrack.tracker.track import STATUSES, PatternTracker, TrackParams, TrackSummary, feed, summarise
+from rotrack.tracker.video import Frame, VideoReader
 
 __all__ = ["TemplateParams", "TemplateTracker", "parse_seeds", "track_video_template", "STATUSES"]
 

@@ -35,11 +35,11 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
-from calibration.errors import InputError
-from tracker.colour import PRESETS, ColourSpec
-from tracker.detect import BlobGate, find_blobs, refine_centroid
-from tracker.pattern import find_pattern, rigid_fit, rotation_matrix
-from tracker.video import Frame, VideoReader
+from rotrack.errors import InputError
+from rotrack.tracker.colour import PRESETS, ColourSpec
+from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroid
+from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
+from rotrack.tracker.video import Frame, VideoReader
 
 __all__ = ["TrackParams", "PatternTracker", "TrackSummary", "track_video", "STATUSES"]
 

@@ -22,7 +22,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
 
 __all__ = ["VideoInfo", "Frame", "probe", "VideoReader"]
 

@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from calibration.errors import InputError
+from rotrack.errors import InputError
+from rotrack.validate import check_number, fmt_g
 
 __all__ = [
     "FingerParams",
@@ -44,6 +45,7 @@ __all__ = [
     "slip_preload",
     "rest_angle_deg",
     "normal_force_N",
+    "preload_from_normal_N",
     "transverse_force_N",
     "slip_angle_deg",
     "slip_angle_roots_rad",
@@ -61,16 +63,11 @@ ArrayLike = Any  # float | sequence | np.ndarray
 
 
 def _check_number(name: str, value: Any, *, allow_zero: bool) -> None:
-    """Raise :class:`InputError` unless ``value`` is a finite real number > 0 (or >= 0)."""
-    expected = "a finite number >= 0" if allow_zero else "a finite number > 0"
-    if isinstance(value, bool):
-        raise InputError(f"{name} = {value!r} is invalid: expected {expected}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} = {value!r} is invalid: expected {expected}") from None
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise InputError(f"{name} = {value!r} is invalid: expected {expected}")
+    """:func:`rotrack.validate.check_number` with the model's ``> 0`` / ``>= 0`` rule."""
+    if allow_zero:
+        check_number(name, value, ge=0)
+    else:
+        check_number(name, value, gt=0)
 
 
 @dataclass(frozen=True)
@@ -232,6 +229,21 @@ def normal_force_N(p: FingerParams, preload_N: ArrayLike, theta_deg: ArrayLike) 
     th = np.radians(np.asarray(theta_deg, dtype=float))
     out = f - p.k_n_N_per_mm * p.radius_mm * (1.0 - np.cos(th))
     return _out(out, scalar_f and th.ndim == 0)
+
+
+def preload_from_normal_N(p: FingerParams, normal_N: ArrayLike, theta_deg: ArrayLike) -> float | np.ndarray:
+    """The preload ``f_p`` (normal force at θ = 0) from a normal force read at θ, N.
+
+    The inverse of :func:`normal_force_N`: ``f_p = |f_n| + k_n r (1 − cos θ)``.
+    A force/torque sensor reads ``f_n(θ)``; while the object is turned the grip
+    is partly relaxed, so the reading is below the preload that the model's
+    predictions take.  The sign of ``normal_N`` is ignored (sensor axes point
+    either way); NaN in gives NaN out.  Broadcasts like :func:`normal_force_N`.
+    """
+    f = np.abs(np.asarray(normal_N, dtype=float))
+    th = np.radians(np.asarray(theta_deg, dtype=float))
+    out = f + p.k_n_N_per_mm * p.radius_mm * (1.0 - np.cos(th))
+    return _out(out, f.ndim == 0 and th.ndim == 0)
 
 
 def transverse_force_N(p: FingerParams, theta_deg: ArrayLike) -> float | np.ndarray:
@@ -617,10 +629,6 @@ def predictions(p: FingerParams, preload_N: float | None = None) -> dict:
     return out
 
 
-def _g(x: float) -> str:
-    return f"{x:.4g}"
-
-
 def format_report(p: FingerParams, preload_N: float | None = None) -> str:
     """The lines ``rotrack model ... [--preload N]`` prints (no trailing newline).
 
@@ -634,11 +642,11 @@ def format_report(p: FingerParams, preload_N: float | None = None) -> str:
     """
     d = predictions(p, preload_N)
     lines = [
-        f"fingers: k_n = {_g(p.k_n_N_per_mm)} N/mm, k_t = {_g(p.k_t_N_per_mm)} N/mm, "
-        f"mu = {_g(p.mu)}, r = {_g(p.radius_mm)} mm",
-        f"instability preload f_p^i = k_t r = {_g(d['instability_preload_N'])} N "
+        f"fingers: k_n = {fmt_g(p.k_n_N_per_mm)} N/mm, k_t = {fmt_g(p.k_t_N_per_mm)} N/mm, "
+        f"mu = {fmt_g(p.mu)}, r = {fmt_g(p.radius_mm)} mm",
+        f"instability preload f_p^i = k_t r = {fmt_g(d['instability_preload_N'])} N "
         "(theta = 0 unstable above)",
-        f"slip preload (rest angle reaches slip angle) = {_g(d['slip_preload_N'])} N",
+        f"slip preload (rest angle reaches slip angle) = {fmt_g(d['slip_preload_N'])} N",
     ]
     if preload_N is None:
         return "\n".join(lines)
@@ -646,13 +654,13 @@ def format_report(p: FingerParams, preload_N: float | None = None) -> str:
     rest = "none (object turns away)" if th_r is None else f"{th_r:.2f} deg"
     slip = "never (0..180 deg)" if th_f is None else f"{th_f:.2f} deg"
     state = "stable" if d["stable"] else "unstable"
-    lines.append(f"at preload {_g(d['preload_N'])} N: {state}, rest angle {rest}, slip angle {slip}")
+    lines.append(f"at preload {fmt_g(d['preload_N'])} N: {state}, rest angle {rest}, slip angle {slip}")
     if th_r is None:
         end = f"slips at {th_f:.2f} deg" if d["slips"] else "does not slip"
         lines.append(f"  no rest angle: the object turns on towards 180 deg and {end}")
     else:
         verdict = "slips" if d["slips"] else "holds"
         lines.append(
-            f"  forces at rest: f_n = {_g(d['f_n_N'])} N, f_t = {_g(d['f_t_N'])} N -> {verdict}"
+            f"  forces at rest: f_n = {fmt_g(d['f_n_N'])} N, f_t = {fmt_g(d['f_t_N'])} N -> {verdict}"
         )
     return "\n".join(lines)

@@ -1,0 +1,5 @@
+"""``python -m rotrack``: the same as the ``rotrack`` command."""
+
+from rotrack.analysis.cli import main
+
+raise SystemExit(main())
