@@ -30,7 +30,7 @@ def write_theta_csv(df: pd.DataFrame, path: str | Path) -> Path:
 
 def read_theta_csv(path: str | Path) -> pd.DataFrame:
     """Read a ``theta.csv`` back (status as a categorical)."""
-    from rotrack.tracker.track import STATUSES
+    from rotrack.tracker.series import STATUSES
 
     df = pd.read_csv(path)
     df["status"] = pd.Categorical(df["status"], categories=STATUSES)

@@ -38,7 +38,8 @@ from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted
 from rotrack.fileio import atomic_open
 from rotrack.calibration.plane import load_point_map
 from rotrack.tracker.colour import PRESETS, parse_colour
-from rotrack.tracker.track import TrackParams, TrackSummary, track_video
+from rotrack.tracker.series import TrackSummary
+from rotrack.tracker.track import TrackParams, track_video
 from rotrack.tracker.video import probe
 
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]

@@ -11,7 +11,7 @@ import pytest
 from rotrack.errors import InputError
 from rotrack.tracker.artificial import write_video
 from rotrack.tracker.template import TemplateParams, TemplateTracker, parse_seeds, track_video_template
-from rotrack.tracker.track import STATUSES, TrackSummary
+from rotrack.tracker.series import STATUSES, TrackSummary
 from rotrack.tracker.video import Frame
 
 W, H = 480, 360

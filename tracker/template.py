@@ -28,9 +28,8 @@ the price of a lower score when lighting or perspective change).
 unwrapped) is, with one seed, the matched rotation of its template; with ≥ 2
 seeds matched, the least-squares rigid fit (:func:`tracker.pattern.rigid_fit`)
 of the seeds' reference positions onto their matched positions, as in the
-dot tracker.  Statuses, gap interpolation and the table are those of
-:class:`tracker.track.PatternTracker` (this tracker subclasses it and only
-replaces :meth:`update`).  Method, parameters and measured accuracy:
+dot tracker.  Statuses, gap interpolation and the table are the dot
+tracker's: both keep their rows in a :class:`rotrack.tracker.series.FrameLog`.  Method, parameters and measured accuracy:
 ``docs/template-tracking.md``.
 """
 
@@ -49,7 +48,7 @@ import pandas as pd
 
 from rotrack.errors import InputError
 from rotrack.tracker.pattern import rigid_fit, rotation_matrix
-from rotrack.tracker.track import STATUSES, PatternTracker, TrackParams, TrackSummary, feed, summarise
+from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 
 __all__ = ["TemplateParams", "TemplateTracker", "parse_seeds", "track_video_template", "STATUSES"]
@@ -295,7 +294,7 @@ class _Seed:
 
 
 
-class TemplateTracker(PatternTracker):
+class TemplateTracker:
     """Frame-by-frame template tracker of one or more seeded markers.
 
     Parameters
@@ -311,17 +310,18 @@ class TemplateTracker(PatternTracker):
     -----
     Feed frames in order with :meth:`update` (the first one defines the
     templates); collect the table with :meth:`table` (columns of
-    :meth:`tracker.track.PatternTracker.table`, one ``m{i}`` pair per seed,
+    the dot tracker's table (docs/theta-csv.md), one ``m{i}`` pair per seed,
     plus ``match_score``).
     """
 
     def __init__(self, seeds, params: TemplateParams, frame_size: tuple[int, int], *, source: str = "video") -> None:
-        super().__init__(
-            TrackParams(max_gap_frames=params.max_gap_frames, max_residual_px=params.max_residual_px),
-            frame_size,
-            source=source,
-        )
         self.tparams = params
+        self.width, self.height = int(frame_size[0]), int(frame_size[1])
+        self.source = source
+        self.log = FrameLog(extra=("match_score",))
+        self.first_tracked: int | None = None
+        self._t_last = 0.0
+        self._lost_run = 0
         self._plane_last = 0.0
         seeds = parse_seeds(seeds)
         w, h = self.width, self.height
@@ -335,13 +335,12 @@ class TemplateTracker(PatternTracker):
                     f"{params.template_px} px template"
                 )
         self.seeds = seeds
-        self.radius = half  # reported as the summary's "dot radius"
+        self.radius = half  # reported as the summary's marker size
         self._templates: list[_Seed] = []
         self._pos = seeds.copy()
         self._vel = np.zeros_like(seeds)
         self._theta_deg = 0.0
         self._omega_deg = 0.0  # deg/s
-        self._scores: list[float] = []
         self.n_coarse_only = 0  # seed matches whose fine alignment failed (coarse result kept)
 
     # ----------------------------------------------------------------- setup
@@ -371,7 +370,6 @@ class TemplateTracker(PatternTracker):
                     f"printed pattern without rotational symmetry"
                 )
             self._templates.append(s)
-        self.ref = self.seeds.copy()  # PatternTracker.table: one m{i} pair per seed
 
     # ------------------------------------------------------------------ match
     def _match(self, frame: Frame, k: int, pred: np.ndarray, margin: float, angles: np.ndarray, ang_p: float):
@@ -430,8 +428,8 @@ class TemplateTracker(PatternTracker):
             self.first_tracked = index
             self._t_last = time_s
             n = len(self.seeds)
-            self._record(index, time_s, "tracked", 0.0, n, np.nan if n == 1 else 0.0, self.seeds.copy())
-            self._scores.append(1.0)
+            self.log.add(index, time_s, "tracked", 0.0, n, np.nan if n == 1 else 0.0, self.seeds.copy(),
+                         match_score=1.0)
             return "tracked"
         p = self.tparams
         dt = max(time_s - self._t_last, 1e-9)
@@ -455,8 +453,7 @@ class TemplateTracker(PatternTracker):
         out = self._combine(results, theta_p)
         if out is None:
             self._lost_run += 1
-            self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
-            self._scores.append(np.nan)
+            self.log.add(index, time_s, "lost", np.nan, 0, np.nan, None)
             return "lost"
         theta, xy, used, res, score = out
         seen = ~np.isnan(xy[:, 0])
@@ -471,8 +468,7 @@ class TemplateTracker(PatternTracker):
         self._pos = np.where(seen[:, None], xy, self.seeds @ rot.T + tr)
         theta_out = theta if p.point_map is None else self._plane_theta(theta, xy, seen)
         self._theta_deg, self._t_last, self._lost_run = theta, time_s, 0
-        self._record(index, time_s, "tracked", theta_out, used, res, xy)
-        self._scores.append(score)
+        self.log.add(index, time_s, "tracked", theta_out, used, res, xy, match_score=score)
         return "tracked"
 
     def _plane_theta(self, theta_img: float, xy: np.ndarray, seen: np.ndarray) -> float:
@@ -528,10 +524,11 @@ class TemplateTracker(PatternTracker):
 
     # ----------------------------------------------------------------- output
     def table(self) -> pd.DataFrame:
-        """:meth:`PatternTracker.table`'s columns plus ``match_score`` (lowest score of the seeds used)."""
-        df = super().table()
-        df["match_score"] = np.asarray(self._scores, np.float64)
-        return df
+        """The dot tracker's columns (docs/theta-csv.md), one ``m{i}`` pair per seed, then
+        ``match_score`` (lowest score of the seeds used)."""
+        if not len(self.log):
+            raise InputError(f"{self.source}: no frames were processed")
+        return self.log.table(n_markers=len(self.seeds), max_gap_frames=self.tparams.max_gap_frames)
 
 
 def track_video_template(
@@ -573,6 +570,7 @@ def track_video_template(
     reader = VideoReader(path)
     info = reader.info
     tracker = TemplateTracker(seeds, params, (info.width, info.height), source=str(path))
-    feed(tracker, reader, progress)
+    run_frames(tracker, reader, progress)
     df = tracker.table()
-    return df, summarise(df, path=path, n_dots=len(seeds), tracker=tracker, reader=reader, t_start=t_start)
+    return df, summarise(df, path=path, n_markers=len(seeds), marker_radius_px=tracker.radius,
+                         first_tracked_frame=tracker.first_tracked, truncated=reader.truncated, t_start=t_start)

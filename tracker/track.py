@@ -39,12 +39,10 @@ from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec
 from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroid
 from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
+from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 
-__all__ = ["TrackParams", "PatternTracker", "TrackSummary", "track_video", "STATUSES"]
-
-STATUSES = ("tracked", "interpolated", "lost")
-
+__all__ = ["TrackParams", "PatternTracker", "track_video"]
 
 @dataclass(frozen=True)
 class TrackParams:
@@ -122,44 +120,6 @@ class TrackParams:
                 raise ValueError(f"roi: got {self.roi!r}, expected (x, y, w, h) with w, h > 0")
 
 
-@dataclass(frozen=True)
-class TrackSummary:
-    """What a tracking run found (for the CLI's closing paragraph and tests)."""
-
-    path: str
-    n_frames: int
-    n_tracked: int
-    n_interpolated: int
-    n_lost: int
-    n_dots: int
-    dot_radius_px: float
-    first_tracked_frame: int
-    theta_min_deg: float
-    theta_max_deg: float
-    elapsed_s: float
-    truncated: str | None
-
-    @property
-    def frames_per_s(self) -> float:
-        return self.n_frames / self.elapsed_s if self.elapsed_s > 0 else float("nan")
-
-    @property
-    def tracked_fraction(self) -> float:
-        return self.n_tracked / self.n_frames if self.n_frames else 0.0
-
-    def text(self) -> str:
-        """One paragraph for a person (``truncated`` is reported separately)."""
-        s = (
-            f"{self.path}: {self.n_frames} frames, {self.n_dots}-dot pattern "
-            f"(dot radius {self.dot_radius_px:.1f} px) first found on frame {self.first_tracked_frame}; "
-            f"{self.n_tracked} tracked ({100 * self.tracked_fraction:.1f} %), "
-            f"{self.n_interpolated} interpolated, {self.n_lost} lost; "
-            f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg; "
-            f"{self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
-        )
-        return s
-
-
 def _wrap(a: float) -> float:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
@@ -213,9 +173,7 @@ class PatternTracker:
         self._track_gate: BlobGate | None = None
         self.first_tracked: int | None = None
         self._confirm_left = 0  # frames still needed to accept a new pattern
-        # per-frame records
-        self._rows: list[tuple] = []
-        self._xy: list[np.ndarray] = []
+        self.log = FrameLog()  # one row per frame
 
     # ------------------------------------------------------------------ search
     def _search(self, frame: Frame, box: tuple[int, int, int, int], gate: BlobGate):
@@ -338,12 +296,7 @@ class PatternTracker:
 
     def _reject_tentative(self) -> None:
         """The pattern found was not confirmed: forget it, set its frames back to lost."""
-        k = len(self._rows)
-        while k > 0 and self._rows[k - 1][0] >= self.first_tracked:
-            k -= 1
-        for j in range(k, len(self._rows)):
-            self._rows[j] = (self._rows[j][0], self._rows[j][1], np.nan, "lost", 0, np.nan)
-            self._xy[j] = None
+        self.log.unmark_from(self.first_tracked)
         self.ref = self._ref_c = self._track_gate = None
         self.first_tracked, self._confirm_left, self._lost_run = None, 0, 0
         self._omega, self._vel = 0.0, np.zeros(2)
@@ -406,8 +359,7 @@ class PatternTracker:
         return None if best is None else best[1]
 
     def _record(self, index, time_s, status, theta_deg, used, res, xy) -> None:
-        self._rows.append((index, time_s, theta_deg, status, used, res))
-        self._xy.append(xy)
+        self.log.add(index, time_s, status, theta_deg, used, res, xy)
 
     # ------------------------------------------------------------------ output
     def table(self) -> pd.DataFrame:
@@ -417,43 +369,10 @@ class PatternTracker:
         m{i}_x_px, m{i}_y_px`` for each dot i of the pattern (measured,
         empty where not seen).  Short gaps are interpolated here.
         """
-        if not self._rows:
+        if not len(self.log):
             raise InputError(f"{self.source}: no frames were processed")
-        frame, time_s, theta, status, used, res = map(np.array, zip(*self._rows))
-        theta = theta.astype(np.float64)
-        status = status.astype(object)
-        self._interpolate(time_s.astype(np.float64), theta, status)
-        df = pd.DataFrame(
-            {
-                "frame": frame.astype(np.int64),
-                "time_s": time_s.astype(np.float64),
-                "theta_deg": theta,
-                "status": pd.Categorical(status, categories=STATUSES),
-                "dots_used": used.astype(np.int64),
-                "residual_px": res.astype(np.float64),
-            }
-        )
         n = 0 if self.ref is None else len(self.ref)
-        if n:
-            xy = np.full((len(self._xy), n, 2), np.nan)
-            for k, p in enumerate(self._xy):
-                if p is not None:
-                    xy[k] = p
-            for i in range(n):
-                df[f"m{i}_x_px"] = xy[:, i, 0]
-                df[f"m{i}_y_px"] = xy[:, i, 1]
-        return df
-
-    def _interpolate(self, t: np.ndarray, theta: np.ndarray, status: np.ndarray) -> None:
-        gap = self.params.max_gap_frames
-        if gap == 0:
-            return
-        tracked = np.flatnonzero(status == "tracked")
-        for a, b in zip(tracked[:-1], tracked[1:]):
-            if 1 < b - a <= gap + 1:
-                sl = slice(a + 1, b)
-                theta[sl] = np.interp(t[sl], [t[a], t[b]], [theta[a], theta[b]])
-                status[sl] = "interpolated"
+        return self.log.table(n_markers=n, max_gap_frames=self.params.max_gap_frames)
 
 
 def track_video(
@@ -488,43 +407,13 @@ def track_video(
     reader = VideoReader(path)
     info = reader.info
     tracker = PatternTracker(params, (info.width, info.height), source=str(path))
-    feed(tracker, reader, progress)
+    run_frames(tracker, reader, progress)
     if tracker.ref is None:
         raise InputError(
             f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
             f"{reader.frames_read} frames; check --colour, --roi and --dots"
         )
     df = tracker.table()
-    return df, summarise(df, path=path, n_dots=len(tracker.ref), tracker=tracker, reader=reader, t_start=t_start)
+    return df, summarise(df, path=path, n_markers=len(tracker.ref), marker_radius_px=tracker.radius,
+                         first_tracked_frame=tracker.first_tracked, truncated=reader.truncated, t_start=t_start)
 
-
-def feed(tracker: "PatternTracker", reader: VideoReader, progress=None) -> None:
-    """Run every frame of ``reader`` through ``tracker.update``, reporting progress every 16 frames."""
-    expected = reader.info.n_frames
-    for fr in reader:
-        tracker.update(fr)
-        if progress is not None and fr.index % 16 == 0:
-            progress(fr.index + 1, expected)
-    if progress is not None:
-        progress(reader.frames_read, expected)
-
-
-def summarise(df: pd.DataFrame, *, path, n_dots: int, tracker: "PatternTracker", reader: VideoReader,
-              t_start: float) -> TrackSummary:
-    """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start)."""
-    counts = df["status"].value_counts()
-    th = df["theta_deg"].dropna()
-    return TrackSummary(
-        path=str(path),
-        n_frames=len(df),
-        n_tracked=int(counts.get("tracked", 0)),
-        n_interpolated=int(counts.get("interpolated", 0)),
-        n_lost=int(counts.get("lost", 0)),
-        n_dots=n_dots,
-        dot_radius_px=tracker.radius,
-        first_tracked_frame=int(tracker.first_tracked),
-        theta_min_deg=float(th.min()),
-        theta_max_deg=float(th.max()),
-        elapsed_s=time.perf_counter() - t_start,
-        truncated=reader.truncated,
-    )
