@@ -69,6 +69,12 @@ class Frame:
     time_s : float
         Presentation time, s, relative to frame 0.
     width, height : int
+    damaged : bool
+        True for a placeholder of a frame the file holds but FFmpeg could not
+        decode: it has a place and a time, no pixels.
+    time_estimated : bool
+        True when ``time_s`` is not the container's timestamp but was filled
+        in from the nominal frame rate (missing or non-increasing PTS).
 
     Notes
     -----
@@ -80,11 +86,16 @@ class Frame:
     converted whole once by FFmpeg and then cropped.
     """
 
-    __slots__ = ("index", "time_s", "width", "height", "_av", "_planes", "_full")
+    __slots__ = ("index", "time_s", "width", "height", "damaged", "time_estimated", "_av", "_planes", "_full")
 
-    def __init__(self, index: int, time_s: float, av_frame=None, *, image: np.ndarray | None = None) -> None:
+    def __init__(self, index: int, time_s: float, av_frame=None, *, image: np.ndarray | None = None,
+                 damaged: bool = False, time_estimated: bool = False) -> None:
         self.index = index
         self.time_s = time_s
+        #: a placeholder for a frame the file holds but that could not be decoded (no pixels)
+        self.damaged = damaged
+        #: time_s was filled in from the nominal frame rate, not read from the container
+        self.time_estimated = time_estimated
         self._av = av_frame
         self._full = image
         self._planes = None
@@ -251,6 +262,10 @@ class VideoReader:
         self.info = probe(self.path)
         self.frames_read = 0
         self.truncated: str | None = None
+        #: (first, last) frame indices of damaged placeholders, inclusive
+        self.damaged_ranges: list[tuple[int, int]] = []
+        #: one line when some frame times had to be estimated, else None
+        self.time_warning: str | None = None
 
     def __iter__(self) -> Iterator[Frame]:
         import av
