@@ -171,7 +171,8 @@ def test_one_seed_pinwheel_theta_accuracy(spin_video):
     df, summary = track_video_template(path, [SEEDS[0]])
     assert isinstance(summary, TrackSummary)
     assert list(df.columns) == [
-        "frame", "time_s", "theta_deg", "status", "dots_used", "residual_px", "m0_x_px", "m0_y_px", "match_score",
+        "frame", "time_s", "theta_deg", "status", "dots_used", "residual_px", "theta_sd_deg", "m0_x_px", "m0_y_px",
+        "match_score", "damaged", "time_estimated",
     ]
     assert list(df["status"].cat.categories) == list(STATUSES)
     assert (df["status"] == "tracked").all()
@@ -297,9 +298,9 @@ def test_same_table_shape_as_dot_tracker(spin_video):
     """Columns before match_score are those track_video writes (for 1 dot pair per seed)."""
     path, _ = spin_video
     df, _ = track_video_template(path, SEEDS)
-    base = ["frame", "time_s", "theta_deg", "status", "dots_used", "residual_px"]
-    assert list(df.columns[:6]) == base
-    assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score"]
+    base = ["frame", "time_s", "theta_deg", "status", "dots_used", "residual_px", "theta_sd_deg"]
+    assert list(df.columns[:7]) == base
+    assert list(df.columns[7:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score", "damaged", "time_estimated"]
     assert df["frame"].dtype == np.int64 and df["dots_used"].dtype == np.int64
     assert str(df["status"].dtype) == "category"
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pandas as pd
 import pytest
@@ -197,17 +198,27 @@ def test_real_pivot_disc_dark_dots():
 
 
 def test_point_map_measures_theta_in_the_mapped_plane(scene_dir):
-    """An anisotropic map (the image squashed 2:1 in y) bends image angles; θ follows the plane."""
-    path = scene_dir / "pm.mp4"
+    """The camera sees the object's plane stretched 1.5:1 in y; θ mapped back to the plane is the true θ.
+
+    The rendered frames are stretched (so the image angles are bent and the
+    pattern is not rigid in the image); the point map undoes the stretch
+    (the pattern is rigid in the plane, as with a tilted camera).
+    """
     theta = ramp(40, 60.0)
-    A.render_video(path, theta, spec=SMALL, fps=30.0, seed=12)
+    truth, frames = A.render_frames(theta, spec=SMALL, fps=30.0, seed=12)
+    path = scene_dir / "pm.mp4"
+    A.write_video(path, (cv2.resize(f, (640, 720), interpolation=cv2.INTER_LINEAR) for f in frames), fps=30.0)
     df_img, _ = track_video(path)
-    squash = np.array([1.0, 0.5])
-    df_pl, _ = track_video(path, TrackParams(point_map=lambda xy: xy * squash))
-    # in the squashed plane the stick (pointing up at θ=0) turns by atan(tan(θ+90°)...) ≠ θ
-    phi0 = np.radians(90.0)
-    ang = np.radians(theta) + phi0
-    expected = np.degrees(np.unwrap(np.arctan2(0.5 * np.sin(ang), np.cos(ang)))) - 90.0
-    assert np.max(np.abs(df_img["theta_deg"] - theta)) < 0.3
-    assert np.max(np.abs(df_pl["theta_deg"] - expected)) < 0.5
-    assert np.max(np.abs(expected - theta)) > 10  # the map really changed the angles
+    unstretch = np.array([1.0, 1.0 / 1.5])
+    df_pl, _ = track_video(path, TrackParams(point_map=lambda xy: (xy + 0.5) * unstretch - 0.5))
+    # in the stretched image the stick (pointing up at θ = 0) turns by atan2(1.5 sin, cos) - 90°
+    ang = np.radians(theta) + np.radians(90.0)
+    bent = np.degrees(np.unwrap(np.arctan2(1.5 * np.sin(ang), np.cos(ang)))) - 90.0
+    assert (df_pl["status"] == "tracked").all()
+    assert np.max(np.abs(df_pl["theta_deg"] - theta)) < 0.3
+    # in the image the pattern is not rigid (its residual grows as it turns): where the image
+    # fit is believed at all, its angle follows the bent one, far from θ
+    ok = (df_img["status"] == "tracked").to_numpy()
+    assert np.max(np.abs(df_img["theta_deg"].to_numpy()[ok] - bent[ok])) < 3.0
+    assert np.max(np.abs(bent - theta)) > 10  # the stretch really bends the image angles
+    assert np.max(np.abs(df_img["theta_deg"].to_numpy()[ok] - theta[ok])) > 5

@@ -4,7 +4,7 @@ A :class:`ColourSpec` turns a BGR image region into
 
 * a binary **mask** of candidate marker pixels (for blob finding), and
 * a **coverage** map in [0, 1] for sub-pixel centroids: how much of each
-  pixel is marker rather than the body behind it (see :func:`coverage`).
+  pixel is marker rather than the body behind it (see :func:`coverage_stack`).
 
 Modes
 -----
@@ -36,7 +36,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 
-__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage"]
+__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage_stack", "LUMA_BGR"]
 
 HsvRange = tuple[tuple[int, int, int], tuple[int, int, int]]
 
@@ -56,12 +56,18 @@ class ColourSpec:
     contrast : float
         Grey levels a dot must differ from its local background (modes
         ``"dark"`` / ``"light"``).
+    radius_px : float or None
+        The dots' radius when known (a colour file written by ``rotrack
+        calibrate colour`` stores the clicked dot's as ``marker_radius_px``):
+        the tracker's pattern search then looks for dots of about that size
+        (0.6-1.8x) instead of its default limits.
     """
 
     name: str
     mode: str = "hsv"
     hsv_ranges: tuple[HsvRange, ...] = field(default_factory=tuple)
     contrast: float = 40.0
+    radius_px: float | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("hsv", "dark", "light"):
@@ -80,6 +86,8 @@ class ColourSpec:
             object.__setattr__(self, "hsv_ranges", rngs)
         if not self.contrast > 0:
             raise ValueError(f"contrast: got {self.contrast!r}, expected > 0 grey levels")
+        if self.radius_px is not None and not (np.isfinite(self.radius_px) and self.radius_px > 0):
+            raise ValueError(f"radius_px: got {self.radius_px!r}, expected None or a number > 0 (px)")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
@@ -151,6 +159,7 @@ def parse_colour(text: str) -> ColourSpec:
                 mode=d.get("mode", "hsv"),
                 hsv_ranges=tuple((tuple(lo), tuple(hi)) for lo, hi in d.get("hsv_ranges", ())),
                 contrast=float(d.get("contrast", 40.0)),
+                radius_px=None if d.get("marker_radius_px") is None else float(d["marker_radius_px"]),
             )
         except (ValueError, TypeError, AttributeError) as exc:
             raise InputError(f"{p}: not a valid colour file ({exc})") from None
@@ -189,53 +198,68 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
     return mask
 
 
-def coverage(window: np.ndarray, core: np.ndarray, spec: ColourSpec) -> np.ndarray:
-    """Per-pixel marker coverage in [0, 1] inside a small window around one dot.
+#: BT.601 weights of B, G, R: the luma Y the codec stores at full resolution (a
+#: BGR pixel converted from YUV gives back exactly its Y with these weights)
+LUMA_BGR = np.array([0.114, 0.587, 0.299], np.float32)
+_SQRT3 = float(np.sqrt(3.0))
+
+
+def coverage_stack(
+    windows: np.ndarray, core: np.ndarray, border: np.ndarray, spec: ColourSpec
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-pixel marker coverage in [0, 1] in M small windows around dots, at once.
 
     A pixel on the edge of an anti-aliased or blurred dot is a mix
     ``alpha * marker + (1 - alpha) * body``; this estimates ``alpha`` by
     projecting the pixel's colour onto the line from the local body colour
-    (median of the window's border) to the marker colour (median of the
-    ``core`` pixels).  The projection uses brightness alone (the grey axis)
-    whenever the dot differs from the body in brightness by at least half
-    its whole colour difference, because video codecs keep brightness at
-    full resolution but colour at half (4:2:0): on generated 720p H.264
-    this cut the θ RMSE from 0.057° (colour projection) to 0.020°.
-    Otherwise (a dot as bright as the body) it projects on the whole colour
-    difference.  ``dark``/``light`` always use brightness.  A dark stick as
-    bright as the dot counts as dot where it touches it: the centroid moves
-    by up to ~0.6 px towards the stick, a shift rigid with the pattern that
-    leaves θ unchanged.
+    (median of the ``border`` pixels, a ring just outside the dot) to the
+    marker colour (mean of the ``core`` pixels).  The projection uses luma alone (BT.601 ``Y``,
+    which video codecs keep at full resolution while colour is at half,
+    4:2:0) whenever the dot differs from the body in brightness by at least
+    half its whole colour difference; otherwise (a dot as bright as the
+    body) it projects on the whole colour difference.  ``dark``/``light``
+    always use luma.  A dark stick as bright as the dot counts as dot where
+    it touches it: the centroid moves by up to ~0.6 px towards the stick, a
+    shift rigid with the pattern that leaves θ unchanged.
 
     Parameters
     ----------
-    window : ndarray, shape (h, w, 3), uint8
-        BGR pixels around one dot, with at least one pixel of body on each side.
-    core : ndarray, shape (h, w), bool
-        Pixels certainly inside the dot (from the candidate mask).
+    windows : ndarray, shape (M, s, s, 3), uint8
+        BGR pixels around each dot, with body on the border.
+    core : ndarray, shape (s, s), bool
+        Pixels certainly inside the dot (around the window centre).
+    border : ndarray, shape (s, s), bool
+        Pixels certainly body (a ring just outside the dot).
     spec : ColourSpec
 
     Returns
     -------
-    ndarray, shape (h, w), float32
+    alpha : ndarray, shape (M, s, s), float32
         Coverage, clipped to [0, 1].
+    contrast : ndarray, shape (M,)
+        Dot minus body along the projection (grey levels of luma, or the
+        colour distance), signed; 0 when the dot does not differ.
+    noise : ndarray, shape (M,)
+        Robust scale of the ``border`` pixels along the projection
+        (1.4826 x median absolute deviation), grey levels.
     """
-    w = window.astype(np.float32)
-    if not core.any():
-        return np.zeros(window.shape[:2], np.float32)
-    border = np.concatenate([w[0], w[-1], w[1:-1, 0], w[1:-1, -1]])
-    bg = np.median(border, axis=0)
-    fg = np.median(w[core], axis=0)
+    w = windows.astype(np.float32)
+    bg = np.median(w[:, border], axis=1)  # (M, 3)
+    fg = w[:, core].mean(axis=1)
     d = fg - bg
-    # brightness carries the full-resolution signal (the codec's chroma is
-    # 4:2:0, half resolution, and blocky once converted): use it whenever the
-    # dot differs from the body in brightness at least half as much as in
-    # colour overall; otherwise project on the whole colour difference
-    luma = float(d.mean())
-    if spec.mode != "hsv" or abs(luma) * np.sqrt(3) >= 0.5 * float(np.sqrt(d @ d)):
-        w = w.mean(axis=2, keepdims=True)
-        bg, d = bg.mean(keepdims=True), np.array([luma], np.float32)
-    dd = float(d @ d)
-    if dd < 1e-6:
-        return np.zeros(window.shape[:2], np.float32)
-    return np.clip(((w - bg) @ d) / dd, 0.0, 1.0).astype(np.float32)
+    luma = w @ LUMA_BGR  # (M, s, s)
+    bg_l = bg @ LUMA_BGR
+    con = d @ LUMA_BGR
+    alpha = (luma - bg_l[:, None, None]) / np.where(np.abs(con) > 1e-6, con, 1.0)[:, None, None]
+    noise = 1.4826 * np.median(np.abs(luma[:, border] - bg_l[:, None]), axis=1)
+    if spec.mode == "hsv":
+        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+        colour = np.abs(d.mean(axis=1)) * _SQRT3 < 0.5 * norm
+        for j in np.flatnonzero(colour):
+            # a dot about as bright as the body: project on the whole colour difference
+            u = d[j] / norm[j]
+            proj = (w[j] - bg[j]) @ u
+            alpha[j] = proj / norm[j]
+            con[j] = norm[j]
+            noise[j] = 1.4826 * np.median(np.abs(proj[border]))
+    return np.clip(alpha, 0.0, 1.0), con, noise

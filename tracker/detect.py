@@ -1,19 +1,31 @@
-"""Marker detection: candidate blobs, shape gating, sub-pixel centroids.
+"""Marker detection: candidate blobs, shape gating, sub-pixel centroids and their noise.
 
-Coordinates are image px, x right, y down, pixel centres at integers
-(docs/conventions.md).
+Two entry points share one implementation:
+
+* :func:`find_blobs` searches one image region (the whole frame while the
+  pattern is being found);
+* :func:`window_blobs` searches a stack of equal-sized small windows, one per
+  predicted dot, in one pass (one colour conversion, one threshold, one
+  connected-component labelling for all of them): the per-frame work of the
+  tracker once the pattern is found.
+
+:func:`refine_centroids` then measures each chosen dot to sub-pixel
+precision, with its contrast and the standard deviation of the centroid
+implied by the image noise (see its Notes).  Coordinates are image px, x
+right, y down, pixel centres at integers (docs/conventions.md).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import cv2
 import numpy as np
 
-from rotrack.tracker.colour import ColourSpec, candidate_mask, coverage
+from rotrack.tracker.colour import ColourSpec, candidate_mask, coverage_stack
 
-__all__ = ["BlobGate", "Blobs", "find_blobs", "refine_centroid"]
+__all__ = ["BlobGate", "Blobs", "Centroids", "find_blobs", "window_blobs", "refine_centroids", "refine_centroid"]
 
 
 @dataclass(frozen=True)
@@ -59,20 +71,61 @@ class Blobs:
     Attributes
     ----------
     xy : ndarray (M, 2) float64
-        Mask centroids in full-frame px.
+        Mask centroids, px (full-frame px for :func:`find_blobs`; px of
+        their own window for :func:`window_blobs`).
     radius : ndarray (M,)
         Equivalent-disc radius, px.
     elongation, fill : ndarray (M,)
         Shape figures (see :class:`BlobGate`).
+    window : ndarray (M,) int or None
+        :func:`window_blobs` only: index of the window each blob lies in.
     """
 
     xy: np.ndarray
     radius: np.ndarray
     elongation: np.ndarray
     fill: np.ndarray
+    window: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.radius)
+
+
+def _components(mask: np.ndarray, gate: BlobGate):
+    """Labelled blobs of ``mask`` passing ``gate``: (x, y, count, elongation, fill) arrays."""
+    # labels only: OpenCV's *WithStats variant is several times slower here;
+    # the few statistics needed come from bincount over the labelled pixels
+    n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if n <= 1:
+        return None
+    ys, xs = np.nonzero(labels)
+    lab = labels[ys, xs]
+    cnt = np.bincount(lab, minlength=n).astype(np.float64)
+    keep = np.flatnonzero((cnt >= np.pi * gate.min_radius_px**2) & (cnt <= np.pi * gate.max_radius_px**2))
+    if keep.size == 0:
+        return None
+    xs = xs.astype(np.float64)
+    ys = ys.astype(np.float64)
+    c = cnt[keep]
+    mx = np.bincount(lab, xs, minlength=n)[keep] / c
+    my = np.bincount(lab, ys, minlength=n)[keep] / c
+    vxx = np.bincount(lab, xs * xs, minlength=n)[keep] / c - mx**2 + 1 / 12  # + the pixel's own extent
+    vyy = np.bincount(lab, ys * ys, minlength=n)[keep] / c - my**2 + 1 / 12
+    vxy = np.bincount(lab, xs * ys, minlength=n)[keep] / c - mx * my
+    tr, det = vxx + vyy, vxx * vyy - vxy**2
+    disc = np.sqrt(np.maximum(tr**2 / 4 - det, 0))
+    l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-9)
+    elong = np.sqrt(l1 / l2)
+    fill = c / (4 * np.pi * np.sqrt(np.maximum(l1 * l2, 1e-12)))  # area / (pi a b), a = 2 sqrt(l1)
+    ok = (elong <= gate.max_elongation) & (fill >= gate.min_fill)
+    if not ok.any():
+        return None
+    return mx[ok], my[ok], c[ok], elong[ok], fill[ok]
+
+
+def _empty() -> Blobs:
+    z = np.zeros(0)
+    return Blobs(np.zeros((0, 2)), z, z, z, np.zeros(0, np.intp))
 
 
 def find_blobs(
@@ -99,48 +152,181 @@ def find_blobs(
         Only the blobs passing the gate.
     """
     mask = candidate_mask(bgr, spec, radius_px=gate.max_radius_px)
-    # labels only: OpenCV's *WithStats variant is ~20x slower here; the few
-    # statistics needed come from bincount over the labelled pixels
-    n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
-    if n <= 1:
+    st = _components(mask, gate)
+    if st is None:
         return _empty()
-    ys, xs = np.nonzero(labels)
-    lab = labels[ys, xs]
-    cnt = np.bincount(lab, minlength=n).astype(np.float64)
-    min_area = np.pi * gate.min_radius_px**2
-    max_area = np.pi * gate.max_radius_px**2
-    keep = np.flatnonzero((cnt >= min_area) & (cnt <= max_area))
-    if keep.size == 0:
-        return _empty()
-    xs = xs.astype(np.float64)
-    ys = ys.astype(np.float64)
-    sx = np.bincount(lab, xs, minlength=n)[keep]
-    sy = np.bincount(lab, ys, minlength=n)[keep]
-    sxx = np.bincount(lab, xs * xs, minlength=n)[keep]
-    syy = np.bincount(lab, ys * ys, minlength=n)[keep]
-    sxy = np.bincount(lab, xs * ys, minlength=n)[keep]
-    c = cnt[keep]
-    mx, my = sx / c, sy / c
-    vxx = sxx / c - mx**2 + 1 / 12  # + the pixel's own extent
-    vyy = syy / c - my**2 + 1 / 12
-    vxy = sxy / c - mx * my
-    tr, det = vxx + vyy, vxx * vyy - vxy**2
-    disc = np.sqrt(np.maximum(tr**2 / 4 - det, 0))
-    l1, l2 = tr / 2 + disc, np.maximum(tr / 2 - disc, 1e-9)
-    elong = np.sqrt(l1 / l2)
-    fill = c / (4 * np.pi * np.sqrt(np.maximum(l1 * l2, 1e-12)))  # area / (pi a b), a = 2 sqrt(l1)
-    ok = (elong <= gate.max_elongation) & (fill >= gate.min_fill)
-    return Blobs(
-        xy=np.column_stack([mx[ok] + offset_xy[0], my[ok] + offset_xy[1]]),
-        radius=np.sqrt(c[ok] / np.pi),
-        elongation=elong[ok],
-        fill=fill[ok],
-    )
+    mx, my, c, elong, fill = st
+    return Blobs(np.column_stack([mx + offset_xy[0], my + offset_xy[1]]), np.sqrt(c / np.pi), elong, fill,
+                 np.zeros(len(c), np.intp))
 
 
-def _empty() -> Blobs:
-    z = np.zeros(0)
-    return Blobs(np.zeros((0, 2)), z, z, z)
+def window_blobs(stack: np.ndarray, spec: ColourSpec, gate: BlobGate, *, radius_px: float) -> Blobs:
+    """Blobs in each of K equal-sized windows, found in one pass.
+
+    Parameters
+    ----------
+    stack : ndarray, shape (K, S, S, 3), uint8
+        BGR windows (one per predicted dot).
+    spec : ColourSpec
+    gate : BlobGate
+    radius_px : float
+        Largest marker radius expected (local-background window of the
+        ``dark``/``light`` modes).
+
+    Returns
+    -------
+    Blobs
+        ``xy`` in px of each blob's own window, ``window`` its index.  A
+        blob never spans two windows (the first row of every window is
+        cleared before labelling).
+    """
+    k, s = stack.shape[0], stack.shape[1]
+    if spec.mode == "hsv":
+        # one conversion for all windows (HSV is per pixel, so stacking is exact)
+        mask = candidate_mask(stack.reshape(k * s, stack.shape[2], 3), spec, radius_px=radius_px)
+    else:
+        # the local envelope is a morphological filter: per window, or it would cross windows
+        mask = np.concatenate([candidate_mask(stack[i], spec, radius_px=radius_px) for i in range(k)])
+    mask[::s] = 0
+    st = _components(mask, gate)
+    if st is None:
+        return _empty()
+    mx, my, c, elong, fill = st
+    win = (my // s).astype(np.intp)
+    return Blobs(np.column_stack([mx, my - win * s]), np.sqrt(c / np.pi), elong, fill, win)
+
+
+@dataclass(frozen=True)
+class Centroids:
+    """Sub-pixel dot measurements (arrays of length M; NaN where a dot could not be measured).
+
+    Attributes
+    ----------
+    xy : ndarray (M, 2)
+        Coverage-weighted centroids, px (same frame of reference as the
+        positions passed in).
+    contrast : ndarray (M,)
+        Dot minus body, in the quantity the weights were computed from
+        (luma grey levels when ``luma``; else colour distance), signed.
+    sigma_px : ndarray (M,)
+        Standard deviation of each centroid coordinate implied by the image
+        noise around the dot and its contrast, px.
+    """
+
+    xy: np.ndarray
+    contrast: np.ndarray
+    sigma_px: np.ndarray
+
+
+_GEOMETRY: dict[tuple[int, float], tuple] = {}
+
+
+def _geometry(half: int, radius: float):
+    """Per-window constants for :func:`refine_centroids` (cached by window size and radius)."""
+    key = (half, round(radius, 2))
+    g = _GEOMETRY.get(key)
+    if g is None:
+        r = np.arange(-half, half + 1, dtype=np.float32)
+        yy, xx = np.meshgrid(r, r, indexing="ij")
+        d2 = xx**2 + yy**2
+        core = d2 <= max(0.5 * radius, 1.0) ** 2
+        # the body right around the dot: a ring 1-2.5 px outside its edge (closer than the
+        # window's border, so a nearby edge of the object or another dot rarely enters it)
+        border = (d2 >= (radius + 1.0) ** 2) & (d2 <= (radius + 2.5) ** 2)
+        reach = radius + 1.5
+        # sum of squared distances over the weighted disc (per axis): the noise geometry
+        geo = float(np.sqrt(np.sum(xx[d2 <= reach**2] ** 2)))
+        g = (xx, yy, core, border, reach, geo)
+        if len(_GEOMETRY) > 64:
+            _GEOMETRY.clear()
+        _GEOMETRY[key] = g
+    return g
+
+
+def refine_centroids(
+    images: Sequence[np.ndarray] | np.ndarray,
+    which: np.ndarray,
+    xy: np.ndarray,
+    radius: float,
+    spec: ColourSpec,
+) -> Centroids:
+    """Sub-pixel, coverage-weighted centroids of M dots, measured together.
+
+    Each dot is measured in a square window of ``ceil(radius + 3)`` px each
+    side of its rounded starting position, cut out of ``images[which[m]]``.
+    Every pixel's coverage (how much of it is dot rather than body, 0-1,
+    :func:`tracker.colour.coverage_stack`) weights its position; pixels
+    farther than ``radius + 1.5`` px from the estimate get no weight, so a
+    neighbouring dark object does not pull the centroid.  The estimate is
+    re-centred once on the weighted centroid and measured again.
+
+    Parameters
+    ----------
+    images : sequence of ndarray (H, W, 3) uint8, or ndarray (K, S, S, 3)
+        The images the dots lie in (e.g. the windows of :func:`window_blobs`,
+        or ``[frame]``).
+    which : ndarray (M,) int
+        Image of each dot.
+    xy : ndarray (M, 2)
+        Starting estimates in px of their image.
+    radius : float
+        Dot radius, px.
+    spec : ColourSpec
+
+    Returns
+    -------
+    Centroids
+
+    Notes
+    -----
+    Centroid noise: with pixel noise ``s_n`` (grey levels; robust scale of
+    the ring of body pixels 1-2.5 px outside the dot) and dot contrast ``C``, a
+    pixel's coverage has noise ``s_n / |C|``; the weighted mean of positions
+    then has, per axis, ``sigma = (s_n / |C|) * sqrt(sum dx^2) / sum(a)``
+    over the weighted disc.  This is the noise the image itself implies; the
+    tracker combines it with the noise its rigid-fit residuals show
+    (docs/theta-csv.md, ``theta_sd_deg``).
+    """
+    m = len(which)
+    half = int(np.ceil(radius + 3))
+    side = 2 * half + 1
+    xx, yy, core, border, reach, geo = _geometry(half, radius)
+    out = np.full((m, 2), np.nan)
+    contrast = np.full(m, np.nan)
+    sigma = np.full(m, np.nan)
+    if m == 0:
+        return Centroids(out, contrast, sigma)
+    wins = np.empty((m, side, side, 3), np.uint8)
+    ok = np.zeros(m, bool)
+    cx = np.rint(xy[:, 0]).astype(np.intp)
+    cy = np.rint(xy[:, 1]).astype(np.intp)
+    for j in range(m):
+        img = images[which[j]]
+        x0, y0 = cx[j] - half, cy[j] - half
+        if x0 >= 0 and y0 >= 0 and x0 + side <= img.shape[1] and y0 + side <= img.shape[0]:
+            wins[j] = img[y0:y0 + side, x0:x0 + side]
+            ok[j] = True
+    if not ok.any():
+        return Centroids(out, contrast, sigma)
+    idx = np.flatnonzero(ok)
+    wins = wins[idx] if len(idx) < m else wins
+    alpha, con, noise = coverage_stack(wins, core, border, spec)
+    # start: the given estimate relative to the window centre
+    ex = (xy[idx, 0] - cx[idx])[:, None, None]
+    ey = (xy[idx, 1] - cy[idx])[:, None, None]
+    for _ in range(2):
+        a = np.where((xx - ex) ** 2 + (yy - ey) ** 2 <= reach * reach, alpha, 0.0)
+        s = a.sum(axis=(1, 2))
+        good = s >= 0.5 * np.pi * radius**2 * 0.25
+        s = np.where(good, s, 1.0)
+        ex = ((a * xx).sum(axis=(1, 2)) / s)[:, None, None]
+        ey = ((a * yy).sum(axis=(1, 2)) / s)[:, None, None]
+    good &= np.abs(con) > 1e-6
+    res = np.column_stack([cx[idx] + ex[:, 0, 0], cy[idx] + ey[:, 0, 0]])
+    out[idx[good]] = res[good]
+    contrast[idx[good]] = con[good]
+    sigma[idx[good]] = (noise[good] / np.abs(con[good])) * geo / s[good]
+    return Centroids(out, contrast, sigma)
 
 
 def refine_centroid(
@@ -149,12 +335,7 @@ def refine_centroid(
     radius: float,
     spec: ColourSpec,
 ) -> tuple[float, float] | None:
-    """Sub-pixel, coverage-weighted centroid of one dot.
-
-    The window around the dot (``radius + 3`` px each side) is weighted by
-    :func:`tracker.colour.coverage`, which is linear in how much of each
-    pixel the dot covers, so anti-aliased and blurred edges contribute in
-    proportion and the centroid is not quantised by the mask threshold.
+    """Sub-pixel, coverage-weighted centroid of one dot (see :func:`refine_centroids`).
 
     Parameters
     ----------
@@ -170,19 +351,7 @@ def refine_centroid(
     -------
     (x, y) in px, or None when the window leaves the image or holds no dot.
     """
-    h, w = frame.shape[:2]
-    half = int(np.ceil(radius + 3))
-    cx, cy = int(round(xy[0])), int(round(xy[1]))
-    x0, y0, x1, y1 = cx - half, cy - half, cx + half + 1, cy + half + 1
-    if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+    c = refine_centroids([frame], np.zeros(1, np.intp), np.asarray(xy, np.float64).reshape(1, 2), radius, spec)
+    if np.isnan(c.xy[0, 0]):
         return None
-    win = frame[y0:y1, x0:x1]
-    yy, xx = np.mgrid[y0:y1, x0:x1]
-    core = (xx - xy[0]) ** 2 + (yy - xy[1]) ** 2 <= (0.5 * radius) ** 2
-    a = coverage(win, core, spec)
-    # keep only the connected dot: zero what is beyond radius + 1.5 px
-    a[(xx - xy[0]) ** 2 + (yy - xy[1]) ** 2 > (radius + 1.5) ** 2] = 0
-    s = float(a.sum())
-    if s < 0.5 * np.pi * radius**2 * 0.25:
-        return None
-    return float((a * xx).sum() / s), float((a * yy).sum() / s)
+    return float(c.xy[0, 0]), float(c.xy[0, 1])

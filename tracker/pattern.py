@@ -91,7 +91,7 @@ def find_pattern(
     candidates defines a line; the candidates within ``line_tol`` × the
     pair's distance of it (and of similar size) join it.  The largest such
     group wins (``n_dots`` fixes its size); ties go to the group of the
-    most similar sizes and then the most compact one.  Red fingers, tape and
+    most similar sizes (log-radius spread to 0.1) and then the most compact one.  Red fingers, tape and
     cables never reach this stage (see :class:`tracker.detect.BlobGate`).
 
     Parameters
@@ -157,7 +157,8 @@ def find_pattern(
             k = n_dots
         spread = float(np.std(np.log(rad[sel])))
         span = float(np.ptp(along[sel]))
-        key = (k, -round(spread, 2), -span)
+        # sizes within ~10 % count as equal (small dots' radii are quantised by their pixels)
+        key = (k, -round(spread, 1), -span)
         if best_key is None or key > best_key:
             best_key, best = key, sel
     if best is None:

@@ -11,7 +11,7 @@ by :func:`interpolate_gaps`, and :func:`summarise` reports the run.  A tracker
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterable, Protocol
 
 import numpy as np
@@ -77,29 +77,49 @@ class FrameLog:
 
     Notes
     -----
-    Rows are appended in frame order with :meth:`add`.  :meth:`unmark_from`
-    turns rows back into ``lost`` (a tentative pattern that was not
-    confirmed).  :meth:`table` builds the DataFrame once, at the end.
+    Rows are appended in frame order with :meth:`add` (which returns the
+    row's position).  :meth:`set_row` rewrites a row once a later frame has
+    decided about it (a pattern verified over several frames);
+    :meth:`unmark_from` turns rows back into ``lost`` (a tentative pattern
+    that was not confirmed); :meth:`flag_last` sets the reader's flags of
+    the last row.  :meth:`table` builds the DataFrame once, at the end.
     """
 
     def __init__(self, *, extra: Iterable[str] = ()) -> None:
         self.extra = tuple(extra)
-        self._rows: list[tuple] = []
+        self._rows: list[list] = []
         self._xy: list[np.ndarray | None] = []
         self._extra: list[tuple] = []
+        self._flags: list[tuple[bool, bool]] = []
 
     def __len__(self) -> int:
         return len(self._rows)
 
     def add(self, index: int, time_s: float, status: str, theta_deg: float, dots_used: int,
-            residual_px: float, xy: np.ndarray | None = None, **extra: float) -> None:
+            residual_px: float, xy: np.ndarray | None = None, *, theta_sd_deg: float = np.nan,
+            damaged: bool = False, time_estimated: bool = False, **extra: float) -> int:
         """Record frame ``index``: its status, θ (deg, NaN if lost), markers used, fit residual (px),
-        marker positions ``xy`` (M, 2) px (NaN rows for unseen markers; None when lost) and the
-        ``extra`` columns named at construction (missing ones are NaN)."""
-        self._rows.append((index, time_s, theta_deg, status, dots_used, residual_px))
+        marker positions ``xy`` (M, 2) px (NaN rows for unseen markers; None when lost), the θ
+        uncertainty (deg), the reader's flags and the ``extra`` columns named at construction
+        (missing ones are NaN).  Returns the row's position."""
+        self._rows.append([index, time_s, theta_deg, status, dots_used, residual_px, theta_sd_deg])
         self._xy.append(xy)
+        self._flags.append((bool(damaged), bool(time_estimated)))
         if self.extra:
             self._extra.append(tuple(float(extra.get(k, np.nan)) for k in self.extra))
+        return len(self._rows) - 1
+
+    def set_row(self, pos: int, status: str, theta_deg: float, dots_used: int, residual_px: float,
+                xy: np.ndarray | None, *, theta_sd_deg: float = np.nan) -> None:
+        """Rewrite the measurement of the row at position ``pos`` (frame, time and flags stay)."""
+        row = self._rows[pos]
+        row[2], row[3], row[4], row[5], row[6] = theta_deg, status, dots_used, residual_px, theta_sd_deg
+        self._xy[pos] = xy
+
+    def flag_last(self, *, damaged: bool = False, time_estimated: bool = False) -> None:
+        """Set the reader's flags (``Frame.damaged``, ``Frame.time_estimated``) of the last row."""
+        if self._rows:
+            self._flags[-1] = (bool(damaged), bool(time_estimated))
 
     def unmark_from(self, frame_index: int) -> None:
         """Set every row from ``frame_index`` on back to ``lost`` (θ, residual, positions cleared)."""
@@ -107,23 +127,23 @@ class FrameLog:
         while k > 0 and self._rows[k - 1][0] >= frame_index:
             k -= 1
         for j in range(k, len(self._rows)):
-            self._rows[j] = (self._rows[j][0], self._rows[j][1], np.nan, "lost", 0, np.nan)
-            self._xy[j] = None
+            self.set_row(j, "lost", np.nan, 0, np.nan, None)
             if self.extra:
                 self._extra[j] = tuple(np.nan for _ in self.extra)
 
     def table(self, *, n_markers: int, max_gap_frames: int):
         """The per-frame table (docs/theta-csv.md), short gaps interpolated.
 
-        Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px``,
-        then ``m{i}_x_px, m{i}_y_px`` for ``i < n_markers`` (measured
-        positions, NaN where not seen), then the ``extra`` columns.
+        Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
+        theta_sd_deg``, then ``m{i}_x_px, m{i}_y_px`` for ``i < n_markers``
+        (measured positions, NaN where not seen), then the ``extra`` columns,
+        then ``damaged`` and ``time_estimated`` (0/1).
         """
         import pandas as pd  # local: the streaming loop itself needs no pandas
 
         if not self._rows:
             raise ValueError("FrameLog.table: no frames were recorded")
-        frame, time_s, theta, status, used, res = map(np.array, zip(*self._rows))
+        frame, time_s, theta, status, used, res, sd = map(np.array, zip(*self._rows))
         time_s = time_s.astype(np.float64)
         theta, status = interpolate_gaps(time_s, theta.astype(np.float64), status.astype(object),
                                          max_gap_frames=max_gap_frames)
@@ -135,6 +155,7 @@ class FrameLog:
                 "status": pd.Categorical(status, categories=STATUSES),
                 "dots_used": used.astype(np.int64),
                 "residual_px": res.astype(np.float64),
+                "theta_sd_deg": sd.astype(np.float64),
             }
         )
         if n_markers:
@@ -149,12 +170,22 @@ class FrameLog:
             vals = np.asarray(self._extra, np.float64).reshape(len(self._rows), len(self.extra))
             for j, name in enumerate(self.extra):
                 df[name] = vals[:, j]
+        flags = np.asarray(self._flags, np.int64).reshape(len(self._rows), 2)
+        df["damaged"] = flags[:, 0]
+        df["time_estimated"] = flags[:, 1]
         return df
+
+
+#: Plausibility limits of the summary's warnings (documented in docs/track-json.md).
+STILL_THETA_DEG = 1.0  # θ range below which a long clip "barely moves"
+STILL_CLIP_S = 10.0  # ... when the clip is at least this long
+FAR_FROM_ACTIVITY = 0.25  # pattern farther than this fraction of the frame diagonal from the activity
+MANY_REJECTED = 0.10  # rejected measurements on more than this fraction of the frames
 
 
 @dataclass(frozen=True)
 class TrackSummary:
-    """What a tracking run found (for the CLI's closing paragraph and tests).
+    """What a tracking run found (for the CLI's closing paragraph, ``track.json`` and tests).
 
     Attributes
     ----------
@@ -165,7 +196,8 @@ class TrackSummary:
     n_dots : int
         Markers in the pattern (dots, or seeds for the template tracker).
     dot_radius_px : float
-        The dots' radius, px (template tracker: half the template side).
+        Marker size, px: the dots' radius (``marker_kind`` ``"dots"``), or
+        half the template side (``"templates"``).
     first_tracked_frame : int
     theta_min_deg, theta_max_deg : float
         Range of θ over the measured frames, degrees.
@@ -173,6 +205,33 @@ class TrackSummary:
         Wall time of the run, s.
     truncated : str or None
         The reader's one-line message when decoding stopped early.
+    marker_kind : {"dots", "templates"}
+        What the markers are (the summary's wording follows it).
+    position_px : (float, float) or None
+        Median position of the markers' centroid over the tracked frames, px.
+    span_px : float
+        Median largest distance between two markers, px (NaN for one marker).
+    moved_px : float
+        Largest distance of the markers' centroid from ``position_px``, px.
+    max_step_deg : float
+        Largest |θ change| between two consecutive frames that are both
+        ``tracked``, degrees; ``max_step_frame`` is the later of the two.
+    max_step_frame : int or None
+    rejected : tuple of (str, int)
+        Frames whose measurement a gate rejected, by gate (see
+        docs/track-json.md); zero counts are left out.
+    damaged_ranges : tuple of (int, int)
+        Inclusive frame ranges the reader could not decode.
+    time_warning : str or None
+        The reader's line when frame times had to be estimated.
+    n_time_estimated : int
+        Frames whose time was estimated.
+    frame_size : (int, int) or None
+        Width, height of the video, px.
+    activity_px : (float, float) or None
+        Centre of the frame-to-frame change over the clip (sampled frames), px.
+    warnings : tuple of str
+        One line each: something in the run looks implausible.
     """
 
     path: str
@@ -187,6 +246,19 @@ class TrackSummary:
     theta_max_deg: float
     elapsed_s: float
     truncated: str | None
+    marker_kind: str = "dots"
+    position_px: tuple[float, float] | None = None
+    span_px: float = float("nan")
+    moved_px: float = float("nan")
+    max_step_deg: float = float("nan")
+    max_step_frame: int | None = None
+    rejected: tuple[tuple[str, int], ...] = ()
+    damaged_ranges: tuple[tuple[int, int], ...] = ()
+    time_warning: str | None = None
+    n_time_estimated: int = 0
+    frame_size: tuple[int, int] | None = None
+    activity_px: tuple[float, float] | None = None
+    warnings: tuple[str, ...] = ()
 
     @property
     def frames_per_s(self) -> float:
@@ -197,16 +269,81 @@ class TrackSummary:
     def tracked_fraction(self) -> float:
         return self.n_tracked / self.n_frames if self.n_frames else 0.0
 
+    @property
+    def n_rejected(self) -> int:
+        return sum(n for _, n in self.rejected)
+
+    def _markers(self) -> str:
+        if self.marker_kind == "templates":
+            noun = "template" if self.n_dots == 1 else "templates"
+            return f"{self.n_dots} {noun} ({2 * self.dot_radius_px:.0f} px square)"
+        return f"{self.n_dots}-dot pattern (dot radius {self.dot_radius_px:.1f} px)"
+
     def text(self) -> str:
-        """One paragraph for a person (``truncated`` is reported separately)."""
+        """One paragraph for a person (``truncated``, the time warning and ``warnings`` are reported separately)."""
+        where = ""
+        if self.position_px is not None:
+            where = f" at ({self.position_px[0]:.0f}, {self.position_px[1]:.0f}) px"
+            if np.isfinite(self.span_px):
+                where += f", span {self.span_px:.0f} px"
+            if np.isfinite(self.moved_px):
+                where += f", moving up to {self.moved_px:.0f} px from there"
+        rej = ""
+        if self.rejected:
+            rej = "; rejected measurements: " + ", ".join(f"{n} {g}" for g, n in self.rejected)
+        step = ""
+        if self.max_step_frame is not None:
+            step = f", largest frame-to-frame step {self.max_step_deg:.2f} deg (frame {self.max_step_frame})"
+        dmg = ""
+        if self.damaged_ranges:
+            n = sum(b - a + 1 for a, b in self.damaged_ranges)
+            dmg = f"; {n} damaged frame(s) (" + ", ".join(
+                f"{a}" if a == b else f"{a}-{b}" for a, b in self.damaged_ranges) + ")"
         return (
-            f"{self.path}: {self.n_frames} frames, {self.n_dots}-dot pattern "
-            f"(dot radius {self.dot_radius_px:.1f} px) first found on frame {self.first_tracked_frame}; "
+            f"{self.path}: {self.n_frames} frames, {self._markers()} first found on frame "
+            f"{self.first_tracked_frame}{where}; "
             f"{self.n_tracked} tracked ({100 * self.tracked_fraction:.1f} %), "
-            f"{self.n_interpolated} interpolated, {self.n_lost} lost; "
-            f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg; "
+            f"{self.n_interpolated} interpolated, {self.n_lost} lost{rej}{dmg}; "
+            f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg{step}; "
             f"processed at {self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
         )
+
+    def to_dict(self) -> dict:
+        """The facts of ``track.json`` (docs/track-json.md): plain JSON types, NaN as None."""
+
+        def num(v, nd=3):
+            return None if v is None or not np.isfinite(v) else round(float(v), nd)
+
+        def pair(p, nd=1):
+            return None if p is None else [num(p[0], nd), num(p[1], nd)]
+
+        return {
+            "video": self.path,
+            "frames": self.n_frames,
+            "tracked": self.n_tracked,
+            "interpolated": self.n_interpolated,
+            "lost": self.n_lost,
+            "markers": {"kind": self.marker_kind, "count": self.n_dots,
+                        ("radius_px" if self.marker_kind == "dots" else "half_size_px"): num(self.dot_radius_px, 2)},
+            "first_tracked_frame": self.first_tracked_frame,
+            "position_px": pair(self.position_px),
+            "span_px": num(self.span_px, 1),
+            "moved_px": num(self.moved_px, 1),
+            "theta_min_deg": num(self.theta_min_deg),
+            "theta_max_deg": num(self.theta_max_deg),
+            "max_step_deg": num(self.max_step_deg),
+            "max_step_frame": self.max_step_frame,
+            "rejected": dict(self.rejected),
+            "damaged_ranges": [list(r) for r in self.damaged_ranges],
+            "time_estimated_frames": self.n_time_estimated,
+            "time_warning": self.time_warning,
+            "truncated": self.truncated,
+            "frame_size_px": None if self.frame_size is None else list(self.frame_size),
+            "activity_px": pair(self.activity_px),
+            "warnings": list(self.warnings),
+            "processed_frames_per_s": num(self.frames_per_s, 1),
+            "elapsed_s": num(self.elapsed_s, 3),
+        }
 
 
 class _Updatable(Protocol):
@@ -215,22 +352,76 @@ class _Updatable(Protocol):
 
 def run_frames(tracker: _Updatable, reader, progress: Callable[[int, int | None], None] | None = None) -> None:
     """Run every frame of ``reader`` (a :class:`rotrack.tracker.video.VideoReader`) through
-    ``tracker.update``, calling ``progress(frames_done, frames_expected)`` every 16 frames and at the end."""
+    ``tracker.update``, calling ``progress(frames_done, frames_expected)`` every 16 frames and at the end.
+
+    Damaged placeholders (``frame.damaged``) are passed on too: a tracker's
+    ``update`` must record them ``lost`` without asking for pixels.  The
+    reader's flags of every frame are copied into the tracker's
+    :class:`FrameLog` (``tracker.log``) after its update.
+    """
     expected = reader.info.n_frames
+    log = getattr(tracker, "log", None)
     for fr in reader:
         tracker.update(fr)
+        if log is not None and (fr.damaged or fr.time_estimated):
+            log.flag_last(damaged=fr.damaged, time_estimated=fr.time_estimated)
         if progress is not None and fr.index % 16 == 0:
             progress(fr.index + 1, expected)
     if progress is not None:
         progress(reader.frames_read, expected)
 
 
+def _location(df, n_markers: int):
+    """Centroid position (median), span and largest excursion of the markers over the tracked rows."""
+    tracked = (df["status"] == "tracked").to_numpy()
+    if not n_markers or not tracked.any() or f"m0_x_px" not in df.columns:
+        return None, float("nan"), float("nan")
+    xy = np.stack([df[[f"m{i}_x_px", f"m{i}_y_px"]].to_numpy(np.float64)[tracked] for i in range(n_markers)], axis=1)
+    with np.errstate(invalid="ignore"):
+        c = np.nanmean(xy, axis=1) if n_markers > 1 else xy[:, 0]
+    c = c[np.isfinite(c).all(axis=1)]
+    if not len(c):
+        return None, float("nan"), float("nan")
+    pos = np.median(c, axis=0)
+    moved = float(np.max(np.hypot(*(c - pos).T)))
+    span = float("nan")
+    if n_markers > 1:
+        d = np.hypot(xy[:, :, None, 0] - xy[:, None, :, 0], xy[:, :, None, 1] - xy[:, None, :, 1])
+        with np.errstate(invalid="ignore"):
+            big = np.nanmax(d.reshape(len(d), -1), axis=1) if np.isfinite(d).any() else np.array([np.nan])
+        big = big[np.isfinite(big)]
+        span = float(np.median(big)) if len(big) else float("nan")
+    return (float(pos[0]), float(pos[1])), span, moved
+
+
+def _max_step(df):
+    th = df["theta_deg"].to_numpy(np.float64)
+    ok = (df["status"] == "tracked").to_numpy()
+    both = ok[1:] & ok[:-1] & (np.diff(df["frame"].to_numpy()) == 1)
+    if not both.any():
+        return float("nan"), None
+    step = np.where(both, np.abs(np.diff(th)), -1.0)
+    k = int(np.argmax(step))
+    return float(step[k]), int(df["frame"].iloc[k + 1])
+
+
 def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracked_frame: int,
-              truncated: str | None, t_start: float) -> TrackSummary:
-    """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start)."""
+              truncated: str | None, t_start: float, marker_kind: str = "dots",
+              rejected: dict | None = None, damaged_ranges=(), time_warning: str | None = None,
+              frame_size: tuple[int, int] | None = None, activity_px=None) -> TrackSummary:
+    """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start).
+
+    The location facts (position, span, movement, largest step) are read off
+    the table's tracked rows; ``warnings`` are derived from all facts (see
+    docs/track-json.md for the limits).
+    """
     counts = df["status"].value_counts()
     th = df["theta_deg"].dropna()
-    return TrackSummary(
+    pos, span, moved = _location(df, n_markers)
+    step, step_frame = _max_step(df)
+    rej = tuple((k, int(v)) for k, v in (rejected or {}).items() if v)
+    n_est = int(df["time_estimated"].sum()) if "time_estimated" in df.columns else 0
+    s = TrackSummary(
         path=str(path),
         n_frames=len(df),
         n_tracked=int(counts.get("tracked", 0)),
@@ -243,4 +434,38 @@ def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracke
         theta_max_deg=float(th.max()) if len(th) else float("nan"),
         elapsed_s=time.perf_counter() - t_start,
         truncated=truncated,
+        marker_kind=marker_kind,
+        position_px=pos,
+        span_px=span,
+        moved_px=moved,
+        max_step_deg=step,
+        max_step_frame=step_frame,
+        rejected=rej,
+        damaged_ranges=tuple((int(a), int(b)) for a, b in damaged_ranges),
+        time_warning=time_warning,
+        n_time_estimated=n_est,
+        frame_size=None if frame_size is None else (int(frame_size[0]), int(frame_size[1])),
+        activity_px=None if activity_px is None else (float(activity_px[0]), float(activity_px[1])),
     )
+    duration = float(df["time_s"].iloc[-1] - df["time_s"].iloc[0]) if len(df) > 1 else 0.0
+    return replace(s, warnings=_warnings(s, duration))
+
+
+def _warnings(s: TrackSummary, duration_s: float) -> tuple[str, ...]:
+    out = []
+    if s.n_tracked >= 2 and np.isfinite(s.theta_max_deg) and duration_s >= STILL_CLIP_S:
+        rng = s.theta_max_deg - s.theta_min_deg
+        if rng < STILL_THETA_DEG:
+            out.append(f"theta changed by only {rng:.2f} deg over the {duration_s:.0f} s clip: "
+                       "is the pattern really on the object?")
+    if s.position_px is not None and s.activity_px is not None and s.frame_size is not None:
+        diag = float(np.hypot(*s.frame_size))
+        d = float(np.hypot(s.position_px[0] - s.activity_px[0], s.position_px[1] - s.activity_px[1]))
+        if d > FAR_FROM_ACTIVITY * diag:
+            out.append(f"the pattern at ({s.position_px[0]:.0f}, {s.position_px[1]:.0f}) px is {d:.0f} px from "
+                       f"where the video changes most ({s.activity_px[0]:.0f}, {s.activity_px[1]:.0f}) px: "
+                       "is it on the moving object? (--roi restricts the search)")
+    if s.n_frames and s.n_rejected > MANY_REJECTED * s.n_frames:
+        out.append(f"{s.n_rejected} of {s.n_frames} frames had a measurement rejected ("
+                   + ", ".join(f"{n} {g}" for g, n in s.rejected) + "): look-alike blobs or a poor colour?")
+    return tuple(out)

@@ -4,45 +4,66 @@
 frame, degrees, counter-clockwise on screen positive, unwrapped (see
 docs/conventions.md).  ``time_s`` is the video's presentation time.
 
-Per frame the tracker
+A frame is ``tracked`` only when its measurement agrees with the pattern and
+with the motion (docs/tracking.md):
 
-1. predicts the dots' positions from the last pose and the last angular and
-   linear velocity;
-2. searches only a crop around that prediction (the whole frame, or the
-   ``roi``, until the pattern is first found, or while it is lost);
-3. gates candidate blobs by colour, size and shape
-   (:func:`tracker.detect.find_blobs`), associates them to the predicted
-   dots (Hungarian assignment within a gate), refines their centroids to
-   sub-pixel precision (:func:`tracker.detect.refine_centroid`);
-4. fits the reference pattern to the associated dots by least squares
-   (:func:`tracker.pattern.rigid_fit`); with >= 2 dots and a residual below
-   ``max_residual_px`` the frame is ``tracked``.
+1. **prediction**: θ and the pattern's centroid extrapolated by a straight
+   line through the last (up to 3) *verified* frames;
+2. **measurement**: only a small window around each predicted dot is
+   converted and searched (all windows in one pass,
+   :func:`tracker.detect.window_blobs`); each dot takes the nearest blob in
+   its gate whose size and contrast match that dot's own; sub-pixel centroids
+   (:func:`tracker.detect.refine_centroids`);
+3. **geometry**: a rigid fit of the reference pattern to the dots seen
+   (>= 2); its residual must be within the noise the pattern has shown;
+4. **motion**: θ and the centroid must lie within a gate around the
+   prediction: ``gate_sigmas`` x the prediction's noise plus what a change
+   of velocity of at most ``max_spin_jump_deg_s`` (``max_speed_jump_spans_s``
+   for the centroid) since the last verified frame can explain;
+5. **uncertainty**: ``theta_sd_deg`` (θ's standard deviation implied by the
+   centroid noise and the pattern's geometry) must be <= ``max_theta_sd_deg``.
 
-Frames where fewer than 2 dots are seen are ``lost``; a run of at most
-``max_gap_frames`` lost frames between two tracked frames is filled by
-linear interpolation in time and marked ``interpolated``.  Nothing else is
-ever invented.
+A measurement that fits the pattern but jumps (fails 4) is not believed: it
+becomes a *candidate* that is accepted only if the next frames follow it
+with a motion that starts from the velocity the jump implies
+(``verify_frames`` frames in all); a lone spike or a look-alike that stays
+put never is.  After a loss longer than ``max_gap_frames`` the whole frame is
+searched again and a pattern found there is confirmed the same way over
+``confirm_frames`` frames.  Runs of at most ``max_gap_frames`` lost frames
+between two verified frames are filled by linear interpolation
+(``interpolated``); nothing else is ever invented, and velocities come from
+verified frames only.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
+import cv2
 import numpy as np
-import pandas as pd
-from scipy.optimize import linear_sum_assignment
 
 from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec
-from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroid
+from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroids, window_blobs
 from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
-from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
+from rotrack.tracker.series import FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 
-__all__ = ["TrackParams", "PatternTracker", "track_video"]
+if TYPE_CHECKING:  # pandas is imported only when the table is built
+    import pandas as pd
+
+__all__ = ["TrackParams", "PatternTracker", "FoundPattern", "find_pattern_in_image", "track_video", "GATES"]
+
+#: The gates a measurement can fail, as counted in the summary and track.json.
+GATES = ("geometry", "appearance", "motion", "uncertainty", "unverified", "unconfirmed", "damaged")
+
+_TWO_PI = 2.0 * math.pi
+
 
 @dataclass(frozen=True)
 class TrackParams:
@@ -51,7 +72,9 @@ class TrackParams:
     Parameters
     ----------
     colour : ColourSpec
-        Marker appearance (default: the ``red`` preset).
+        Marker appearance (default: the ``red`` preset).  A colour learned by
+        ``rotrack calibrate colour`` carries the dot radius, which then sets
+        the radius limits used to find the pattern.
     roi : (x, y, w, h) or None
         Only this region of the frame is ever searched, px.
     n_dots : int or None
@@ -60,20 +83,57 @@ class TrackParams:
     min_radius_px, max_radius_px : float or None
         Dot radius limits for finding the pattern, px.  ``max_radius_px``
         None: 4 % of the frame's short side (at least 6 px).  Once found,
-        dots are gated to 0.5-2 x the pattern's own radius.
+        each dot is gated to its own size (``size_ratio``).
     max_elongation, min_fill : float
         Shape limits (see :class:`tracker.detect.BlobGate`).
     max_span_px : float or None
         Largest distance between pattern dots; None: 60 % of the short side.
     max_residual_px : float
-        Largest rigid-fit RMS residual for a frame to be ``tracked``, px.
+        Upper bound of the rigid-fit residual gate, px.  The gate itself is
+        ``gate_sigmas`` x the residual the pattern's centroid noise implies,
+        at least ``min_residual_px``.
+    min_residual_px : float
+        Lower bound of the residual gate, px.
     max_gap_frames : int
-        Longest run of lost frames filled by interpolation (documented
-        maximum; 0 disables interpolation).
+        Longest run of lost frames filled by interpolation (0 disables
+        interpolation); also the longest loss the motion model bridges.
     reacquire_every : int
         Once lost for longer than ``max_gap_frames``, the whole frame (or
         roi) is searched only every this many frames (bounded cost after
         the object has flown out of view).
+    confirm_frames : int
+        A pattern found by a whole-frame search (first found, or after a long
+        loss) is accepted only once it has been followed on this many
+        consecutive frames (including the first); otherwise its frames stay
+        ``lost``.  Guards against a passing hand or a cable forming a
+        dot-like pair for an instant.  On the first find, a video that ends
+        during the confirmation keeps its frames.
+    verify_frames : int
+        A measurement that fits the pattern but jumps (outside the motion
+        gate) is accepted only when it and the next frames, this many in
+        all, follow one motion that starts from the velocity the jump
+        implies.
+    gate_sigmas : float
+        Width of the geometry and motion gates in standard deviations of
+        the measurement noise.
+    max_spin_jump_deg_s : float
+        Largest change of angular velocity the motion gate accepts at one
+        frame without verification, deg/s (the gate allows
+        ``max_spin_jump_deg_s x dt`` degrees beyond the noise, ``dt`` the
+        time since the last verified frame; it also follows the changes of
+        velocity seen recently and a quarter of the current speed).
+    max_speed_jump_spans_s : float
+        The same for the centroid, in pattern spans (largest distance
+        between its dots) per second.
+    max_theta_sd_deg : float
+        Frames whose θ uncertainty ``theta_sd_deg`` exceeds this are not
+        ``tracked``, degrees.
+    size_ratio : float
+        A dot's blob radius must be within ``[r / size_ratio - 0.75,
+        r * size_ratio + 0.75]`` px of that dot's own radius ``r``.
+    contrast_ratio : float
+        A dot's contrast to the body (luma, signed) must be within
+        ``[1 / contrast_ratio, contrast_ratio]`` x that dot's own.
     point_map : callable or None
         Maps measured dot positions, image px ``(N, 2)``, to the object's
         plane (e.g. ``calibration.plane.PlaneMap.apply``: lens undistortion
@@ -81,13 +141,6 @@ class TrackParams:
         plane* (same handedness as the image, so CCW on screen stays
         positive); detection, gating and the residual stay in image px.
         None: θ in the image.
-    confirm_frames : int
-        A pattern found on a first frame is accepted only once it has been
-        tracked on this many consecutive frames (including the first) with a
-        rigid fit; otherwise those frames are set back to ``lost`` and the
-        search goes on.  Guards against a passing hand or a cable forming a
-        dot-like pair for an instant.  A video that ends during the
-        confirmation keeps its frames.
     """
 
     colour: ColourSpec = field(default_factory=lambda: PRESETS["red"])
@@ -99,9 +152,17 @@ class TrackParams:
     min_fill: float = 0.7
     max_span_px: float | None = None
     max_residual_px: float = 2.0
+    min_residual_px: float = 0.5
     max_gap_frames: int = 6
     reacquire_every: int = 5
     confirm_frames: int = 10
+    verify_frames: int = 3
+    gate_sigmas: float = 4.0
+    max_spin_jump_deg_s: float = 90.0
+    max_speed_jump_spans_s: float = 1.0
+    max_theta_sd_deg: float = 1.0
+    size_ratio: float = 1.6
+    contrast_ratio: float = 2.0
     point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
@@ -109,23 +170,141 @@ class TrackParams:
             raise ValueError(f"n_dots: got {self.n_dots!r}, expected None or an integer >= 2")
         if self.max_gap_frames < 0:
             raise ValueError(f"max_gap_frames: got {self.max_gap_frames!r}, expected >= 0")
-        if self.confirm_frames < 1:
-            raise ValueError(f"confirm_frames: got {self.confirm_frames!r}, expected >= 1")
-        if self.reacquire_every < 1:
-            raise ValueError(f"reacquire_every: got {self.reacquire_every!r}, expected >= 1")
-        if not self.max_residual_px > 0:
-            raise ValueError(f"max_residual_px: got {self.max_residual_px!r}, expected > 0")
+        for name in ("confirm_frames", "verify_frames", "reacquire_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: got {getattr(self, name)!r}, expected >= 1")
+        for name in ("max_residual_px", "min_residual_px", "gate_sigmas", "max_spin_jump_deg_s",
+                     "max_speed_jump_spans_s", "max_theta_sd_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: got {v!r}, expected a number > 0")
+        for name in ("size_ratio", "contrast_ratio"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 1):
+                raise ValueError(f"{name}: got {v!r}, expected a number > 1")
         if self.roi is not None:
             if len(self.roi) != 4 or self.roi[2] <= 0 or self.roi[3] <= 0:
                 raise ValueError(f"roi: got {self.roi!r}, expected (x, y, w, h) with w, h > 0")
 
 
 def _wrap(a: float) -> float:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+def _acquisition_gate(params: TrackParams, width: int, height: int) -> BlobGate:
+    """The blob gate of the whole-frame pattern search (the learned dot radius narrows it)."""
+    short = min(width, height)
+    max_r = params.max_radius_px or max(6.0, 0.04 * short)
+    min_r = params.min_radius_px
+    r = getattr(params.colour, "radius_px", None)
+    if r:
+        min_r = min(min_r, max(1.0, 0.6 * r))
+        if params.max_radius_px is None:
+            max_r = min(max_r, 1.8 * r + 1.0)
+    return BlobGate(min_r, max(max_r, min_r + 0.5), params.max_elongation, params.min_fill)
+
+
+@dataclass(frozen=True)
+class FoundPattern:
+    """The marker pattern as a whole-frame search finds it in one image.
+
+    Attributes
+    ----------
+    xy : ndarray (N, 2)
+        Sub-pixel dot centres along the stick, px.
+    radius_px : ndarray (N,)
+        The dots' blob radii, px.
+    contrast : ndarray (N,)
+        The dots' contrast to the body (see :class:`tracker.detect.Centroids`).
+    sigma_px : ndarray (N,)
+        Centroid noise implied by the image, px.
+    n_candidates : int
+        Blobs that passed the colour, size and shape gates in the image.
+    """
+
+    xy: np.ndarray
+    radius_px: np.ndarray
+    contrast: np.ndarray
+    sigma_px: np.ndarray
+    n_candidates: int
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+
+def _find(bgr: np.ndarray, offset: tuple[int, int], params: TrackParams, gate: BlobGate, max_span: float,
+          n_dots: int | None) -> tuple[FoundPattern | None, int]:
+    blobs = find_blobs(bgr, params.colour, gate, offset_xy=offset)
+    idx = find_pattern(blobs, n_dots=n_dots, max_span_px=max_span)
+    if idx is None:
+        return None, len(blobs)
+    rad = blobs.radius[idx]
+    r = float(np.median(rad))
+    local = blobs.xy[idx] - np.asarray(offset, np.float64)
+    c = refine_centroids([bgr], np.zeros(len(idx), np.intp), local, r, params.colour)
+    good = ~np.isnan(c.xy[:, 0])
+    if good.sum() < 2 or (n_dots is not None and not good.all()):
+        return None, len(blobs)
+    return FoundPattern(c.xy[good] + np.asarray(offset, np.float64), rad[good], c.contrast[good],
+                        c.sigma_px[good], len(blobs)), len(blobs)
+
+
+def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) -> FoundPattern | None:
+    """The tracker's whole-frame pattern search on one image (what ``track`` does on its first frame).
+
+    Same gates as :class:`PatternTracker` uses before the pattern is known
+    (``params.roi``, ``n_dots``, radius, shape and span limits, the colour's
+    learned radius); ``rotrack calibrate colour`` reports its result.
+
+    Parameters
+    ----------
+    bgr : ndarray (H, W, 3) uint8
+        The frame.
+    params : TrackParams
+
+    Returns
+    -------
+    FoundPattern or None
+        None when no pattern of >= 2 dots (or exactly ``n_dots``) is there.
+    """
+    h, w = bgr.shape[:2]
+    x0, y0, x1, y1 = 0, 0, w, h
+    if params.roi is not None:
+        rx, ry, rw, rh = params.roi
+        x0, y0, x1, y1 = max(rx, 0), max(ry, 0), min(rx + rw, w), min(ry + rh, h)
+    gate = _acquisition_gate(params, w, h)
+    span = params.max_span_px or 0.6 * min(w, h)
+    found, _ = _find(bgr[y0:y1, x0:x1], (x0, y0), params, gate, span, params.n_dots)
+    return found
+
+
+class _Meas:
+    """One frame's measurement of the pattern (internal)."""
+
+    __slots__ = ("theta", "c", "xy", "used", "res", "sd", "sigma", "contrast", "radius", "rv")
+
+    def __init__(self, theta, c, xy, used, res, sd, sigma, contrast, radius):
+        self.theta, self.c, self.xy, self.used, self.res = theta, c, xy, used, res
+        self.sd, self.sigma, self.contrast, self.radius = sd, sigma, contrast, radius
+
+
+class _Candidate:
+    """A pattern seen on consecutive frames that is not yet believed (internal).
+
+    ``entries``: (log position, frame index, t, measurement); ``need``: how
+    many entries accept it; ``v0``: (ω, vx, vy) implied by the jump from
+    the last verified pose (None: start at rest).
+    """
+
+    __slots__ = ("entries", "need", "v0", "kind")
+
+    def __init__(self, need: int, v0, kind: str) -> None:
+        self.entries: list = []
+        self.need, self.v0, self.kind = need, v0, kind
 
 
 class PatternTracker:
-    """Frame-by-frame tracker of one rigid marker pattern (state: the pose).
+    """Frame-by-frame tracker of one rigid marker pattern (state: the verified poses).
 
     Parameters
     ----------
@@ -134,22 +313,26 @@ class PatternTracker:
         Size of every frame, px.
     source : str
         Name used in error messages (the video's path).
+    fps : float or None
+        The video's nominal frame rate: the time step used where frame times
+        do not increase (default 30).
 
     Notes
     -----
     Feed frames in order with :meth:`update`; collect the table with
-    :meth:`table`.  Per-frame cost is bounded by the crop around the
-    predicted pattern once it has been found.
+    :meth:`table`.  Per-frame cost is bounded by the windows around the
+    predicted dots once the pattern has been found.
     """
 
-    def __init__(self, params: TrackParams, frame_size: tuple[int, int], *, source: str = "video") -> None:
+    def __init__(self, params: TrackParams, frame_size: tuple[int, int], *, source: str = "video",
+                 fps: float | None = None) -> None:
         self.params = params
         self.width, self.height = int(frame_size[0]), int(frame_size[1])
         self.source = source
+        self._dt_nominal = 1.0 / fps if fps and fps > 0 and math.isfinite(fps) else 1.0 / 30.0
         short = min(self.width, self.height)
-        self._max_r = params.max_radius_px or max(6.0, 0.04 * short)
         self._max_span = params.max_span_px or 0.6 * short
-        self._acq_gate = BlobGate(params.min_radius_px, self._max_r, params.max_elongation, params.min_fill)
+        self._acq_gate = _acquisition_gate(params, self.width, self.height)
         x0, y0, x1, y1 = 0, 0, self.width, self.height
         if params.roi is not None:
             rx, ry, rw, rh = params.roi
@@ -159,76 +342,275 @@ class PatternTracker:
                 )
             x0, y0, x1, y1 = rx, ry, rx + rw, ry + rh
         self._bounds = (x0, y0, x1, y1)
-        # pattern state
+        self._ns = float(params.gate_sigmas)
+        self._spin_jump = math.radians(params.max_spin_jump_deg_s)
+        self._max_sd = math.radians(params.max_theta_sd_deg)
+        # pattern (set when first found)
         self.ref: np.ndarray | None = None  # (N, 2) px, first tracked frame
-        self._ref_c: np.ndarray | None = None  # centred reference
         self.radius = 0.0
-        self._theta = 0.0  # unwrapped, rad
-        self._theta_img_last = 0.0  # image θ of the last tracked frame, rad
-        self._c = np.zeros(2)  # pattern centroid translation, px
-        self._omega = 0.0
-        self._vel = np.zeros(2)
-        self._t_last = 0.0
-        self._lost_run = 0
-        self._track_gate: BlobGate | None = None
         self.first_tracked: int | None = None
-        self._confirm_left = 0  # frames still needed to accept a new pattern
+        self._confirm_left = 0
+        # verified motion: (index, t, θ, cx, cy) of the last verified frames
+        self._hist: deque = deque(maxlen=3)
+        self._jumps: deque = deque(maxlen=10)  # recent significant changes of ω, rad/s
+        self._lost_run = 0
+        self._cand: _Candidate | None = None
         self.log = FrameLog()  # one row per frame
+        self._reason: list[str] = []  # per row: the gate that rejected it ('' none)
+        self._last_sd = 0.0
 
-    # ------------------------------------------------------------------ search
-    def _search(self, frame: Frame, box: tuple[int, int, int, int], gate: BlobGate):
-        """Blobs in ``box`` (x0, y0, x1, y1) and the BGR crop they were found in."""
-        crop = frame.bgr(box)
-        return find_blobs(crop, self.params.colour, gate, offset_xy=box[:2]), crop
-
-    def _refine(self, crop: np.ndarray, origin, xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        out = np.full_like(xy, np.nan)
-        o = np.asarray(origin[:2], np.float64)
-        for k in range(len(xy)):
-            r = refine_centroid(crop, xy[k] - o, float(radius[k]), self.params.colour)
-            if r is not None:
-                out[k] = np.asarray(r) + o
-        return out
-
-    def _acquire(self, frame: Frame) -> np.ndarray | None:
-        """Find the pattern in the whole search region; dots in pattern order or None."""
-        blobs, crop = self._search(frame, self._bounds, self._acq_gate)
-        idx = find_pattern(blobs, n_dots=self.params.n_dots, max_span_px=self._max_span)
-        if idx is None:
-            return None
-        xy = self._refine(crop, self._bounds, blobs.xy[idx], blobs.radius[idx])
-        good = ~np.isnan(xy[:, 0])
-        if good.sum() < 2:
-            return None
-        if self.ref is None:
-            self.radius = float(np.median(blobs.radius[idx][good]))
-            return xy[good]
-        return xy if good.all() else None
-
-    def _init_pattern(self, xy: np.ndarray) -> None:
+    # ------------------------------------------------------------------ setup
+    def _init_pattern(self, found: FoundPattern, index: int, t: float) -> None:
+        xy = found.xy
         self.ref = xy.copy()
+        n = len(xy)
+        self._n = n
         self._ref_c = xy - xy.mean(0)
-        r = self.radius
-        self._track_gate = BlobGate(
-            max(0.5 * r, 1.0), 2.0 * r + 1.0, self.params.max_elongation + 0.8, max(self.params.min_fill - 0.15, 0.3)
-        )
-        self._theta, self._c = 0.0, xy.mean(0)
+        self._a_len = np.hypot(self._ref_c[:, 0], self._ref_c[:, 1])
+        self.radius = float(np.median(found.radius_px))
+        self._rad_i = found.radius_px.astype(np.float64).copy()
+        self._con_i = found.contrast.astype(np.float64).copy()
+        self._span = float(max(np.max(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))), 1.0))
+        p = self.params
+        rmax = float(self._rad_i.max())
+        self._track_gate = BlobGate(max(0.4 * float(self._rad_i.min()) / p.size_ratio, 0.6),
+                                    p.size_ratio * rmax + 1.0,
+                                    p.max_elongation + 0.8, max(p.min_fill - 0.15, 0.3))
+        pad = int(math.ceil(self.radius + 3)) + 2
+        if p.colour.mode != "hsv":
+            pad += int(math.ceil(1.5 * self._track_gate.max_radius_px))
+        self._pad = pad + int(math.ceil(p.size_ratio * rmax))
+        self._max_half = int(max(4 * self._span, 40 + self._pad))
         self._ref_plane = self._to_plane(xy)
-        self._theta_plane = self._theta_img_last = 0.0
-        # plane units per image px around the pattern: residuals are judged and
-        # reported in (equivalent) image px whatever the plane's units
-        span_img = np.linalg.norm(xy - xy.mean(0), axis=1).mean()
+        span_img = np.linalg.norm(self._ref_c, axis=1).mean()
         span_pl = np.linalg.norm(self._ref_plane - self._ref_plane.mean(0), axis=1).mean()
         self._plane_scale = float(span_pl / span_img) if span_img > 0 else 1.0
+        self._theta_plane = self._theta_img_last = 0.0
+        self._sig2 = float(np.mean(found.sigma_px**2))
+        self._res_ref = np.zeros((n, 2))  # the pattern's recent residuals, in its own frame, px
+        self._anchor = _Meas(0.0, xy.mean(0), xy.copy(), n, 0.0, 0.0, 0.0, found.contrast, found.radius_px)
+        self._rv_last, self._rv_seen = np.zeros((n, 2)), np.zeros(n, bool)
+        self._hist.clear()
+        self._jumps.clear()
+        self._hist.append((index, t, 0.0, float(xy[:, 0].mean()), float(xy[:, 1].mean())))
+        self._last_sd = self._theta_sd(np.ones(n, bool), found.sigma_px)
 
     def _to_plane(self, xy: np.ndarray) -> np.ndarray:
         if self.params.point_map is None:
             return xy
         return np.asarray(self.params.point_map(np.asarray(xy, np.float64)), np.float64).reshape(-1, 2)
 
+    # ------------------------------------------------------------------ motion model
+    def _dt(self, index: int, t: float, index0: int, t0: float) -> float:
+        dt = t - t0
+        if not (dt > 1e-6) or not math.isfinite(dt):  # broken timestamps: the nominal rate
+            dt = max(index - index0, 1) * self._dt_nominal
+        return dt
+
+    def _predict(self, hist, index: int, t: float, v0=None):
+        """Predicted (θ, cx, cy), noise factor of the prediction, speeds (ω, |v|) and dt since the last point."""
+        i1, t1, th1, x1, y1 = hist[-1]
+        dt = self._dt(index, t, i1, t1)
+        m = len(hist)
+        if m == 1:
+            if v0 is None:
+                return th1, x1, y1, 1.0, 0.0, 0.0, dt
+            w, vx, vy = v0
+            return th1 + w * dt, x1 + vx * dt, y1 + vy * dt, 2.0, abs(w), math.hypot(vx, vy), dt
+        # straight line through the last points (times relative to the last one)
+        ts = [0.0] * m
+        for k in range(m - 1):
+            ts[k] = -self._dt(i1, t1, hist[k][0], hist[k][1])
+        tm = sum(ts) / m
+        st = sum((q - tm) ** 2 for q in ts)
+        ths = [h[2] for h in hist]
+        xs = [h[3] for h in hist]
+        ys = [h[4] for h in hist]
+        thm, xm, ym = sum(ths) / m, sum(xs) / m, sum(ys) / m
+        w = sum((q - tm) * (a - thm) for q, a in zip(ts, ths)) / st
+        vx = sum((q - tm) * (a - xm) for q, a in zip(ts, xs)) / st
+        vy = sum((q - tm) * (a - ym) for q, a in zip(ts, ys)) / st
+        lev = 1.0 / m + (dt - tm) ** 2 / st
+        return thm + w * (dt - tm), xm + vx * (dt - tm), ym + vy * (dt - tm), lev, abs(w), math.hypot(vx, vy), dt
+
+    def _tolerances(self, lev: float, w: float, v: float, dt: float, k: int) -> tuple[float, float]:
+        """Motion gate (θ rad, centroid px) for a prediction of noise factor ``lev`` made ``dt`` s ago."""
+        ns = self._ns
+        spin = max(self._spin_jump, 1.5 * max(self._jumps, default=0.0)) + 0.25 * w
+        tol_th = ns * self._last_sd * math.sqrt(1.0 + lev) + spin * dt
+        sig_c = math.sqrt(2.0 * self._sig2 / max(k, 1))  # radial noise of the centroid
+        tol_c = ns * sig_c * math.sqrt(1.0 + lev) + (self.params.max_speed_jump_spans_s * self._span + 0.25 * v) * dt
+        return min(tol_th, math.radians(45.0)), tol_c
+
+    # ------------------------------------------------------------------ measurement
+    def _theta_sd(self, seen: np.ndarray, sigma: np.ndarray) -> float:
+        a = self._ref_c[seen] - self._ref_c[seen].mean(0)
+        a2 = a[:, 0] ** 2 + a[:, 1] ** 2
+        s2 = np.maximum(np.nan_to_num(sigma[seen] ** 2, nan=self._sig2), self._sig2)
+        den = float(a2.sum())
+        return math.sqrt(float((s2 * a2).sum())) / den if den > 0 else math.inf
+
+    def _windows(self, frame: Frame, pred: np.ndarray, half: int):
+        """Equal-sized BGR windows around the predicted dots: (stack (N, S, S, 3), origins (N, 2), inside (N,))."""
+        x0b, y0b, x1b, y1b = self._bounds
+        s = 2 * half + 1
+        n = len(pred)
+        stack = np.empty((n, s, s, 3), np.uint8)
+        org = np.empty((n, 2), np.intp)
+        inside = np.ones(n, bool)
+        for i in range(n):
+            ix, iy = int(round(pred[i, 0])) - half, int(round(pred[i, 1])) - half
+            org[i] = ix, iy
+            cx0, cy0, cx1, cy1 = max(ix, x0b), max(iy, y0b), min(ix + s, x1b), min(iy + s, y1b)
+            if cx1 - cx0 < 3 or cy1 - cy0 < 3:
+                stack[i] = 0
+                inside[i] = False
+                continue
+            win = frame.bgr((cx0, cy0, cx1, cy1))
+            if cx1 - cx0 == s and cy1 - cy0 == s:
+                stack[i] = win
+            else:  # at the frame (or roi) edge: replicate the edge into the rest of the window
+                stack[i] = cv2.copyMakeBorder(np.ascontiguousarray(win), cy0 - iy, iy + s - cy1, cx0 - ix,
+                                              ix + s - cx1, cv2.BORDER_REPLICATE)
+        return stack, org, inside
+
+    def _measure(self, frame: Frame, th_p: float, cx_p: float, cy_p: float, tol_th: float, tol_c: float,
+                 scale: float, anchor: _Meas | None) -> tuple[_Meas | None, str]:
+        """Measure the pattern near a predicted pose; (measurement, '') or (None, reason).
+
+        The dots are expected where they were measured in ``anchor`` (the last
+        verified frame) moved by the pattern's predicted motion, so that what
+        is not rigid in the image (a tilted view, motion blur) is carried on.
+        """
+        p = self.params
+        rot = rotation_matrix(th_p)
+        pred = self._ref_c @ rot.T + (cx_p, cy_p)
+        if anchor is not None:
+            seen = ~np.isnan(anchor.xy[:, 0])
+            pred_a = self._ref_c[seen] @ rotation_matrix(anchor.theta).T + anchor.c
+            pred[seen] += anchor.xy[seen] - pred_a
+        search = scale * (self._a_len * tol_th + tol_c) + 1.0
+        half = min(int(math.ceil(float(search.max()))) + self._pad, self._max_half)
+        stack, org, inside = self._windows(frame, pred, half)
+        blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
+        n = self._n
+        if len(blobs) == 0:
+            return None, ""
+        win = blobs.window
+        gx = blobs.xy[:, 0] + org[win, 0]
+        gy = blobs.xy[:, 1] + org[win, 1]
+        d = np.hypot(gx - pred[win, 0], gy - pred[win, 1])
+        ri = self._rad_i[win]
+        sr = p.size_ratio
+        size_ok = (blobs.radius >= ri / sr - 0.75) & (blobs.radius <= ri * sr + 0.75)
+        near = (d <= search[win]) & inside[win]
+        ok = near & size_ok
+        reason = "appearance" if (near & ~size_ok).any() else ""
+        if not ok.any():
+            return None, reason
+        cand = np.flatnonzero(ok)
+        order = cand[np.lexsort((d[cand], win[cand]))]
+        wins = win[order]
+        first = np.flatnonzero(np.r_[True, wins[1:] != wins[:-1]])
+        chosen = order[first]  # nearest blob of each window that has one
+        dots = win[chosen]
+        if len(first) < len(order) or len(chosen) > 1:
+            chosen, dots = self._resolve(order, win, gx, gy, d, search, chosen, dots)
+        if len(chosen) < 2:
+            return None, reason
+        c = refine_centroids(stack, dots, blobs.xy[chosen], self.radius, p.colour)
+        con = c.contrast
+        ci = self._con_i[dots]
+        q = con / ci
+        good = ~np.isnan(c.xy[:, 0]) & (q >= 1.0 / p.contrast_ratio) & (q <= p.contrast_ratio)
+        if not good.all():
+            reason = "appearance"
+            dots, chosen = dots[good], chosen[good]
+            if len(dots) < 2:
+                return None, reason
+        xy = np.full((n, 2), np.nan)
+        xy[dots] = c.xy[good] + org[dots]
+        sigma = np.full(n, np.nan)
+        sigma[dots] = c.sigma_px[good]
+        contrast = np.full(n, np.nan)
+        contrast[dots] = con[good]
+        radius = np.full(n, np.nan)
+        radius[dots] = blobs.radius[chosen]
+        return self._fit(xy, sigma, contrast, radius, th_p)
+
+    def _resolve(self, order, win, gx, gy, d, search, chosen, dots):
+        """Dots whose nearest blob is the same physical blob (overlapping windows): the nearer dot keeps it."""
+        if len(chosen) < 2:
+            return chosen, dots
+        px = np.rint(gx * 4).astype(np.int64) * 1_000_003 + np.rint(gy * 4).astype(np.int64)
+        if len(np.unique(px[chosen])) == len(chosen):
+            return chosen, dots
+        taken: set = set()
+        out_c, out_d = [], []
+        # dots in order of their nearest candidate's normalised distance
+        for j in sorted(range(len(chosen)), key=lambda j: d[chosen[j]] / search[dots[j]]):
+            i = dots[j]
+            for b in order[win[order] == i]:
+                if px[b] not in taken:
+                    taken.add(px[b])
+                    out_c.append(b)
+                    out_d.append(i)
+                    break
+        srt = np.argsort(out_d)
+        return np.asarray(out_c, np.intp)[srt], np.asarray(out_d, np.intp)[srt]
+
+    def _fit(self, xy, sigma, contrast, radius, th_p) -> tuple[_Meas | None, str]:
+        """Rigid fit with the geometry gate (dropping the worst dot while >= 3); θ unwrapped near ``th_p``.
+
+        The gate: the fit's residual vectors, turned into the pattern's own
+        frame, may differ from the pattern's recent residuals (a slow bias
+        such as motion blur shortening the spacing) by at most
+        ``gate_sigmas`` x the centroid noise (at least ``min_residual_px``),
+        and the RMS residual itself is at most ``max_residual_px``.
+        """
+        p = self.params
+        seen = ~np.isnan(xy[:, 0])
+        while True:
+            k = int(seen.sum())
+            if k < 2:
+                return None, "geometry"
+            ref, cur = self._ref_plane[seen], self._to_plane(xy[seen])
+            th_fit, tvec, res = rigid_fit(ref, cur)
+            rot = rotation_matrix(th_fit)
+            rv = ((cur - ref @ rot.T - tvec) @ rot) / self._plane_scale  # residuals in the pattern's frame, px
+            res /= self._plane_scale
+            e = rv - self._res_ref[seen]
+            e2 = e[:, 0] ** 2 + e[:, 1] ** 2
+            s_edge = np.nan_to_num(sigma[seen], nan=0.0)
+            s2 = max(float(np.mean(s_edge**2)), self._sig2)
+            gate = max(self._ns * math.sqrt(s2 * (2 * k - 3) / k), p.min_residual_px)
+            if res <= p.max_residual_px and math.sqrt(float(e2.mean())) <= gate:
+                break
+            if k == 2:
+                return None, "geometry"
+            worst = np.flatnonzero(seen)[int(np.argmax(e2))]
+            seen[worst] = False
+            xy = xy.copy()
+            xy[worst] = np.nan
+        if p.point_map is not None:
+            th_fit = rigid_fit(self.ref[seen], xy[seen])[0]
+        theta = th_p + _wrap(th_fit - th_p)
+        a = self._ref_c[seen] @ rotation_matrix(theta).T
+        c = xy[seen].mean(0) - a.mean(0)
+        sd = self._theta_sd(seen, sigma)
+        rfull = np.full((self._n, 2), np.nan)
+        rfull[seen] = rv
+        m = _Meas(theta, c, xy, k, res, sd, math.sqrt(s2), contrast, radius)
+        m.rv = rfull
+        return m, ""
+
     # ------------------------------------------------------------------ update
     def update(self, frame: Frame) -> str:
-        """Process the next frame; returns its status (``tracked`` or ``lost``).
+        """Process the next frame; returns its status now (``tracked`` or ``lost``).
+
+        A ``lost`` frame may still become ``tracked`` when later frames
+        verify it (see the module docstring); :meth:`table` has the final
+        statuses.
 
         Parameters
         ----------
@@ -236,138 +618,240 @@ class PatternTracker:
             From :class:`tracker.video.VideoReader`, or
             ``Frame.from_array(index, time_s, bgr)`` for an array.
         """
-        index, time_s = frame.index, frame.time_s
+        index, t = frame.index, frame.time_s
+        if frame.damaged:  # a placeholder: no pixels; it breaks motion continuity like any lost frame
+            self._lost(index, t, "damaged")
+            if self.ref is not None and self._confirm_left > 0:
+                self._reject_tentative()
+            return "lost"
         if self.ref is None:
-            xy = self._acquire(frame)
-            if xy is None:
-                self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
+            found = self._acquire(frame)
+            if found is None:
+                self._lost(index, t, "")
                 return "lost"
-            self._init_pattern(xy)
-            self.first_tracked = index
-            self._t_last = time_s
+            self._init_pattern(found, index, t)
+            self.first_tracked, self._first_pos = index, len(self.log)
             self._confirm_left = self.params.confirm_frames - 1
-            self._record(index, time_s, "tracked", 0.0, len(xy), 0.0, xy)
+            self._record(index, t, "tracked", 0.0, len(found), 0.0, found.xy, math.degrees(self._last_sd))
             return "tracked"
 
-        dt = max(time_s - self._t_last, 1e-9)
-        theta_p = self._theta + self._omega * dt
-        c_p = self._c + self._vel * dt
-        rot = rotation_matrix(theta_p)
-        pred = self._ref_c @ rot.T + c_p
-        step = np.max(np.hypot(*(pred - (self._ref_c @ rotation_matrix(self._theta).T + self._c)).T))
-        lost = self._lost_run
-        gate_r = (max(3.0 * self.radius, 6.0) + 0.5 * step) * (1 + lost)
-        xy = None
-        if lost <= self.params.max_gap_frames:
-            xy = self._local(frame, pred, gate_r)
-        elif (lost - self.params.max_gap_frames) % self.params.reacquire_every == 0:
-            xy = self._reacquire(frame, theta_p)
-        if xy is None:
-            if self._confirm_left > 0:
-                self._reject_tentative()
-            else:
-                self._lost_run += 1
-            self._record(index, time_s, "lost", np.nan, 0, np.nan, None)
+        p = self.params
+        cand = self._cand
+        if self._lost_run > p.max_gap_frames and cand is None:
+            # a long loss: the motion model no longer bridges it; search the whole frame now and then
+            if (self._lost_run - p.max_gap_frames) % p.reacquire_every == 0:
+                m = self._reacquire(frame, index, t)
+                if m is not None:
+                    self._start_candidate(m, index, t, p.confirm_frames, "reacquired")
+                    self._lost(index, t, "unverified")
+                    self._lost_run += 1
+                    return "lost"
+            self._lost(index, t, "")
+            self._lost_run += 1
             return "lost"
-        self._confirm_left = max(self._confirm_left - 1, 0)
-        seen = ~np.isnan(xy[:, 0])
-        theta_raw, t, res = rigid_fit(self.ref[seen], xy[seen])
-        theta = theta_p + _wrap(theta_raw - theta_p)
-        c_new = xy[seen].mean(0) - (self._ref_c[seen] @ rotation_matrix(theta).T).mean(0)
-        if self._lost_run == 0:
-            self._omega = (theta - self._theta) / dt
-            self._vel = (c_new - self._c) / dt
-        else:
-            self._omega, self._vel = 0.0, np.zeros(2)
-        self._theta, self._c, self._t_last, self._lost_run = theta, c_new, time_s, 0
+
+        reason = ""
+        if self._lost_run <= p.max_gap_frames:
+            th_p, cx_p, cy_p, lev, w, v, dt = self._predict(self._hist, index, t)
+            tol_th, tol_c = self._tolerances(lev, w, v, dt, self._n)
+            scale = 1.0 if self._lost_run == 0 else 2.0
+            m, reason = self._measure(frame, th_p, cx_p, cy_p, tol_th, tol_c, scale, self._anchor)
+            if m is not None:
+                jump = abs(m.theta - th_p) > tol_th or math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) > tol_c
+                if m.sd > self._max_sd:
+                    reason = "uncertainty"
+                elif not jump:
+                    self._accept(index, t, m)
+                    return "tracked"
+                elif self._confirm_left > 0:
+                    reason = "motion"
+                else:
+                    # fits the pattern, not the motion: believe it only if the next frames follow it
+                    if cand is not None and self._follows(cand, frame, index, t, m):
+                        return self._grow(cand, index, t, m)
+                    self._start_candidate(m, index, t, p.verify_frames, "jump")
+                    self._lost(index, t, "motion")
+                    self._lost_run += 1
+                    return "lost"
+        if self._confirm_left > 0:
+            self._reject_tentative()
+            self._lost(index, t, reason or "unconfirmed")
+            return "lost"
+        if cand is not None:
+            m = self._follow(cand, frame, index, t)
+            if m is not None:
+                return self._grow(cand, index, t, m)
+            self._drop_candidate()
+        self._lost(index, t, reason)
+        self._lost_run += 1
+        return "lost"
+
+    # candidates -----------------------------------------------------------
+    def _start_candidate(self, m: _Meas, index: int, t: float, need: int, kind: str) -> None:
+        if self._cand is not None:
+            self._drop_candidate()
+        i1, t1, th1, x1, y1 = self._hist[-1]
+        dt = self._dt(index, t, i1, t1)
+        v0 = ((m.theta - th1) / dt, (m.c[0] - x1) / dt, (m.c[1] - y1) / dt)
+        cand = _Candidate(need, v0, kind)
+        cand.entries.append((len(self.log), index, t, m))
+        self._cand = cand
+
+    def _cand_hist(self, cand: _Candidate):
+        return [(e[1], e[2], e[3].theta, float(e[3].c[0]), float(e[3].c[1])) for e in cand.entries[-3:]]
+
+    def _cand_gate(self, cand: _Candidate, index: int, t: float):
+        hist = self._cand_hist(cand)
+        th_p, cx_p, cy_p, lev, w, v, dt = self._predict(hist, index, t, cand.v0 if len(hist) == 1 else None)
+        tol_th, tol_c = self._tolerances(lev, w, v, dt, self._n)
+        return th_p, cx_p, cy_p, tol_th, tol_c
+
+    def _follows(self, cand: _Candidate, frame: Frame, index: int, t: float, m: _Meas) -> bool:
+        """Does measurement ``m`` (made near the verified prediction) continue the candidate's motion?"""
+        th_p, cx_p, cy_p, tol_th, tol_c = self._cand_gate(cand, index, t)
+        m.theta = th_p + _wrap(m.theta - th_p)
+        return abs(m.theta - th_p) <= tol_th and math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) <= tol_c
+
+    def _follow(self, cand: _Candidate, frame: Frame, index: int, t: float) -> _Meas | None:
+        """Measure near the candidate's own prediction; the measurement if it follows the candidate."""
+        th_p, cx_p, cy_p, tol_th, tol_c = self._cand_gate(cand, index, t)
+        m, _ = self._measure(frame, th_p, cx_p, cy_p, tol_th, tol_c, 1.0, cand.entries[-1][3])
+        if m is None or m.sd > self._max_sd:
+            return None
+        if abs(m.theta - th_p) > tol_th or math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) > tol_c:
+            return None
+        return m
+
+    def _grow(self, cand: _Candidate, index: int, t: float, m: _Meas) -> str:
+        cand.entries.append((len(self.log), index, t, m))
+        self._lost(index, t, "unverified")
+        self._lost_run += 1
+        if len(cand.entries) >= cand.need:
+            self._commit(cand)
+        return "lost"
+
+    def _drop_candidate(self) -> None:
+        self._cand = None
+
+    def _commit(self, cand: _Candidate) -> None:
+        """The candidate followed one motion for long enough: its frames become tracked."""
+        self._cand = None
+        self._hist.clear()
+        self._jumps.clear()
+        for pos, index, t, m in cand.entries:
+            self._accept(index, t, m, pos=pos)
+
+    # verified frames -------------------------------------------------------
+    def _accept(self, index: int, t: float, m: _Meas, *, pos: int | None = None) -> None:
+        """A verified measurement: update the motion model and the pattern's appearance; record it."""
+        if self._confirm_left > 0 and pos is None:
+            self._confirm_left -= 1
+        hist = self._hist
+        if len(hist) >= 2:
+            (i0, t0, a0, _, _), (i1, t1, a1, _, _) = hist[-2], hist[-1]
+            d1, d2 = self._dt(index, t, i1, t1), self._dt(i1, t1, i0, t0)
+            dw = abs((m.theta - a1) / d1 - (a1 - a0) / d2)
+            noise = m.sd * math.sqrt(1 / d1**2 + (1 / d1 + 1 / d2) ** 2 + 1 / d2**2)
+            self._jumps.append(max(0.0, dw - self._ns * noise))
+        hist.append((index, t, m.theta, float(m.c[0]), float(m.c[1])))
+        k = m.used
+        seen = ~np.isnan(m.xy[:, 0])
+        both = seen & self._rv_seen
+        kb = int(both.sum())
+        if kb >= 2:
+            # random centroid noise from the change of the residuals between verified frames
+            # (a slow bias such as blur shortening the spacing cancels): E|dr|^2 = 2 (2k - 3) s^2
+            dr = m.rv[both] - self._rv_last[both]
+            self._sig2 = 0.9 * self._sig2 + 0.1 * float((dr**2).sum()) / (2 * (2 * kb - 3))
+        self._rv_last, self._rv_seen = m.rv, seen
+        self._res_ref[seen] = 0.8 * self._res_ref[seen] + 0.2 * m.rv[seen]
+        self._last_sd = m.sd
+        self._rad_i[seen] = 0.95 * self._rad_i[seen] + 0.05 * m.radius[seen]
+        self._con_i[seen] = 0.95 * self._con_i[seen] + 0.05 * m.contrast[seen]
+        self._lost_run = 0
+        self._anchor = m
         if self.params.point_map is not None:
             # θ in the object's plane, unwrapped against its own last value
             # plus the image's angular change (the two differ by a few degrees at most)
-            th_plane, _, res_pl = rigid_fit(self._ref_plane[seen], self._to_plane(xy[seen]))
-            res = res_pl / self._plane_scale
-            guess = self._theta_plane + (theta - self._theta_img_last)
+            th_plane = rigid_fit(self._ref_plane[seen], self._to_plane(m.xy[seen]))[0]
+            guess = self._theta_plane + (m.theta - self._theta_img_last)
             self._theta_plane = guess + _wrap(th_plane - guess)
             out = self._theta_plane
         else:
-            out = theta
-        self._theta_img_last = theta
-        self._record(index, time_s, "tracked", np.degrees(out), int(seen.sum()), res, xy)
-        return "tracked"
+            out = m.theta
+        self._theta_img_last = m.theta
+        if pos is None:
+            self._record(index, t, "tracked", math.degrees(out), k, m.res, m.xy, math.degrees(m.sd))
+        else:
+            self.log.set_row(pos, "tracked", math.degrees(out), k, m.res, m.xy, theta_sd_deg=math.degrees(m.sd))
+            self._reason[pos] = ""
 
     def _reject_tentative(self) -> None:
         """The pattern found was not confirmed: forget it, set its frames back to lost."""
+        for j in range(self._first_pos, len(self._reason)):
+            if self._reason[j] == "":
+                self._reason[j] = "unconfirmed"
         self.log.unmark_from(self.first_tracked)
-        self.ref = self._ref_c = self._track_gate = None
+        self.ref = None
         self.first_tracked, self._confirm_left, self._lost_run = None, 0, 0
-        self._omega, self._vel = 0.0, np.zeros(2)
+        self._cand = None
+        self._hist.clear()
 
-    def _local(self, frame: Frame, pred: np.ndarray, gate_r: float) -> np.ndarray | None:
-        """Associate blobs near the prediction; (N, 2) with NaN for unseen dots, or None."""
-        x0b, y0b, x1b, y1b = self._bounds
-        pad = gate_r + 2 * self.radius + 2
-        x0 = int(max(x0b, np.floor(pred[:, 0].min() - pad)))
-        y0 = int(max(y0b, np.floor(pred[:, 1].min() - pad)))
-        x1 = int(min(x1b, np.ceil(pred[:, 0].max() + pad) + 1))
-        y1 = int(min(y1b, np.ceil(pred[:, 1].max() + pad) + 1))
-        if x1 - x0 < 3 or y1 - y0 < 3:
-            return None
-        blobs, crop = self._search(frame, (x0, y0, x1, y1), self._track_gate)
-        if len(blobs) < 2:
-            return None
-        d = np.hypot(pred[:, None, 0] - blobs.xy[None, :, 0], pred[:, None, 1] - blobs.xy[None, :, 1])
-        cost = np.where(d <= gate_r, d, 1e6)
-        rows, cols = linear_sum_assignment(cost)
-        ok = cost[rows, cols] < 1e6
-        rows, cols = rows[ok], cols[ok]
-        if len(rows) < 2:
-            return None
-        xy = np.full((len(self.ref), 2), np.nan)
-        xy[rows] = self._refine(crop, (x0, y0), blobs.xy[cols], blobs.radius[cols])
-        return self._validate(xy)
+    # whole-frame search ----------------------------------------------------
+    def _acquire(self, frame: Frame) -> FoundPattern | None:
+        """Find the pattern in the whole search region (dots along the stick), or None."""
+        box = self._bounds
+        found, _ = _find(frame.bgr(box), box[:2], self.params, self._acq_gate, self._max_span, self.params.n_dots)
+        return found
 
-    def _validate(self, xy: np.ndarray) -> np.ndarray | None:
-        """Drop the worst dot while the rigid fit is poor; None if < 2 remain."""
-        xy = xy.copy()
-        while True:
-            seen = np.flatnonzero(~np.isnan(xy[:, 0]))
-            if len(seen) < 2:
-                return None
-            ref, cur = self._ref_plane[seen], self._to_plane(xy[seen])
-            theta, t, res = rigid_fit(ref, cur)
-            # 2 dots: the residual is half the change of their distance
-            if res / self._plane_scale <= self.params.max_residual_px:
-                return xy
-            if len(seen) == 2:
-                return None
-            fit = ref @ rotation_matrix(theta).T + t
-            worst = seen[np.argmax(np.hypot(*(fit - cur).T))]
-            xy[worst] = np.nan
-
-    def _reacquire(self, frame: Frame, theta_p: float) -> np.ndarray | None:
-        """Whole-region search for the full pattern after a long loss."""
-        xy = self._acquire(frame)
-        if xy is None or len(xy) != len(self.ref):
+    def _reacquire(self, frame: Frame, index: int, t: float) -> _Meas | None:
+        """Whole-region search for the full pattern after a long loss, matched to the reference."""
+        box = self._bounds
+        gate = BlobGate(self._track_gate.min_radius_px, self._track_gate.max_radius_px,
+                        self.params.max_elongation, self.params.min_fill)
+        found, _ = _find(frame.bgr(box), box[:2], self.params, gate, self._max_span, self._n)
+        if found is None or len(found) != self._n:
             return None
+        th_last = self._hist[-1][2]
         best = None
-        for cand in (xy, xy[::-1]):
-            theta, _, _ = rigid_fit(self.ref, cand)
-            res = rigid_fit(self._ref_plane, self._to_plane(cand))[2] / self._plane_scale
-            if res <= self.params.max_residual_px:
-                key = (round(res, 1), abs(_wrap(theta - theta_p)))
-                if best is None or key < best[0]:
-                    best = (key, cand)
+        for perm in (np.arange(self._n), np.arange(self._n)[::-1]):
+            xy = found.xy[perm]
+            m, _ = self._fit(xy, found.sigma_px[perm], found.contrast[perm], found.radius_px[perm], th_last)
+            if m is None or m.sd > self._max_sd:
+                continue
+            q = m.contrast / self._con_i
+            if not ((q >= 1 / self.params.contrast_ratio) & (q <= self.params.contrast_ratio)).all():
+                continue
+            key = abs(m.theta - th_last)
+            if best is None or key < best[0]:
+                best = (key, m)
         return None if best is None else best[1]
 
-    def _record(self, index, time_s, status, theta_deg, used, res, xy) -> None:
-        self.log.add(index, time_s, status, theta_deg, used, res, xy)
+    # ------------------------------------------------------------------ records
+    def _record(self, index, t, status, theta_deg, used, res, xy, sd_deg=np.nan) -> None:
+        self.log.add(index, t, status, theta_deg, used, res, xy, theta_sd_deg=sd_deg)
+        self._reason.append("")
+
+    def _lost(self, index: int, t: float, reason: str) -> None:
+        self.log.add(index, t, "lost", np.nan, 0, np.nan, None)
+        self._reason.append(reason)
+
+    def rejected(self) -> dict[str, int]:
+        """Frames (not tracked in the end) whose measurement a gate rejected, by gate (:data:`GATES`)."""
+        out = dict.fromkeys(GATES, 0)
+        for r in self._reason:
+            if r:
+                out[r] += 1
+        return out
 
     # ------------------------------------------------------------------ output
-    def table(self) -> pd.DataFrame:
+    def table(self) -> "pd.DataFrame":
         """The per-frame table (columns documented in docs/theta-csv.md).
 
         Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
-        m{i}_x_px, m{i}_y_px`` for each dot i of the pattern (measured,
-        empty where not seen).  Short gaps are interpolated here.
+        theta_sd_deg, m{i}_x_px, m{i}_y_px`` for each dot i of the pattern
+        (measured, empty where not seen), ``damaged, time_estimated``.
+        Short gaps between verified frames are interpolated here.
         """
         if not len(self.log):
             raise InputError(f"{self.source}: no frames were processed")
@@ -375,12 +859,63 @@ class PatternTracker:
         return self.log.table(n_markers=n, max_gap_frames=self.params.max_gap_frames)
 
 
+class _Activity:
+    """Where the video changes: frame differences of a few sampled frames, at 1/16 scale (internal)."""
+
+    SAMPLES = 8
+
+    def __init__(self, n_expected: int | None, size: tuple[int, int]) -> None:
+        n = n_expected or 300
+        self.stride = max(1, n // self.SAMPLES)
+        self.size = (max(1, size[0] // 16), max(1, size[1] // 16))
+        self.scale = (size[0] / self.size[0], size[1] / self.size[1])
+        self.prev = None
+        self.acc = None
+        self.count = 0
+
+    def see(self, frame: Frame) -> None:
+        if frame.index % self.stride or frame.damaged or self.count > self.SAMPLES:
+            return
+        small = cv2.resize(cv2.cvtColor(frame.bgr(), cv2.COLOR_BGR2GRAY), self.size, interpolation=cv2.INTER_AREA)
+        small = small.astype(np.float32)
+        if self.prev is not None:
+            d = np.abs(small - self.prev)
+            self.acc = d if self.acc is None else self.acc + d
+        self.prev = small
+        self.count += 1
+
+    def centre(self) -> tuple[float, float] | None:
+        """Centre of the change, px, or None when nothing changed beyond the noise."""
+        if self.acc is None:
+            return None
+        a = self.acc - np.median(self.acc)
+        a[a < 0] = 0
+        s = float(a.sum())
+        if s <= 0 or float(a.max()) < 4.0 * (self.count - 1):
+            return None
+        yy, xx = np.mgrid[0:a.shape[0], 0:a.shape[1]]
+        return (float((a * (xx + 0.5)).sum() / s * self.scale[0] - 0.5),
+                float((a * (yy + 0.5)).sum() / s * self.scale[1] - 0.5))
+
+
+class _Watch:
+    """The tracker plus the activity sampler, fed by :func:`run_frames` (internal)."""
+
+    def __init__(self, tracker: PatternTracker, activity: _Activity) -> None:
+        self.tracker, self.activity, self.log = tracker, activity, tracker.log
+
+    def update(self, frame: Frame) -> str:
+        self.activity.see(frame)
+        return self.tracker.update(frame)
+
+
 def track_video(
     path: str | Path,
     params: TrackParams = TrackParams(),
     *,
     progress: Callable[[int, int | None], None] | None = None,
-) -> tuple[pd.DataFrame, TrackSummary]:
+    threads: int | None = None,
+) -> tuple["pd.DataFrame", TrackSummary]:
     """Track the marker pattern through a whole video.
 
     Parameters
@@ -390,12 +925,17 @@ def track_video(
     params : TrackParams
     progress : callable(frames_done, frames_expected) or None
         Called every few frames (for a progress bar).
+    threads : int or None
+        Decoder threads (None: FFmpeg's choice); the batch shares the cores
+        between its worker processes with it.
 
     Returns
     -------
     table : DataFrame
         One row per decoded frame, see :meth:`PatternTracker.table`.
     summary : TrackSummary
+        Including where the pattern was, the frames each gate rejected, the
+        reader's damaged ranges and time warning, and plausibility warnings.
 
     Raises
     ------
@@ -404,16 +944,31 @@ def track_video(
         anywhere in the video.
     """
     t_start = time.perf_counter()
-    reader = VideoReader(path)
+    reader = _reader(path, threads)
     info = reader.info
-    tracker = PatternTracker(params, (info.width, info.height), source=str(path))
-    run_frames(tracker, reader, progress)
+    tracker = PatternTracker(params, (info.width, info.height), source=str(path), fps=info.fps_nominal)
+    activity = _Activity(info.n_frames, (info.width, info.height))
+    run_frames(_Watch(tracker, activity), reader, progress)
     if tracker.ref is None:
         raise InputError(
             f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
             f"{reader.frames_read} frames; check --colour, --roi and --dots"
         )
     df = tracker.table()
-    return df, summarise(df, path=path, n_markers=len(tracker.ref), marker_radius_px=tracker.radius,
-                         first_tracked_frame=tracker.first_tracked, truncated=reader.truncated, t_start=t_start)
+    summary = summarise(df, path=path, n_markers=len(tracker.ref), marker_radius_px=tracker.radius,
+                        first_tracked_frame=tracker.first_tracked, truncated=reader.truncated, t_start=t_start,
+                        marker_kind="dots", rejected=tracker.rejected(),
+                        damaged_ranges=getattr(reader, "damaged_ranges", ()),
+                        time_warning=getattr(reader, "time_warning", None),
+                        frame_size=(info.width, info.height), activity_px=activity.centre())
+    return df, summary
 
+
+def _reader(path, threads: int | None) -> VideoReader:
+    """A VideoReader with ``threads`` decoder threads where the reader takes the option."""
+    if threads is None:
+        return VideoReader(path)
+    try:
+        return VideoReader(path, threads=threads)
+    except TypeError:  # a reader without the option: FFmpeg's default
+        return VideoReader(path)
