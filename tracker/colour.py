@@ -36,7 +36,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 
-__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage_stack", "LUMA_BGR"]
+__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage_stack"]
 
 HsvRange = tuple[tuple[int, int, int], tuple[int, int, int]]
 
@@ -169,6 +169,18 @@ def parse_colour(text: str) -> ColourSpec:
     )
 
 
+def _one_row(img: np.ndarray) -> np.ndarray:
+    """A narrow contiguous image as one row of pixels (same buffer).
+
+    OpenCV's per-pixel conversions run their vector code along rows: on the
+    tracker's small windows (rows of ~40 px) a conversion is ~10x slower per
+    pixel than on one long row.  Only for per-pixel operations.
+    """
+    if img.shape[1] < 512 and img.flags.c_contiguous:
+        return img.reshape(1, -1, img.shape[2]) if img.ndim == 3 else img.reshape(1, -1)
+    return img
+
+
 def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np.ndarray:
     """Binary mask (uint8 0/255, shape (H, W)) of pixels that look like a marker.
 
@@ -181,12 +193,14 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
         the ``dark``/``light`` modes.
     """
     if spec.mode == "hsv":
-        hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+        h, w = bgr.shape[:2]
+        flat = _one_row(bgr)
+        hsv = cv2.cvtColor(flat, cv2.COLOR_BGR2HSV)
         mask = None
         for lo, hi in spec.hsv_ranges:
             m = cv2.inRange(hsv, np.array(lo, np.uint8), np.array(hi, np.uint8))
             mask = m if mask is None else cv2.bitwise_or(mask, m)
-        return mask
+        return mask.reshape(h, w)
     grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
     k = 2 * int(np.ceil(1.5 * radius_px)) + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -198,29 +212,28 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
     return mask
 
 
-#: BT.601 weights of B, G, R: the luma Y the codec stores at full resolution (a
-#: BGR pixel converted from YUV gives back exactly its Y with these weights)
-LUMA_BGR = np.array([0.114, 0.587, 0.299], np.float32)
 _SQRT3 = float(np.sqrt(3.0))
 
 
 def coverage_stack(
-    windows: np.ndarray, core: np.ndarray, border: np.ndarray, spec: ColourSpec
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    windows: np.ndarray, core: np.ndarray, border: np.ndarray, spec: ColourSpec, *,
+    luma: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-pixel marker coverage in [0, 1] in M small windows around dots, at once.
 
     A pixel on the edge of an anti-aliased or blurred dot is a mix
     ``alpha * marker + (1 - alpha) * body``; this estimates ``alpha`` by
     projecting the pixel's colour onto the line from the local body colour
     (median of the ``border`` pixels, a ring just outside the dot) to the
-    marker colour (mean of the ``core`` pixels).  The projection uses luma alone (BT.601 ``Y``,
-    which video codecs keep at full resolution while colour is at half,
-    4:2:0) whenever the dot differs from the body in brightness by at least
-    half its whole colour difference; otherwise (a dot as bright as the
-    body) it projects on the whole colour difference.  ``dark``/``light``
-    always use luma.  A dark stick as bright as the dot counts as dot where
-    it touches it: the centroid moves by up to ~0.6 px towards the stick, a
-    shift rigid with the pattern that leaves θ unchanged.
+    marker colour (mean of the ``core`` pixels).  The projection uses luma
+    alone (BT.601 ``Y``, which video codecs keep at full resolution while
+    colour is at half, 4:2:0) whenever the dot differs from the body in
+    brightness by at least half its whole colour difference; otherwise (a
+    dot as bright as the body) it projects on the whole colour difference.
+    ``dark``/``light`` always use luma.  A dark stick as bright as the dot
+    counts as dot where it touches it: the centroid moves by up to ~0.6 px
+    towards the stick, a shift rigid with the pattern that leaves θ
+    unchanged.
 
     Parameters
     ----------
@@ -231,6 +244,10 @@ def coverage_stack(
     border : ndarray, shape (s, s), bool
         Pixels certainly body (a ring just outside the dot).
     spec : ColourSpec
+    luma : ndarray (M,) bool or None
+        Which windows to measure in luma (True) or along the whole colour
+        difference (False); None: decided here from the colours (the
+        tracker decides once per dot, when it finds the pattern).
 
     Returns
     -------
@@ -241,25 +258,40 @@ def coverage_stack(
         colour distance), signed; 0 when the dot does not differ.
     noise : ndarray, shape (M,)
         Robust scale of the ``border`` pixels along the projection
-        (1.4826 x median absolute deviation), grey levels.
+        (interquartile range / 1.349), grey levels.
+    luma : ndarray (M,) bool
+        The decision used.
     """
-    w = windows.astype(np.float32)
-    bg = np.median(w[:, border], axis=1)  # (M, 3)
-    fg = w[:, core].mean(axis=1)
-    d = fg - bg
-    luma = w @ LUMA_BGR  # (M, s, s)
-    bg_l = bg @ LUMA_BGR
-    con = d @ LUMA_BGR
-    alpha = (luma - bg_l[:, None, None]) / np.where(np.abs(con) > 1e-6, con, 1.0)[:, None, None]
-    noise = 1.4826 * np.median(np.abs(luma[:, border] - bg_l[:, None]), axis=1)
-    if spec.mode == "hsv":
-        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
-        colour = np.abs(d.mean(axis=1)) * _SQRT3 < 0.5 * norm
-        for j in np.flatnonzero(colour):
+    m, s = windows.shape[0], windows.shape[1]
+    grey = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s, s).astype(np.float32)
+    ring = grey[:, border]
+    n = ring.shape[1]
+    q = np.partition(ring, (n // 4, n // 2, (3 * n) // 4), axis=1)
+    bg = q[:, n // 2]
+    noise = (q[:, (3 * n) // 4] - q[:, n // 4]) / 1.349
+    con = grey[:, core].mean(axis=1) - bg
+    if luma is None:
+        luma = np.ones(m, bool)
+        if spec.mode == "hsv":
+            w = windows.astype(np.float32)
+            d = w[:, core].mean(axis=1) - np.median(w[:, border], axis=1)
+            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+            luma = np.abs(d.mean(axis=1)) * _SQRT3 >= 0.5 * norm
+    safe = np.where(np.abs(con) > 1e-6, con, 1.0)
+    alpha = (grey - bg[:, None, None]) / safe[:, None, None]
+    if not luma.all():
+        w = windows.astype(np.float32)
+        for j in np.flatnonzero(~luma):
             # a dot about as bright as the body: project on the whole colour difference
-            u = d[j] / norm[j]
-            proj = (w[j] - bg[j]) @ u
-            alpha[j] = proj / norm[j]
-            con[j] = norm[j]
-            noise[j] = 1.4826 * np.median(np.abs(proj[border]))
-    return np.clip(alpha, 0.0, 1.0), con, noise
+            bg3 = np.median(w[j][border], axis=0)
+            d = w[j][core].mean(axis=0) - bg3
+            nd = float(np.sqrt(d @ d))
+            if nd < 1e-6:
+                con[j] = 0.0
+                continue
+            proj = (w[j] - bg3) @ (d / nd)
+            alpha[j] = proj / nd
+            con[j] = nd
+            pr = np.percentile(proj[border], (25, 75))
+            noise[j] = (pr[1] - pr[0]) / 1.349
+    return np.clip(alpha, 0.0, 1.0), con, noise, luma

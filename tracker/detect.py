@@ -17,6 +17,7 @@ right, y down, pixel centres at integers (docs/conventions.md).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -25,7 +26,8 @@ import numpy as np
 
 from rotrack.tracker.colour import ColourSpec, candidate_mask, coverage_stack
 
-__all__ = ["BlobGate", "Blobs", "Centroids", "find_blobs", "window_blobs", "refine_centroids", "refine_centroid"]
+__all__ = ["BlobGate", "Blobs", "Centroids", "find_blobs", "window_blobs", "centre_blobs", "refine_centroids",
+           "refine_centroid"]
 
 
 @dataclass(frozen=True)
@@ -196,6 +198,78 @@ def window_blobs(stack: np.ndarray, spec: ColourSpec, gate: BlobGate, *, radius_
     return Blobs(np.column_stack([mx, my - win * s]), np.sqrt(c / np.pi), elong, fill, win)
 
 
+def centre_blobs(
+    stack: np.ndarray,
+    spec: ColourSpec,
+    gate: BlobGate,
+    *,
+    reach: int,
+    radius_px: float,
+) -> tuple[Blobs, np.ndarray]:
+    """The marker-coloured pixels in the central square of each window, as one blob each.
+
+    The fast path of the tracker: once a dot's position is predicted (the
+    window's centre), the candidate pixels within ``reach`` px of it
+    (a square of side ``2 reach + 1``) normally are that dot alone, and their
+    moments give its centroid, size and shape without labelling.  A square
+    holding two blobs (a look-alike, a finger edge) shows as one elongated or
+    ragged blob: its window is reported in ``unclear``, for the caller to
+    label properly (:func:`window_blobs`).
+
+    Parameters
+    ----------
+    stack : ndarray, shape (K, S, S, 3), uint8
+        BGR windows, S odd.
+    spec : ColourSpec
+    gate : BlobGate
+    reach : int
+        Half side of the central square, px (<= S // 2).
+    radius_px : float
+        Largest marker radius expected (local background of ``dark``/``light``).
+
+    Returns
+    -------
+    blobs : Blobs
+        At most one per window (``window`` its index), passing ``gate``;
+        ``xy`` in px of the window.
+    unclear : ndarray (K,) bool
+        Windows whose square held candidate pixels that failed the gate.
+    """
+    k, s = stack.shape[0], stack.shape[1]
+    c = s // 2
+    o = c - min(int(reach), c)
+    q = s - 2 * o
+    if spec.mode == "hsv":
+        sub = np.ascontiguousarray(stack[:, o:o + q, o:o + q]).reshape(k * q, q, 3)
+        mask = candidate_mask(sub, spec, radius_px=radius_px).reshape(k, q, q)
+    else:  # the local envelope filter needs the whole window around the square
+        mask = np.stack([candidate_mask(stack[i], spec, radius_px=radius_px)[o:o + q, o:o + q] for i in range(k)])
+    unclear = np.zeros(k, bool)
+    rows = []
+    amin, amax = math.pi * gate.min_radius_px**2, math.pi * gate.max_radius_px**2
+    for i in range(k):
+        mo = cv2.moments(mask[i], True)
+        a = mo["m00"]
+        if a <= 0:
+            continue
+        vxx = mo["mu20"] / a + 1 / 12
+        vyy = mo["mu02"] / a + 1 / 12
+        vxy = mo["mu11"] / a
+        tr, det = vxx + vyy, vxx * vyy - vxy * vxy
+        disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
+        l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 1e-9)
+        elong = math.sqrt(l1 / l2)
+        fill = a / (4 * math.pi * math.sqrt(max(l1 * l2, 1e-12)))
+        if amin <= a <= amax and elong <= gate.max_elongation and fill >= gate.min_fill:
+            rows.append((mo["m10"] / a + o, mo["m01"] / a + o, math.sqrt(a / math.pi), elong, fill, i))
+        else:
+            unclear[i] = True
+    if not rows:
+        return _empty(), unclear
+    r = np.array(rows)
+    return Blobs(r[:, :2], r[:, 2], r[:, 3], r[:, 4], r[:, 5].astype(np.intp)), unclear
+
+
 @dataclass(frozen=True)
 class Centroids:
     """Sub-pixel dot measurements (arrays of length M; NaN where a dot could not be measured).
@@ -211,11 +285,20 @@ class Centroids:
     sigma_px : ndarray (M,)
         Standard deviation of each centroid coordinate implied by the image
         noise around the dot and its contrast, px.
+    luma : ndarray (M,) bool
+        Whether each dot was weighted by luma (else by its colour difference).
+    ring : ndarray (M,)
+        Fraction of the body ring just outside the dot that looks like marker
+        (0 for a lone dot; more when another dot-like blob touches it, whose
+        pixels may pull the centroid, or for a dot elongated by blur or a
+        tilted view).
     """
 
     xy: np.ndarray
     contrast: np.ndarray
     sigma_px: np.ndarray
+    luma: np.ndarray
+    ring: np.ndarray
 
 
 _GEOMETRY: dict[tuple[int, float], tuple] = {}
@@ -249,6 +332,8 @@ def refine_centroids(
     xy: np.ndarray,
     radius: float,
     spec: ColourSpec,
+    *,
+    luma: np.ndarray | None = None,
 ) -> Centroids:
     """Sub-pixel, coverage-weighted centroids of M dots, measured together.
 
@@ -258,7 +343,8 @@ def refine_centroids(
     :func:`tracker.colour.coverage_stack`) weights its position; pixels
     farther than ``radius + 1.5`` px from the estimate get no weight, so a
     neighbouring dark object does not pull the centroid.  The estimate is
-    re-centred once on the weighted centroid and measured again.
+    re-centred once on the weighted centroid and measured again.  The share
+    of marker-like pixels on the ring around each dot is returned (``ring``).
 
     Parameters
     ----------
@@ -272,6 +358,9 @@ def refine_centroids(
     radius : float
         Dot radius, px.
     spec : ColourSpec
+    luma : ndarray (M,) bool or None
+        Weights from luma or from the whole colour difference, per dot
+        (see :func:`tracker.colour.coverage_stack`); None: decided per dot.
 
     Returns
     -------
@@ -280,12 +369,12 @@ def refine_centroids(
     Notes
     -----
     Centroid noise: with pixel noise ``s_n`` (grey levels; robust scale of
-    the ring of body pixels 1-2.5 px outside the dot) and dot contrast ``C``, a
-    pixel's coverage has noise ``s_n / |C|``; the weighted mean of positions
-    then has, per axis, ``sigma = (s_n / |C|) * sqrt(sum dx^2) / sum(a)``
-    over the weighted disc.  This is the noise the image itself implies; the
-    tracker combines it with the noise its rigid-fit residuals show
-    (docs/theta-csv.md, ``theta_sd_deg``).
+    the ring of body pixels 1-2.5 px outside the dot) and dot contrast ``C``,
+    a pixel's coverage has noise ``s_n / |C|``; the weighted mean of
+    positions then has, per axis, ``sigma = (s_n / |C|) * sqrt(sum dx^2) /
+    sum(a)`` over the weighted disc.  This is the noise the image itself
+    implies; the tracker combines it with the noise its rigid-fit residuals
+    show (docs/theta-csv.md, ``theta_sd_deg``).
     """
     m = len(which)
     half = int(np.ceil(radius + 3))
@@ -294,8 +383,10 @@ def refine_centroids(
     out = np.full((m, 2), np.nan)
     contrast = np.full(m, np.nan)
     sigma = np.full(m, np.nan)
+    use = np.ones(m, bool)
+    ring = np.full(m, np.nan)
     if m == 0:
-        return Centroids(out, contrast, sigma)
+        return Centroids(out, contrast, sigma, use, ring)
     wins = np.empty((m, side, side, 3), np.uint8)
     ok = np.zeros(m, bool)
     cx = np.rint(xy[:, 0]).astype(np.intp)
@@ -306,27 +397,41 @@ def refine_centroids(
         if x0 >= 0 and y0 >= 0 and x0 + side <= img.shape[1] and y0 + side <= img.shape[0]:
             wins[j] = img[y0:y0 + side, x0:x0 + side]
             ok[j] = True
-    if not ok.any():
-        return Centroids(out, contrast, sigma)
-    idx = np.flatnonzero(ok)
-    wins = wins[idx] if len(idx) < m else wins
-    alpha, con, noise = coverage_stack(wins, core, border, spec)
+    if not ok.all():
+        if not ok.any():
+            return Centroids(out, contrast, sigma, use, ring)
+        idx = np.flatnonzero(ok)
+        wins = wins[idx]
+        luma = None if luma is None else luma[idx]
+    else:
+        idx = slice(None)
+    alpha, con, noise, lu = coverage_stack(wins, core, border, spec, luma=luma)
+    if spec.mode == "hsv":  # marker-coloured pixels on the ring: something of the dots' colour touches
+        rpx = np.ascontiguousarray(wins[:, border])
+        k, L = rpx.shape[:2]
+        frac = (candidate_mask(rpx.reshape(k * L, 1, 3), spec, radius_px=radius) > 0).reshape(k, L).mean(axis=1)
+    else:  # dark/light dots: ring pixels as far from the body as half the dot's contrast
+        frac = (alpha[:, border] > 0.5).mean(axis=1)
     # start: the given estimate relative to the window centre
     ex = (xy[idx, 0] - cx[idx])[:, None, None]
     ey = (xy[idx, 1] - cy[idx])[:, None, None]
+    r2 = reach * reach
     for _ in range(2):
-        a = np.where((xx - ex) ** 2 + (yy - ey) ** 2 <= reach * reach, alpha, 0.0)
+        a = alpha * ((xx - ex) ** 2 + (yy - ey) ** 2 <= r2)
         s = a.sum(axis=(1, 2))
-        good = s >= 0.5 * np.pi * radius**2 * 0.25
+        good = s >= 0.125 * np.pi * radius**2
         s = np.where(good, s, 1.0)
-        ex = ((a * xx).sum(axis=(1, 2)) / s)[:, None, None]
-        ey = ((a * yy).sum(axis=(1, 2)) / s)[:, None, None]
+        ex = (np.einsum("kij,ij->k", a, xx) / s)[:, None, None]
+        ey = (np.einsum("kij,ij->k", a, yy) / s)[:, None, None]
     good &= np.abs(con) > 1e-6
     res = np.column_stack([cx[idx] + ex[:, 0, 0], cy[idx] + ey[:, 0, 0]])
-    out[idx[good]] = res[good]
-    contrast[idx[good]] = con[good]
-    sigma[idx[good]] = (noise[good] / np.abs(con[good])) * geo / s[good]
-    return Centroids(out, contrast, sigma)
+    res[~good] = np.nan
+    out[idx] = res
+    contrast[idx] = np.where(good, con, np.nan)
+    sigma[idx] = np.where(good, (noise / np.where(good, np.abs(con), 1.0)) * geo / s, np.nan)
+    use[idx] = lu
+    ring[idx] = frac
+    return Centroids(out, contrast, sigma, use, ring)
 
 
 def refine_centroid(

@@ -8,12 +8,13 @@ image coordinates (y down) are turned into math coordinates (y up) before any
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
 from rotrack.tracker.detect import Blobs
 
-__all__ = ["rigid_fit", "find_pattern", "order_along_line"]
+__all__ = ["rigid_fit", "rigid_fit_residuals", "rotation_matrix", "find_pattern", "order_along_line"]
 
 
 def rigid_fit(ref: np.ndarray, cur: np.ndarray) -> tuple[float, np.ndarray, float]:
@@ -43,24 +44,28 @@ def rigid_fit(ref: np.ndarray, cur: np.ndarray) -> tuple[float, np.ndarray, floa
     >>> float(round(np.degrees(rigid_fit(ref, cur)[0]), 6))
     90.0
     """
+    theta, t, res = rigid_fit_residuals(ref, cur)
+    return theta, t, float(np.sqrt(np.mean(res[:, 0] ** 2 + res[:, 1] ** 2)))
+
+
+def rigid_fit_residuals(ref: np.ndarray, cur: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """:func:`rigid_fit` with the residual vectors ``cur - (R ref + t)``, shape (N, 2), px."""
     ref = np.asarray(ref, np.float64)
     cur = np.asarray(cur, np.float64)
     rc, cc = ref.mean(0), cur.mean(0)
     a, b = ref - rc, cur - cc
     # math coords (y up): a' = (ax, -ay), b' = (bx, -by)
-    s_cos = np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
-    s_sin = np.sum(a[:, 0] * (-b[:, 1]) - (-a[:, 1]) * b[:, 0])
-    theta = float(np.arctan2(s_sin, s_cos))
-    c, s = np.cos(theta), np.sin(theta)
+    s_cos = float(np.sum(a * b))
+    s_sin = float(np.sum(a[:, 1] * b[:, 0] - a[:, 0] * b[:, 1]))
+    theta = math.atan2(s_sin, s_cos)
+    c, s = math.cos(theta), math.sin(theta)
     rot = np.array([[c, s], [-s, c]])  # CCW on screen, in image coords
-    t = cc - rot @ rc
-    res = cur - (ref @ rot.T + t)
-    return theta, t, float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
+    return theta, cc - rot @ rc, b - a @ rot.T
 
 
 def rotation_matrix(theta_rad: float) -> np.ndarray:
     """2x2 matrix rotating image-px vectors by ``theta_rad`` CCW on screen."""
-    c, s = np.cos(theta_rad), np.sin(theta_rad)
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
     return np.array([[c, s], [-s, c]])
 
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec
-from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroids, window_blobs
+from rotrack.tracker.detect import BlobGate, centre_blobs, find_blobs, refine_centroids, window_blobs
 from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
 from rotrack.tracker.series import FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
@@ -120,14 +120,19 @@ class TrackParams:
         Largest change of angular velocity the motion gate accepts at one
         frame without verification, deg/s (the gate allows
         ``max_spin_jump_deg_s x dt`` degrees beyond the noise, ``dt`` the
-        time since the last verified frame; it also follows the changes of
-        velocity seen recently and a quarter of the current speed).
+        time since the last verified frame; it widens to 1.5 x the largest
+        change of angular velocity seen over the last 10 verified frames).
     max_speed_jump_spans_s : float
         The same for the centroid, in pattern spans (largest distance
         between its dots) per second.
     max_theta_sd_deg : float
         Frames whose θ uncertainty ``theta_sd_deg`` exceeds this are not
         ``tracked``, degrees.
+    reacquire_speed_deg_s : float
+        After a loss longer than ``max_gap_frames``, a pattern found again is
+        taken for the object only if turning there from the last verified
+        angle needs an average speed of at most this, or of twice the
+        fastest verified speed so far if that is larger, deg/s.
     size_ratio : float
         A dot's blob radius must be within ``[r / size_ratio - 0.75,
         r * size_ratio + 0.75]`` px of that dot's own radius ``r``.
@@ -161,6 +166,7 @@ class TrackParams:
     max_spin_jump_deg_s: float = 90.0
     max_speed_jump_spans_s: float = 1.0
     max_theta_sd_deg: float = 1.0
+    reacquire_speed_deg_s: float = 90.0
     size_ratio: float = 1.6
     contrast_ratio: float = 2.0
     point_map: Callable[[np.ndarray], np.ndarray] | None = None
@@ -174,7 +180,7 @@ class TrackParams:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: got {getattr(self, name)!r}, expected >= 1")
         for name in ("max_residual_px", "min_residual_px", "gate_sigmas", "max_spin_jump_deg_s",
-                     "max_speed_jump_spans_s", "max_theta_sd_deg"):
+                     "max_speed_jump_spans_s", "max_theta_sd_deg", "reacquire_speed_deg_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: got {v!r}, expected a number > 0")
@@ -218,6 +224,11 @@ class FoundPattern:
         The dots' contrast to the body (see :class:`tracker.detect.Centroids`).
     sigma_px : ndarray (N,)
         Centroid noise implied by the image, px.
+    luma : ndarray (N,) bool
+        Whether each dot is measured in luma (else by its colour difference).
+    ring : ndarray (N,)
+        Marker-like share of the ring around each dot (see
+        :class:`tracker.detect.Centroids`).
     n_candidates : int
         Blobs that passed the colour, size and shape gates in the image.
     """
@@ -226,6 +237,8 @@ class FoundPattern:
     radius_px: np.ndarray
     contrast: np.ndarray
     sigma_px: np.ndarray
+    luma: np.ndarray
+    ring: np.ndarray
     n_candidates: int
 
     def __len__(self) -> int:
@@ -246,7 +259,7 @@ def _find(bgr: np.ndarray, offset: tuple[int, int], params: TrackParams, gate: B
     if good.sum() < 2 or (n_dots is not None and not good.all()):
         return None, len(blobs)
     return FoundPattern(c.xy[good] + np.asarray(offset, np.float64), rad[good], c.contrast[good],
-                        c.sigma_px[good], len(blobs)), len(blobs)
+                        c.sigma_px[good], c.luma[good], c.ring[good], len(blobs)), len(blobs)
 
 
 def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) -> FoundPattern | None:
@@ -278,14 +291,40 @@ def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) 
     return found
 
 
+def _procrustes(ref, cur, idx):
+    """2-D least-squares rotation of points ``ref[i]`` onto ``cur[i]``, ``i`` in ``idx`` (lists of pairs).
+
+    Returns θ (rad, CCW on screen), cos θ, sin θ and the centred points
+    (lists of pairs).  Plain Python: the same closed form as
+    :func:`tracker.pattern.rigid_fit`, without NumPy's per-call overhead.
+    """
+    k = len(idx)
+    rx = sum(ref[i][0] for i in idx) / k
+    ry = sum(ref[i][1] for i in idx) / k
+    ux = sum(cur[i][0] for i in idx) / k
+    uy = sum(cur[i][1] for i in idx) / k
+    acc = [(ref[i][0] - rx, ref[i][1] - ry) for i in idx]
+    bcc = [(cur[i][0] - ux, cur[i][1] - uy) for i in idx]
+    s_cos = s_sin = 0.0
+    for (ax, ay), (bx, by) in zip(acc, bcc):
+        s_cos += ax * bx + ay * by
+        s_sin += ay * bx - ax * by
+    th = math.atan2(s_sin, s_cos)
+    return th, math.cos(th), math.sin(th), acc, bcc
+
+
 class _Meas:
     """One frame's measurement of the pattern (internal)."""
 
-    __slots__ = ("theta", "c", "xy", "used", "res", "sd", "sigma", "contrast", "radius", "rv")
+    __slots__ = ("theta", "c", "xy", "used", "res", "sd", "sigma", "contrast", "radius", "rv", "offset", "others",
+                 "ring")
 
-    def __init__(self, theta, c, xy, used, res, sd, sigma, contrast, radius):
+    def __init__(self, theta, c, xy, used, res, sd, sigma, contrast, radius, rv, offset):
         self.theta, self.c, self.xy, self.used, self.res = theta, c, xy, used, res
         self.sd, self.sigma, self.contrast, self.radius = sd, sigma, contrast, radius
+        self.rv, self.offset = rv, offset
+        self.others = ()
+        self.ring = None
 
 
 class _Candidate:
@@ -345,6 +384,8 @@ class PatternTracker:
         self._ns = float(params.gate_sigmas)
         self._spin_jump = math.radians(params.max_spin_jump_deg_s)
         self._max_sd = math.radians(params.max_theta_sd_deg)
+        self._reacq_speed = math.radians(params.reacquire_speed_deg_s)
+        self._distractors: deque = deque(maxlen=32)  # (x, y) of look-alike blobs seen beside the pattern
         # pattern (set when first found)
         self.ref: np.ndarray | None = None  # (N, 2) px, first tracked frame
         self.radius = 0.0
@@ -370,16 +411,22 @@ class PatternTracker:
         self.radius = float(np.median(found.radius_px))
         self._rad_i = found.radius_px.astype(np.float64).copy()
         self._con_i = found.contrast.astype(np.float64).copy()
+        self._luma_i = found.luma.copy()
+        self._ring_i = np.nan_to_num(found.ring.astype(np.float64))
         self._span = float(max(np.max(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))), 1.0))
         p = self.params
         rmax = float(self._rad_i.max())
+        self._rmax = rmax
         self._track_gate = BlobGate(max(0.4 * float(self._rad_i.min()) / p.size_ratio, 0.6),
                                     p.size_ratio * rmax + 1.0,
                                     p.max_elongation + 0.8, max(p.min_fill - 0.15, 0.3))
-        pad = int(math.ceil(self.radius + 3)) + 2
+        # a window holds every dot centred within the search radius, with the
+        # ring its centroid is measured in (radius + 3 px); the dark/light
+        # envelope filter needs 1.5 radii more on each side
+        pad = int(math.ceil(max(self.radius, rmax) + 3)) + 1
         if p.colour.mode != "hsv":
             pad += int(math.ceil(1.5 * self._track_gate.max_radius_px))
-        self._pad = pad + int(math.ceil(p.size_ratio * rmax))
+        self._pad = pad
         self._max_half = int(max(4 * self._span, 40 + self._pad))
         self._ref_plane = self._to_plane(xy)
         span_img = np.linalg.norm(self._ref_c, axis=1).mean()
@@ -387,13 +434,18 @@ class PatternTracker:
         self._plane_scale = float(span_pl / span_img) if span_img > 0 else 1.0
         self._theta_plane = self._theta_img_last = 0.0
         self._sig2 = float(np.mean(found.sigma_px**2))
-        self._res_ref = np.zeros((n, 2))  # the pattern's recent residuals, in its own frame, px
-        self._anchor = _Meas(0.0, xy.mean(0), xy.copy(), n, 0.0, 0.0, 0.0, found.contrast, found.radius_px)
-        self._rv_last, self._rv_seen = np.zeros((n, 2)), np.zeros(n, bool)
+        self._res_ref = [(0.0, 0.0)] * n  # the pattern's recent residuals, in its own frame, px
+        self._anchor = np.zeros((n, 2))  # measured minus rigid-model dot positions, last verified frame
+        self._rv_last = [None] * n
+        self._ref_pl = self._ref_plane.tolist()
+        self._ref_im = xy.tolist()
+        self._ref_im_c = self._ref_c.tolist()
         self._hist.clear()
         self._jumps.clear()
+        self._fastest = 0.0  # fastest verified angular speed, rad/s
         self._hist.append((index, t, 0.0, float(xy[:, 0].mean()), float(xy[:, 1].mean())))
-        self._last_sd = self._theta_sd(np.ones(n, bool), found.sigma_px)
+        a2 = (self._ref_c**2).sum(axis=1)
+        self._last_sd = float(np.sqrt(np.sum(np.maximum(found.sigma_px**2, self._sig2) * a2)) / a2.sum())
 
     def _to_plane(self, xy: np.ndarray) -> np.ndarray:
         if self.params.point_map is None:
@@ -436,20 +488,13 @@ class PatternTracker:
     def _tolerances(self, lev: float, w: float, v: float, dt: float, k: int) -> tuple[float, float]:
         """Motion gate (θ rad, centroid px) for a prediction of noise factor ``lev`` made ``dt`` s ago."""
         ns = self._ns
-        spin = max(self._spin_jump, 1.5 * max(self._jumps, default=0.0)) + 0.25 * w
+        spin = max(self._spin_jump, 1.5 * max(self._jumps, default=0.0))
         tol_th = ns * self._last_sd * math.sqrt(1.0 + lev) + spin * dt
         sig_c = math.sqrt(2.0 * self._sig2 / max(k, 1))  # radial noise of the centroid
-        tol_c = ns * sig_c * math.sqrt(1.0 + lev) + (self.params.max_speed_jump_spans_s * self._span + 0.25 * v) * dt
+        tol_c = ns * sig_c * math.sqrt(1.0 + lev) + self.params.max_speed_jump_spans_s * self._span * dt
         return min(tol_th, math.radians(45.0)), tol_c
 
     # ------------------------------------------------------------------ measurement
-    def _theta_sd(self, seen: np.ndarray, sigma: np.ndarray) -> float:
-        a = self._ref_c[seen] - self._ref_c[seen].mean(0)
-        a2 = a[:, 0] ** 2 + a[:, 1] ** 2
-        s2 = np.maximum(np.nan_to_num(sigma[seen] ** 2, nan=self._sig2), self._sig2)
-        den = float(a2.sum())
-        return math.sqrt(float((s2 * a2).sum())) / den if den > 0 else math.inf
-
     def _windows(self, frame: Frame, pred: np.ndarray, half: int):
         """Equal-sized BGR windows around the predicted dots: (stack (N, S, S, 3), origins (N, 2), inside (N,))."""
         x0b, y0b, x1b, y1b = self._bounds
@@ -475,36 +520,43 @@ class PatternTracker:
         return stack, org, inside
 
     def _measure(self, frame: Frame, th_p: float, cx_p: float, cy_p: float, tol_th: float, tol_c: float,
-                 scale: float, anchor: _Meas | None) -> tuple[_Meas | None, str]:
+                 scale: float, anchor: np.ndarray) -> tuple[_Meas | None, str]:
         """Measure the pattern near a predicted pose; (measurement, '') or (None, reason).
 
-        The dots are expected where they were measured in ``anchor`` (the last
-        verified frame) moved by the pattern's predicted motion, so that what
+        The dots are expected where the rigid model puts them plus their offset
+        from it in ``anchor`` (the last verified frame, (N, 2) px), so that what
         is not rigid in the image (a tilted view, motion blur) is carried on.
         """
         p = self.params
         rot = rotation_matrix(th_p)
-        pred = self._ref_c @ rot.T + (cx_p, cy_p)
-        if anchor is not None:
-            seen = ~np.isnan(anchor.xy[:, 0])
-            pred_a = self._ref_c[seen] @ rotation_matrix(anchor.theta).T + anchor.c
-            pred[seen] += anchor.xy[seen] - pred_a
+        pred = self._ref_c @ rot.T + (cx_p, cy_p) + anchor
         search = scale * (self._a_len * tol_th + tol_c) + 1.0
-        half = min(int(math.ceil(float(search.max()))) + self._pad, self._max_half)
+        smax = float(search.max())
+        half = min(int(math.ceil(smax)) + self._pad, self._max_half)
         stack, org, inside = self._windows(frame, pred, half)
-        blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
         n = self._n
-        if len(blobs) == 0:
-            return None, ""
-        win = blobs.window
-        gx = blobs.xy[:, 0] + org[win, 0]
-        gy = blobs.xy[:, 1] + org[win, 1]
-        d = np.hypot(gx - pred[win, 0], gy - pred[win, 1])
-        ri = self._rad_i[win]
         sr = p.size_ratio
-        size_ok = (blobs.radius >= ri / sr - 0.75) & (blobs.radius <= ri * sr + 0.75)
-        near = (d <= search[win]) & inside[win]
-        ok = near & size_ok
+        # fast path: the candidate pixels around each predicted dot are that dot alone
+        reach = int(math.ceil(smax + sr * self._rmax + 1.0))
+        blobs, unclear = centre_blobs(stack, p.colour, self._track_gate, reach=reach,
+                                      radius_px=self._track_gate.max_radius_px)
+        for attempt in range(2):
+            if len(blobs) == 0 and not unclear.any():
+                return None, ""
+            win = blobs.window
+            gx = blobs.xy[:, 0] + org[win, 0]
+            gy = blobs.xy[:, 1] + org[win, 1]
+            d = np.hypot(gx - pred[win, 0], gy - pred[win, 1])
+            ri = self._rad_i[win]
+            size_ok = (blobs.radius >= ri / sr - 0.75) & (blobs.radius <= ri * sr + 0.75)
+            near = (d <= search[win]) & inside[win]
+            ok = near & size_ok
+            if attempt or (ok.all() and not unclear.any()):
+                break
+            # something else is close to a dot (its pixels joined the dot's in the square, or
+            # formed a blob of their own): label the windows properly
+            unclear = np.ones(len(stack), bool)
+            blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
         reason = "appearance" if (near & ~size_ok).any() else ""
         if not ok.any():
             return None, reason
@@ -514,15 +566,22 @@ class PatternTracker:
         first = np.flatnonzero(np.r_[True, wins[1:] != wins[:-1]])
         chosen = order[first]  # nearest blob of each window that has one
         dots = win[chosen]
-        if len(first) < len(order) or len(chosen) > 1:
+        if len(chosen) > 1 and self._overlap(pred, 2 * half + 1):
             chosen, dots = self._resolve(order, win, gx, gy, d, search, chosen, dots)
         if len(chosen) < 2:
             return None, reason
-        c = refine_centroids(stack, dots, blobs.xy[chosen], self.radius, p.colour)
+        c = refine_centroids(stack, dots, blobs.xy[chosen], self.radius, p.colour, luma=self._luma_i[dots])
         con = c.contrast
         ci = self._con_i[dots]
         q = con / ci
         good = ~np.isnan(c.xy[:, 0]) & (q >= 1.0 / p.contrast_ratio) & (q <= p.contrast_ratio)
+        sig = c.sigma_px
+        # crowded: marker-like pixels on its ring, or a blob grown beyond the dot's own size
+        crowded = (c.ring - self._ring_i[dots] > 0.12) | (blobs.radius[chosen] > 1.12 * self._rad_i[dots] + 0.3)
+        if crowded.any():
+            # a dot touched by another dot-like blob may be pulled towards it: left out (the
+            # frame is lost when fewer than two clean dots remain)
+            good = good & ~crowded
         if not good.all():
             reason = "appearance"
             dots, chosen = dots[good], chosen[good]
@@ -531,12 +590,29 @@ class PatternTracker:
         xy = np.full((n, 2), np.nan)
         xy[dots] = c.xy[good] + org[dots]
         sigma = np.full(n, np.nan)
-        sigma[dots] = c.sigma_px[good]
+        sigma[dots] = sig[good]
         contrast = np.full(n, np.nan)
         contrast[dots] = con[good]
+        ring = np.full(n, np.nan)
+        ring[dots] = c.ring[good]
         radius = np.full(n, np.nan)
         radius[dots] = blobs.radius[chosen]
-        return self._fit(xy, sigma, contrast, radius, th_p)
+        m, why = self._fit(xy, sigma, contrast, radius, th_p, ring)
+        if m is not None and unclear.any():
+            # dot-like blobs beside the pattern: remembered, in case they later complete a false pattern
+            rest = np.setdiff1d(np.flatnonzero(size_ok), chosen)
+            m.others = list(zip(gx[rest].tolist(), gy[rest].tolist()))
+        return m, why
+
+    @staticmethod
+    def _overlap(pred: np.ndarray, side: int) -> bool:
+        """Do any two windows of this side centred on ``pred`` overlap?"""
+        n = len(pred)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if abs(pred[i, 0] - pred[j, 0]) < side + 1 and abs(pred[i, 1] - pred[j, 1]) < side + 1:
+                    return True
+        return False
 
     def _resolve(self, order, win, gx, gy, d, search, chosen, dots):
         """Dots whose nearest blob is the same physical blob (overlapping windows): the nearer dot keeps it."""
@@ -559,7 +635,7 @@ class PatternTracker:
         srt = np.argsort(out_d)
         return np.asarray(out_c, np.intp)[srt], np.asarray(out_d, np.intp)[srt]
 
-    def _fit(self, xy, sigma, contrast, radius, th_p) -> tuple[_Meas | None, str]:
+    def _fit(self, xy, sigma, contrast, radius, th_p, ring=None) -> tuple[_Meas | None, str]:
         """Rigid fit with the geometry gate (dropping the worst dot while >= 3); θ unwrapped near ``th_p``.
 
         The gate: the fit's residual vectors, turned into the pattern's own
@@ -567,41 +643,80 @@ class PatternTracker:
         such as motion blur shortening the spacing) by at most
         ``gate_sigmas`` x the centroid noise (at least ``min_residual_px``),
         and the RMS residual itself is at most ``max_residual_px``.
+        Written in plain Python: for a handful of dots that is several times
+        faster than NumPy's per-call overhead.
         """
         p = self.params
-        seen = ~np.isnan(xy[:, 0])
+        n = self._n
+        xyl = xy.tolist()
+        seen = [i for i in range(n) if xyl[i][0] == xyl[i][0]]
+        mapped = p.point_map is not None
+        if mapped:
+            cur = [None] * n
+            for i, q in zip(seen, self._to_plane(xy[seen]).tolist()):
+                cur[i] = q
+            scale = self._plane_scale
+        else:
+            cur, scale = xyl, 1.0
+        sig = [0.0 if v != v else v * v for v in sigma.tolist()]
+        ref, rres = self._ref_pl, self._res_ref
+        ns = self._ns
         while True:
-            k = int(seen.sum())
+            k = len(seen)
             if k < 2:
                 return None, "geometry"
-            ref, cur = self._ref_plane[seen], self._to_plane(xy[seen])
-            th_fit, tvec, res = rigid_fit(ref, cur)
-            rot = rotation_matrix(th_fit)
-            rv = ((cur - ref @ rot.T - tvec) @ rot) / self._plane_scale  # residuals in the pattern's frame, px
-            res /= self._plane_scale
-            e = rv - self._res_ref[seen]
-            e2 = e[:, 0] ** 2 + e[:, 1] ** 2
-            s_edge = np.nan_to_num(sigma[seen], nan=0.0)
-            s2 = max(float(np.mean(s_edge**2)), self._sig2)
-            gate = max(self._ns * math.sqrt(s2 * (2 * k - 3) / k), p.min_residual_px)
-            if res <= p.max_residual_px and math.sqrt(float(e2.mean())) <= gate:
+            th_fit, cth, sth, acc, bcc = _procrustes(ref, cur, seen)
+            r2sum = 0.0
+            e2 = []
+            rvs = []
+            for i, (ax, ay), (bx, by) in zip(seen, acc, bcc):
+                rx = bx - (cth * ax + sth * ay)
+                ry = by - (-sth * ax + cth * ay)
+                # residual in the pattern's own frame (R^T r), image px
+                ux, uy = (cth * rx - sth * ry) / scale, (sth * rx + cth * ry) / scale
+                rvs.append((ux, uy))
+                r2sum += ux * ux + uy * uy
+                ex, ey = ux - rres[i][0], uy - rres[i][1]
+                e2.append(ex * ex + ey * ey)
+            res = math.sqrt(r2sum / k)
+            s2 = max(sum(sig[i] for i in seen) / k, self._sig2)
+            gate = max(ns * math.sqrt(s2 * (2 * k - 3) / k), p.min_residual_px)
+            if res <= p.max_residual_px and math.sqrt(sum(e2) / k) <= gate:
                 break
             if k == 2:
                 return None, "geometry"
-            worst = np.flatnonzero(seen)[int(np.argmax(e2))]
-            seen[worst] = False
-            xy = xy.copy()
-            xy[worst] = np.nan
-        if p.point_map is not None:
-            th_fit = rigid_fit(self.ref[seen], xy[seen])[0]
+            seen.pop(e2.index(max(e2)))
+        if len(seen) < n:
+            drop = [i for i in range(n) if i not in seen and xyl[i][0] == xyl[i][0]]
+            if drop:
+                xy = xy.copy()
+                xy[drop] = np.nan
+        if mapped:
+            th_fit = _procrustes(self._ref_im, xyl, seen)[0]
         theta = th_p + _wrap(th_fit - th_p)
-        a = self._ref_c[seen] @ rotation_matrix(theta).T
-        c = xy[seen].mean(0) - a.mean(0)
-        sd = self._theta_sd(seen, sigma)
-        rfull = np.full((self._n, 2), np.nan)
-        rfull[seen] = rv
-        m = _Meas(theta, c, xy, k, res, sd, math.sqrt(s2), contrast, radius)
-        m.rv = rfull
+        c, sn = math.cos(theta), math.sin(theta)
+        refc = self._ref_im_c
+        model = [(c * x + sn * y, -sn * x + c * y) for x, y in refc]
+        k = len(seen)
+        cx = sum(xyl[i][0] - model[i][0] for i in seen) / k
+        cy = sum(xyl[i][1] - model[i][1] for i in seen) / k
+        off = [[0.0, 0.0] for _ in range(n)]
+        rv = [None] * n
+        for i, q in zip(seen, rvs):
+            off[i] = [xyl[i][0] - model[i][0] - cx, xyl[i][1] - model[i][1] - cy]
+            rv[i] = q
+        # θ's standard deviation: var = sum(s_i^2 |a_i|^2) / (sum |a_i|^2)^2, a_i about the seen dots' centre
+        mx = sum(refc[i][0] for i in seen) / k
+        my = sum(refc[i][1] for i in seen) / k
+        den = num = 0.0
+        for i in seen:
+            a2 = (refc[i][0] - mx) ** 2 + (refc[i][1] - my) ** 2
+            den += a2
+            num += max(sig[i], self._sig2) * a2
+        sd = math.sqrt(num) / den if den > 0 else math.inf
+        m = _Meas(theta, (cx, cy), xy, k, res, sd, math.sqrt(s2), contrast, radius, rv, np.array(off))
+        if ring is not None:
+            m.ring = ring
         return m, ""
 
     # ------------------------------------------------------------------ update
@@ -641,7 +756,7 @@ class PatternTracker:
             # a long loss: the motion model no longer bridges it; search the whole frame now and then
             if (self._lost_run - p.max_gap_frames) % p.reacquire_every == 0:
                 m = self._reacquire(frame, index, t)
-                if m is not None:
+                if m is not None and self._reachable(m, index, t):
                     self._start_candidate(m, index, t, p.confirm_frames, "reacquired")
                     self._lost(index, t, "unverified")
                     self._lost_run += 1
@@ -656,13 +771,17 @@ class PatternTracker:
             tol_th, tol_c = self._tolerances(lev, w, v, dt, self._n)
             scale = 1.0 if self._lost_run == 0 else 2.0
             m, reason = self._measure(frame, th_p, cx_p, cy_p, tol_th, tol_c, scale, self._anchor)
+            jump = m is not None and (abs(m.theta - th_p) > tol_th
+                                      or math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) > tol_c)
+            if m is not None and not jump and m.sd <= self._max_sd:
+                self._cand = None  # the verified motion goes on: any candidate was a glitch
+                self._accept(index, t, m)
+                return "tracked"
+            if self._lost_run == 0 and self._confirm_left == 0:
+                self._scan(frame, th_p, cx_p, cy_p, m)
             if m is not None:
-                jump = abs(m.theta - th_p) > tol_th or math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) > tol_c
                 if m.sd > self._max_sd:
                     reason = "uncertainty"
-                elif not jump:
-                    self._accept(index, t, m)
-                    return "tracked"
                 elif self._confirm_left > 0:
                     reason = "motion"
                 else:
@@ -698,7 +817,7 @@ class PatternTracker:
         self._cand = cand
 
     def _cand_hist(self, cand: _Candidate):
-        return [(e[1], e[2], e[3].theta, float(e[3].c[0]), float(e[3].c[1])) for e in cand.entries[-3:]]
+        return [(e[1], e[2], e[3].theta, e[3].c[0], e[3].c[1]) for e in cand.entries[-3:]]
 
     def _cand_gate(self, cand: _Candidate, index: int, t: float):
         hist = self._cand_hist(cand)
@@ -715,7 +834,7 @@ class PatternTracker:
     def _follow(self, cand: _Candidate, frame: Frame, index: int, t: float) -> _Meas | None:
         """Measure near the candidate's own prediction; the measurement if it follows the candidate."""
         th_p, cx_p, cy_p, tol_th, tol_c = self._cand_gate(cand, index, t)
-        m, _ = self._measure(frame, th_p, cx_p, cy_p, tol_th, tol_c, 1.0, cand.entries[-1][3])
+        m, _ = self._measure(frame, th_p, cx_p, cy_p, tol_th, tol_c, 1.0, cand.entries[-1][3].offset)
         if m is None or m.sd > self._max_sd:
             return None
         if abs(m.theta - th_p) > tol_th or math.hypot(m.c[0] - cx_p, m.c[1] - cy_p) > tol_c:
@@ -747,29 +866,45 @@ class PatternTracker:
         if self._confirm_left > 0 and pos is None:
             self._confirm_left -= 1
         hist = self._hist
+        if hist:
+            i1, t1, a1 = hist[-1][:3]
+            if index - i1 == 1:
+                self._fastest = max(self._fastest, abs(m.theta - a1) / self._dt(index, t, i1, t1))
         if len(hist) >= 2:
             (i0, t0, a0, _, _), (i1, t1, a1, _, _) = hist[-2], hist[-1]
             d1, d2 = self._dt(index, t, i1, t1), self._dt(i1, t1, i0, t0)
             dw = abs((m.theta - a1) / d1 - (a1 - a0) / d2)
             noise = m.sd * math.sqrt(1 / d1**2 + (1 / d1 + 1 / d2) ** 2 + 1 / d2**2)
             self._jumps.append(max(0.0, dw - self._ns * noise))
-        hist.append((index, t, m.theta, float(m.c[0]), float(m.c[1])))
+        hist.append((index, t, m.theta, m.c[0], m.c[1]))
         k = m.used
-        seen = ~np.isnan(m.xy[:, 0])
-        both = seen & self._rv_seen
-        kb = int(both.sum())
+        rv, last = m.rv, self._rv_last
+        d2, kb = 0.0, 0
+        rres = self._res_ref
+        rad, con = m.radius, m.contrast
+        for i in range(self._n):
+            q = rv[i]
+            if q is None:
+                continue
+            if last[i] is not None:
+                d2 += (q[0] - last[i][0]) ** 2 + (q[1] - last[i][1]) ** 2
+                kb += 1
+            rres[i] = (0.8 * rres[i][0] + 0.2 * q[0], 0.8 * rres[i][1] + 0.2 * q[1])
+            self._rad_i[i] = 0.95 * self._rad_i[i] + 0.05 * rad[i]
+            self._con_i[i] = 0.95 * self._con_i[i] + 0.05 * con[i]
+            if m.ring is not None:
+                self._ring_i[i] = 0.95 * self._ring_i[i] + 0.05 * m.ring[i]
         if kb >= 2:
             # random centroid noise from the change of the residuals between verified frames
             # (a slow bias such as blur shortening the spacing cancels): E|dr|^2 = 2 (2k - 3) s^2
-            dr = m.rv[both] - self._rv_last[both]
-            self._sig2 = 0.9 * self._sig2 + 0.1 * float((dr**2).sum()) / (2 * (2 * kb - 3))
-        self._rv_last, self._rv_seen = m.rv, seen
-        self._res_ref[seen] = 0.8 * self._res_ref[seen] + 0.2 * m.rv[seen]
+            self._sig2 = 0.9 * self._sig2 + 0.1 * d2 / (2 * (2 * kb - 3))
+        self._rv_last = rv
         self._last_sd = m.sd
-        self._rad_i[seen] = 0.95 * self._rad_i[seen] + 0.05 * m.radius[seen]
-        self._con_i[seen] = 0.95 * self._con_i[seen] + 0.05 * m.contrast[seen]
+        for x, y in m.others:
+            self._remember(x, y)
+        seen = ~np.isnan(m.xy[:, 0]) if self.params.point_map is not None else None
         self._lost_run = 0
-        self._anchor = m
+        self._anchor = m.offset
         if self.params.point_map is not None:
             # θ in the object's plane, unwrapped against its own last value
             # plus the image's angular change (the two differ by a few degrees at most)
@@ -804,25 +939,109 @@ class PatternTracker:
         found, _ = _find(frame.bgr(box), box[:2], self.params, self._acq_gate, self._max_span, self.params.n_dots)
         return found
 
+    def _scan(self, frame: Frame, th_p: float, cx_p: float, cy_p: float, m: _Meas | None) -> None:
+        """The pattern is being lost: remember the dot-like blobs around it that are not its dots.
+
+        Searched once per loss, in a box of 1.5 pattern spans around the
+        predicted centroid: blobs farther than two dot radii from where the
+        dots are predicted (and from the dots just measured, if any) are
+        look-alikes -- a later whole-frame search will not take them for dots.
+        """
+        p = self.params
+        half = 1.5 * self._span + 2 * self._rmax + 2
+        x0b, y0b, x1b, y1b = self._bounds
+        box = (int(max(x0b, cx_p - half)), int(max(y0b, cy_p - half)),
+               int(min(x1b, cx_p + half + 1)), int(min(y1b, cy_p + half + 1)))
+        if box[2] - box[0] < 3 or box[3] - box[1] < 3:
+            return
+        blobs = find_blobs(frame.bgr(box), p.colour, self._track_gate, offset_xy=box[:2])
+        if not len(blobs):
+            return
+        pred = self._ref_c @ rotation_matrix(th_p).T + (cx_p, cy_p) + self._anchor
+        if m is not None:
+            pred = np.concatenate([pred, m.xy[~np.isnan(m.xy[:, 0])]])
+        sr = p.size_ratio
+        rmin, rmax = float(self._rad_i.min()), float(self._rad_i.max())
+        for (x, y), r in zip(blobs.xy.tolist(), blobs.radius.tolist()):
+            if not (rmin / sr - 0.75 <= r <= rmax * sr + 0.75):
+                continue
+            if float(np.min(np.hypot(pred[:, 0] - x, pred[:, 1] - y))) > 2.0 * rmax:
+                self._remember(x, y)
+
+    def _remember(self, x: float, y: float) -> None:
+        tol = max(2.0, 0.6 * self.radius)
+        for q in self._distractors:
+            if abs(q[0] - x) <= tol and abs(q[1] - y) <= tol:
+                return
+        self._distractors.append((x, y))
+
+    def _is_distractor(self, x: float, y: float) -> bool:
+        tol = max(2.0, 0.6 * self.radius)
+        return any(abs(q[0] - x) <= tol and abs(q[1] - y) <= tol for q in self._distractors)
+
+    def _reachable(self, m: _Meas, index: int, t: float) -> bool:
+        """Could the pattern have turned from the last verified pose to ``m`` since, at a plausible speed?
+
+        The average angular speed over the loss must not exceed
+        ``reacquire_speed_deg_s`` or twice the fastest verified speed so far,
+        whichever is larger: a look-alike that happens to complete the
+        pattern at another angle after a long loss is not taken for it.
+        """
+        i1, t1, th1, _, _ = self._hist[-1]
+        speed = abs(m.theta - th1) / self._dt(index, t, i1, t1)
+        return speed <= max(self._reacq_speed, 2.0 * self._fastest)
+
     def _reacquire(self, frame: Frame, index: int, t: float) -> _Meas | None:
-        """Whole-region search for the full pattern after a long loss, matched to the reference."""
+        """Whole-region search for the full pattern after a long loss, matched to the reference.
+
+        Every group of blobs that could be the pattern (two dots: each pair
+        whose spacing is the pattern's; more: the collinear group of the
+        pattern's size, both ways round) is fitted to the reference with the
+        geometry and appearance gates; of those that pass, the one nearest
+        the last verified pose (angle, then position) is returned.  Groups
+        using a blob that was seen beside the pattern while it was followed
+        (a look-alike it passed) are not considered.
+        """
+        p = self.params
         box = self._bounds
-        gate = BlobGate(self._track_gate.min_radius_px, self._track_gate.max_radius_px,
-                        self.params.max_elongation, self.params.min_fill)
-        found, _ = _find(frame.bgr(box), box[:2], self.params, gate, self._max_span, self._n)
-        if found is None or len(found) != self._n:
+        gate = BlobGate(self._track_gate.min_radius_px, self._track_gate.max_radius_px, p.max_elongation, p.min_fill)
+        bgr = frame.bgr(box)
+        blobs = find_blobs(bgr, p.colour, gate, offset_xy=box[:2])
+        n = self._n
+        if len(blobs) < n:
             return None
-        th_last = self._hist[-1][2]
+        if n == 2:
+            d_ref = float(np.hypot(*(self.ref[1] - self.ref[0])))
+            d = np.hypot(blobs.xy[:, None, 0] - blobs.xy[None, :, 0], blobs.xy[:, None, 1] - blobs.xy[None, :, 1])
+            ii, jj = np.nonzero(np.abs(d - d_ref) <= 2 * p.max_residual_px)
+            groups = [np.array([i, j]) for i, j in zip(ii, jj) if i != j][:80]  # both orders
+        else:
+            idx = find_pattern(blobs, n_dots=n, max_span_px=self._max_span)
+            groups = [] if idx is None else [idx, idx[::-1]]
+        if not groups:
+            return None
+        uniq = np.unique(np.concatenate(groups))
+        c = refine_centroids([bgr], np.zeros(len(uniq), np.intp), blobs.xy[uniq] - np.asarray(box[:2], float),
+                             self.radius, p.colour)
+        where = {int(u): k for k, u in enumerate(uniq)}
+        th_last, x_last, y_last = self._hist[-1][2], self._hist[-1][3], self._hist[-1][4]
+        sr, cr = p.size_ratio, p.contrast_ratio
         best = None
-        for perm in (np.arange(self._n), np.arange(self._n)[::-1]):
-            xy = found.xy[perm]
-            m, _ = self._fit(xy, found.sigma_px[perm], found.contrast[perm], found.radius_px[perm], th_last)
+        for g in groups:
+            if any(self._is_distractor(float(blobs.xy[i, 0]), float(blobs.xy[i, 1])) for i in g):
+                continue  # a blob seen beside the pattern while it was followed: not one of its dots
+            k = [where[int(i)] for i in g]
+            xy = c.xy[k] + np.asarray(box[:2], float)
+            con, rad = c.contrast[k], blobs.radius[g]
+            q = con / self._con_i
+            if np.isnan(xy).any() or not ((q >= 1 / cr) & (q <= cr)).all():
+                continue
+            if not ((rad >= self._rad_i / sr - 0.75) & (rad <= self._rad_i * sr + 0.75)).all():
+                continue
+            m, _ = self._fit(xy, c.sigma_px[k], con, rad, th_last)
             if m is None or m.sd > self._max_sd:
                 continue
-            q = m.contrast / self._con_i
-            if not ((q >= 1 / self.params.contrast_ratio) & (q <= self.params.contrast_ratio)).all():
-                continue
-            key = abs(m.theta - th_last)
+            key = (abs(m.theta - th_last), math.hypot(m.c[0] - x_last, m.c[1] - y_last))
             if best is None or key < best[0]:
                 best = (key, m)
         return None if best is None else best[1]
@@ -948,7 +1167,14 @@ def track_video(
     info = reader.info
     tracker = PatternTracker(params, (info.width, info.height), source=str(path), fps=info.fps_nominal)
     activity = _Activity(info.n_frames, (info.width, info.height))
-    run_frames(_Watch(tracker, activity), reader, progress)
+    # the per-frame work is many tiny OpenCV calls: its thread pool costs more than it
+    # gives there, and the cores are the decoder's (restored afterwards)
+    cv_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        run_frames(_Watch(tracker, activity), reader, progress)
+    finally:
+        cv2.setNumThreads(cv_threads)
     if tracker.ref is None:
         raise InputError(
             f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
