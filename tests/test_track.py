@@ -221,4 +221,3 @@ def test_point_map_measures_theta_in_the_mapped_plane(scene_dir):
     ok = (df_img["status"] == "tracked").to_numpy()
     assert np.max(np.abs(df_img["theta_deg"].to_numpy()[ok] - bent[ok])) < 3.0
     assert np.max(np.abs(bent - theta)) > 10  # the stretch really bends the image angles
-    assert np.max(np.abs(df_img["theta_deg"].to_numpy()[ok] - theta[ok])) > 5

@@ -239,9 +239,9 @@ def coverage_stack(
     ----------
     windows : ndarray, shape (M, s, s, 3), uint8
         BGR pixels around each dot, with body on the border.
-    core : ndarray, shape (s, s), bool
+    core : ndarray, shape (s, s), bool, or flat indices into it
         Pixels certainly inside the dot (around the window centre).
-    border : ndarray, shape (s, s), bool
+    border : ndarray, shape (s, s), bool, or flat indices into it
         Pixels certainly body (a ring just outside the dot).
     spec : ColourSpec
     luma : ndarray (M,) bool or None
@@ -263,24 +263,26 @@ def coverage_stack(
         The decision used.
     """
     m, s = windows.shape[0], windows.shape[1]
-    grey = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s, s).astype(np.float32)
-    ring = grey[:, border]
+    g8 = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s * s)
+    core = np.flatnonzero(core) if core.dtype == bool else core
+    border = np.flatnonzero(border) if border.dtype == bool else border
+    ring = np.sort(g8[:, border], axis=1)  # uint8: quartiles and median of the body ring
     n = ring.shape[1]
-    q = np.partition(ring, (n // 4, n // 2, (3 * n) // 4), axis=1)
-    bg = q[:, n // 2]
-    noise = (q[:, (3 * n) // 4] - q[:, n // 4]) / 1.349
-    con = grey[:, core].mean(axis=1) - bg
+    q1, bg, q3 = ring[:, n // 4].astype(np.float32), ring[:, n // 2].astype(np.float32), ring[:, (3 * n) // 4]
+    noise = (q3 - q1) / 1.349
+    grey = g8.astype(np.float32)
+    con = grey[:, core].sum(axis=1) / len(core) - bg
     if luma is None:
         luma = np.ones(m, bool)
         if spec.mode == "hsv":
-            w = windows.astype(np.float32)
+            w = windows.astype(np.float32).reshape(m, s * s, 3)
             d = w[:, core].mean(axis=1) - np.median(w[:, border], axis=1)
             norm = np.sqrt(np.einsum("ij,ij->i", d, d))
             luma = np.abs(d.mean(axis=1)) * _SQRT3 >= 0.5 * norm
     safe = np.where(np.abs(con) > 1e-6, con, 1.0)
-    alpha = (grey - bg[:, None, None]) / safe[:, None, None]
+    alpha = ((grey - bg[:, None]) / safe[:, None]).reshape(m, s, s)
     if not luma.all():
-        w = windows.astype(np.float32)
+        w = windows.astype(np.float32).reshape(m, s * s, 3)
         for j in np.flatnonzero(~luma):
             # a dot about as bright as the body: project on the whole colour difference
             bg3 = np.median(w[j][border], axis=0)
@@ -290,8 +292,10 @@ def coverage_stack(
                 con[j] = 0.0
                 continue
             proj = (w[j] - bg3) @ (d / nd)
-            alpha[j] = proj / nd
+            alpha[j] = (proj / nd).reshape(s, s)
             con[j] = nd
             pr = np.percentile(proj[border], (25, 75))
             noise[j] = (pr[1] - pr[0]) / 1.349
-    return np.clip(alpha, 0.0, 1.0), con, noise, luma
+    np.maximum(alpha, 0.0, out=alpha)
+    np.minimum(alpha, 1.0, out=alpha)
+    return alpha, con, noise, luma

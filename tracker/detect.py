@@ -234,6 +234,10 @@ def centre_blobs(
         ``xy`` in px of the window.
     unclear : ndarray (K,) bool
         Windows whose square held candidate pixels that failed the gate.
+    mask : ndarray (K, Q, Q) uint8
+        The candidate mask of the squares (for :func:`refine_centroids`).
+    offset : int
+        Position of the squares in their windows (``S // 2 - reach``, clipped).
     """
     k, s = stack.shape[0], stack.shape[1]
     c = s // 2
@@ -245,29 +249,47 @@ def centre_blobs(
     else:  # the local envelope filter needs the whole window around the square
         mask = np.stack([candidate_mask(stack[i], spec, radius_px=radius_px)[o:o + q, o:o + q] for i in range(k)])
     unclear = np.zeros(k, bool)
+    # raw moments of every square at once: [1, x, y, x^2, y^2, xy] summed over its candidate pixels
+    mo = (mask.reshape(k, q * q) > 0).astype(np.float32) @ _moment_coords(q, o)
     rows = []
     amin, amax = math.pi * gate.min_radius_px**2, math.pi * gate.max_radius_px**2
-    for i in range(k):
-        mo = cv2.moments(mask[i], True)
-        a = mo["m00"]
+    for i, (a, sx, sy, sxx, syy, sxy) in enumerate(mo.tolist()):
         if a <= 0:
             continue
-        vxx = mo["mu20"] / a + 1 / 12
-        vyy = mo["mu02"] / a + 1 / 12
-        vxy = mo["mu11"] / a
+        mx, my = sx / a, sy / a
+        vxx = sxx / a - mx * mx + 1 / 12
+        vyy = syy / a - my * my + 1 / 12
+        vxy = sxy / a - mx * my
         tr, det = vxx + vyy, vxx * vyy - vxy * vxy
         disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
         l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 1e-9)
         elong = math.sqrt(l1 / l2)
         fill = a / (4 * math.pi * math.sqrt(max(l1 * l2, 1e-12)))
         if amin <= a <= amax and elong <= gate.max_elongation and fill >= gate.min_fill:
-            rows.append((mo["m10"] / a + o, mo["m01"] / a + o, math.sqrt(a / math.pi), elong, fill, i))
+            rows.append((mx, my, math.sqrt(a / math.pi), elong, fill, i))
         else:
             unclear[i] = True
     if not rows:
-        return _empty(), unclear
+        return _empty(), unclear, mask, o
     r = np.array(rows)
-    return Blobs(r[:, :2], r[:, 2], r[:, 3], r[:, 4], r[:, 5].astype(np.intp)), unclear
+    return Blobs(r[:, :2], r[:, 2], r[:, 3], r[:, 4], r[:, 5].astype(np.intp)), unclear, mask, o
+
+
+_MOMENTS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _moment_coords(q: int, o: int) -> np.ndarray:
+    """(q*q, 6) float32: 1, x, y, x^2, y^2, xy of the pixels of a q x q square starting at (o, o)."""
+    c = _MOMENTS.get((q, o))
+    if c is None:
+        r = np.arange(o, o + q, dtype=np.float32)
+        yy, xx = np.meshgrid(r, r, indexing="ij")
+        x, y = xx.ravel(), yy.ravel()
+        c = np.column_stack([np.ones_like(x), x, y, x * x, y * y, x * y])
+        if len(_MOMENTS) > 64:
+            _MOMENTS.clear()
+        _MOMENTS[(q, o)] = c
+    return c
 
 
 @dataclass(frozen=True)
@@ -319,7 +341,13 @@ def _geometry(half: int, radius: float):
         reach = radius + 1.5
         # sum of squared distances over the weighted disc (per axis): the noise geometry
         geo = float(np.sqrt(np.sum(xx[d2 <= reach**2] ** 2)))
-        g = (xx, yy, core, border, reach, geo)
+        # [1, x, y] per pixel: one matrix product gives each dot's weight sum and moments;
+        # with the disc of weighted pixels around the window's centre folded in
+        coords = np.column_stack([np.ones(d2.size, np.float32), xx.ravel(), yy.ravel()])
+        disc_coords = coords * (d2.ravel() <= reach * reach)[:, None]
+        g = (xx.ravel(), yy.ravel(), d2.ravel(), np.flatnonzero(core), np.flatnonzero(border),
+             ((yy.ravel()[border.ravel()] + half).astype(np.intp), (xx.ravel()[border.ravel()] + half).astype(np.intp)),
+             reach, geo, coords, disc_coords)
         if len(_GEOMETRY) > 64:
             _GEOMETRY.clear()
         _GEOMETRY[key] = g
@@ -334,6 +362,7 @@ def refine_centroids(
     spec: ColourSpec,
     *,
     luma: np.ndarray | None = None,
+    masks: tuple[np.ndarray, int] | None = None,
 ) -> Centroids:
     """Sub-pixel, coverage-weighted centroids of M dots, measured together.
 
@@ -341,10 +370,11 @@ def refine_centroids(
     side of its rounded starting position, cut out of ``images[which[m]]``.
     Every pixel's coverage (how much of it is dot rather than body, 0-1,
     :func:`tracker.colour.coverage_stack`) weights its position; pixels
-    farther than ``radius + 1.5`` px from the estimate get no weight, so a
-    neighbouring dark object does not pull the centroid.  The estimate is
-    re-centred once on the weighted centroid and measured again.  The share
-    of marker-like pixels on the ring around each dot is returned (``ring``).
+    farther than ``radius + 1.5`` px from the (rounded) estimate get no
+    weight, so a neighbouring dark object does not pull the centroid; when
+    the weighted centroid lies more than a pixel from the start, it is
+    measured once more around it.  The share of marker-like pixels on the ring around each
+    dot is returned (``ring``).
 
     Parameters
     ----------
@@ -361,6 +391,10 @@ def refine_centroids(
     luma : ndarray (M,) bool or None
         Weights from luma or from the whole colour difference, per dot
         (see :func:`tracker.colour.coverage_stack`); None: decided per dot.
+    masks : (ndarray (K, Q, Q), int) or None
+        The candidate masks of ``images`` (mode ``hsv``), starting at that
+        offset in them, when already computed (:func:`centre_blobs`): the
+        ring's marker-like share is read off them instead of recomputed.
 
     Returns
     -------
@@ -379,7 +413,7 @@ def refine_centroids(
     m = len(which)
     half = int(np.ceil(radius + 3))
     side = 2 * half + 1
-    xx, yy, core, border, reach, geo = _geometry(half, radius)
+    xx, yy, d2, core, border, (ring_dy, ring_dx), reach, geo, coords, disc_coords = _geometry(half, radius)
     out = np.full((m, 2), np.nan)
     contrast = np.full(m, np.nan)
     sigma = np.full(m, np.nan)
@@ -388,15 +422,16 @@ def refine_centroids(
     if m == 0:
         return Centroids(out, contrast, sigma, use, ring)
     wins = np.empty((m, side, side, 3), np.uint8)
-    ok = np.zeros(m, bool)
+    ok = np.ones(m, bool)
     cx = np.rint(xy[:, 0]).astype(np.intp)
     cy = np.rint(xy[:, 1]).astype(np.intp)
-    for j in range(m):
-        img = images[which[j]]
-        x0, y0 = cx[j] - half, cy[j] - half
+    for j, (ix, iy, w) in enumerate(zip(cx.tolist(), cy.tolist(), which.tolist())):
+        img = images[w]
+        x0, y0 = ix - half, iy - half
         if x0 >= 0 and y0 >= 0 and x0 + side <= img.shape[1] and y0 + side <= img.shape[0]:
             wins[j] = img[y0:y0 + side, x0:x0 + side]
-            ok[j] = True
+        else:
+            ok[j] = False
     if not ok.all():
         if not ok.any():
             return Centroids(out, contrast, sigma, use, ring)
@@ -405,26 +440,38 @@ def refine_centroids(
         luma = None if luma is None else luma[idx]
     else:
         idx = slice(None)
+    k = len(wins)
     alpha, con, noise, lu = coverage_stack(wins, core, border, spec, luma=luma)
-    if spec.mode == "hsv":  # marker-coloured pixels on the ring: something of the dots' colour touches
-        rpx = np.ascontiguousarray(wins[:, border])
-        k, L = rpx.shape[:2]
-        frac = (candidate_mask(rpx.reshape(k * L, 1, 3), spec, radius_px=radius) > 0).reshape(k, L).mean(axis=1)
-    else:  # dark/light dots: ring pixels as far from the body as half the dot's contrast
-        frac = (alpha[:, border] > 0.5).mean(axis=1)
-    # start: the given estimate relative to the window centre
-    ex = (xy[idx, 0] - cx[idx])[:, None, None]
-    ey = (xy[idx, 1] - cy[idx])[:, None, None]
-    r2 = reach * reach
-    for _ in range(2):
-        a = alpha * ((xx - ex) ** 2 + (yy - ey) ** 2 <= r2)
-        s = a.sum(axis=(1, 2))
+    a = alpha.reshape(k, side * side)
+    n_ring = len(ring_dy)
+    if spec.mode != "hsv":  # dark/light dots: ring pixels as far from the body as half the dot's contrast
+        frac = (a[:, border] > 0.5).sum(axis=1) / n_ring
+    elif masks is not None and _ring_in_masks(masks, cx, cy, which, half, ok):
+        # marker-coloured pixels on the ring, from the masks already made
+        mk, mo = masks
+        ii, jj = cx[idx] - half - mo, cy[idx] - half - mo
+        frac = (mk[which[idx][:, None], jj[:, None] + ring_dy, ii[:, None] + ring_dx] > 0).sum(axis=1) / n_ring
+    else:  # marker-coloured pixels on the ring: something of the dots' colour touches
+        rpx = wins.reshape(k, side * side, 3)[:, border]
+        frac = (candidate_mask(rpx.reshape(-1, 1, 3), spec, radius_px=radius) > 0).reshape(k, -1).sum(axis=1) / n_ring
+    # weights within radius + 1.5 of the window's centre (the rounded start)
+    mom = a @ disc_coords  # (k, 3): weight, sum a x, sum a y
+    s = mom[:, 0]
+    good = s >= 0.125 * np.pi * radius**2
+    s = np.where(good, s, 1.0)
+    ex, ey = mom[:, 1] / s, mom[:, 2] / s
+    if (np.abs(ex) > 1.0).any() or (np.abs(ey) > 1.0).any():
+        # the centroid lies more than a pixel from the start: the disc around it, once more
+        r2 = reach * reach
+        ex32, ey32 = ex.astype(np.float32), ey.astype(np.float32)
+        near = d2 - 2 * (ex32[:, None] * xx + ey32[:, None] * yy) <= (r2 - ex32 * ex32 - ey32 * ey32)[:, None]
+        mom = (a * near) @ coords
+        s = mom[:, 0]
         good = s >= 0.125 * np.pi * radius**2
         s = np.where(good, s, 1.0)
-        ex = (np.einsum("kij,ij->k", a, xx) / s)[:, None, None]
-        ey = (np.einsum("kij,ij->k", a, yy) / s)[:, None, None]
+        ex, ey = mom[:, 1] / s, mom[:, 2] / s
     good &= np.abs(con) > 1e-6
-    res = np.column_stack([cx[idx] + ex[:, 0, 0], cy[idx] + ey[:, 0, 0]])
+    res = np.column_stack([cx[idx] + ex, cy[idx] + ey])
     res[~good] = np.nan
     out[idx] = res
     contrast[idx] = np.where(good, con, np.nan)
@@ -432,6 +479,15 @@ def refine_centroids(
     use[idx] = lu
     ring[idx] = frac
     return Centroids(out, contrast, sigma, use, ring)
+
+
+def _ring_in_masks(masks, cx, cy, which, half, ok) -> bool:
+    """Do all the dots' windows lie inside the given masks?"""
+    mk, mo = masks
+    hi = mk.shape[1] - 2 * half - 1 + mo
+    lo = half + mo
+    return all(lo <= x <= hi + half and lo <= y <= hi + half for x, y, k in zip(cx.tolist(), cy.tolist(), ok.tolist())
+               if k)
 
 
 def refine_centroid(

@@ -434,6 +434,14 @@ class PatternTracker:
         self._plane_scale = float(span_pl / span_img) if span_img > 0 else 1.0
         self._theta_plane = self._theta_img_last = 0.0
         self._sig2 = float(np.mean(found.sigma_px**2))
+        # a collinear pattern (centre dot + stick dots): θ depends only on the noise across the
+        # line, which its residuals measure separately (with 3+ dots) from the noise along it
+        # (larger: the stick pulls each dot along the line)
+        _, _, vt = np.linalg.svd(self._ref_c, full_matrices=False)
+        self._across = (float(-vt[0, 1]), float(vt[0, 0]))
+        off_line = np.abs(self._ref_c @ np.array(self._across))
+        self._collinear = n >= 3 and float(off_line.max()) <= 0.05 * self._span
+        self._sig2t = self._sig2
         self._res_ref = [(0.0, 0.0)] * n  # the pattern's recent residuals, in its own frame, px
         self._anchor = np.zeros((n, 2))  # measured minus rigid-model dot positions, last verified frame
         self._rv_last = [None] * n
@@ -536,72 +544,91 @@ class PatternTracker:
         stack, org, inside = self._windows(frame, pred, half)
         n = self._n
         sr = p.size_ratio
+        rad_i = self._rad_i
         # fast path: the candidate pixels around each predicted dot are that dot alone
         reach = int(math.ceil(smax + sr * self._rmax + 1.0))
-        blobs, unclear = centre_blobs(stack, p.colour, self._track_gate, reach=reach,
-                                      radius_px=self._track_gate.max_radius_px)
-        for attempt in range(2):
-            if len(blobs) == 0 and not unclear.any():
+        blobs, unclear, mask, mo = centre_blobs(stack, p.colour, self._track_gate, reach=reach,
+                                                radius_px=self._track_gate.max_radius_px)
+        others: list = []
+        if not unclear.any():
+            dots, bxy, brad, reason = [], [], [], ""
+            orgl, predl, srch = org.tolist(), pred.tolist(), search.tolist()
+            for (x, y), r, w in zip(blobs.xy.tolist(), blobs.radius.tolist(), blobs.window.tolist()):
+                if not inside[w] or math.hypot(x + orgl[w][0] - predl[w][0], y + orgl[w][1] - predl[w][1]) > srch[w]:
+                    break
+                if not rad_i[w] / sr - 0.75 <= r <= rad_i[w] * sr + 0.75:
+                    reason = "appearance"
+                    continue
+                dots.append(w)
+                bxy.append((x, y))
+                brad.append(r)
+            else:
+                if len(dots) < 2:
+                    return None, reason
+                dots = np.array(dots, np.intp)
+                bxy = np.array(bxy)
+                brad = np.array(brad)
+                unclear = None
+        if unclear is not None:
+            # something else is close to a dot (its pixels joined the dot's in the square, or
+            # formed a blob of their own): label the windows properly
+            blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
+            if len(blobs) == 0:
                 return None, ""
             win = blobs.window
             gx = blobs.xy[:, 0] + org[win, 0]
             gy = blobs.xy[:, 1] + org[win, 1]
             d = np.hypot(gx - pred[win, 0], gy - pred[win, 1])
-            ri = self._rad_i[win]
+            ri = rad_i[win]
             size_ok = (blobs.radius >= ri / sr - 0.75) & (blobs.radius <= ri * sr + 0.75)
             near = (d <= search[win]) & inside[win]
             ok = near & size_ok
-            if attempt or (ok.all() and not unclear.any()):
-                break
-            # something else is close to a dot (its pixels joined the dot's in the square, or
-            # formed a blob of their own): label the windows properly
-            unclear = np.ones(len(stack), bool)
-            blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
-        reason = "appearance" if (near & ~size_ok).any() else ""
-        if not ok.any():
-            return None, reason
-        cand = np.flatnonzero(ok)
-        order = cand[np.lexsort((d[cand], win[cand]))]
-        wins = win[order]
-        first = np.flatnonzero(np.r_[True, wins[1:] != wins[:-1]])
-        chosen = order[first]  # nearest blob of each window that has one
-        dots = win[chosen]
-        if len(chosen) > 1 and self._overlap(pred, 2 * half + 1):
-            chosen, dots = self._resolve(order, win, gx, gy, d, search, chosen, dots)
-        if len(chosen) < 2:
-            return None, reason
-        c = refine_centroids(stack, dots, blobs.xy[chosen], self.radius, p.colour, luma=self._luma_i[dots])
-        con = c.contrast
-        ci = self._con_i[dots]
-        q = con / ci
-        good = ~np.isnan(c.xy[:, 0]) & (q >= 1.0 / p.contrast_ratio) & (q <= p.contrast_ratio)
-        sig = c.sigma_px
-        # crowded: marker-like pixels on its ring, or a blob grown beyond the dot's own size
-        crowded = (c.ring - self._ring_i[dots] > 0.12) | (blobs.radius[chosen] > 1.12 * self._rad_i[dots] + 0.3)
-        if crowded.any():
-            # a dot touched by another dot-like blob may be pulled towards it: left out (the
-            # frame is lost when fewer than two clean dots remain)
-            good = good & ~crowded
-        if not good.all():
-            reason = "appearance"
-            dots, chosen = dots[good], chosen[good]
-            if len(dots) < 2:
+            reason = "appearance" if (near & ~size_ok).any() else ""
+            if not ok.any():
                 return None, reason
-        xy = np.full((n, 2), np.nan)
-        xy[dots] = c.xy[good] + org[dots]
-        sigma = np.full(n, np.nan)
-        sigma[dots] = sig[good]
-        contrast = np.full(n, np.nan)
-        contrast[dots] = con[good]
-        ring = np.full(n, np.nan)
-        ring[dots] = c.ring[good]
-        radius = np.full(n, np.nan)
-        radius[dots] = blobs.radius[chosen]
-        m, why = self._fit(xy, sigma, contrast, radius, th_p, ring)
-        if m is not None and unclear.any():
-            # dot-like blobs beside the pattern: remembered, in case they later complete a false pattern
+            cand = np.flatnonzero(ok)
+            order = cand[np.lexsort((d[cand], win[cand]))]
+            wins = win[order]
+            first = np.flatnonzero(np.r_[True, wins[1:] != wins[:-1]])
+            chosen = order[first]  # nearest blob of each window that has one
+            dots = win[chosen]
+            if len(chosen) > 1 and self._overlap(pred, 2 * half + 1):
+                chosen, dots = self._resolve(order, win, gx, gy, d, search, chosen, dots)
+            if len(chosen) < 2:
+                return None, reason
+            bxy, brad = blobs.xy[chosen], blobs.radius[chosen]
+            # dot-like blobs beside the pattern: remembered if the frame is verified, in case
+            # they later complete a false pattern
             rest = np.setdiff1d(np.flatnonzero(size_ok), chosen)
-            m.others = list(zip(gx[rest].tolist(), gy[rest].tolist()))
+            others = list(zip(gx[rest].tolist(), gy[rest].tolist()))
+        c = refine_centroids(stack, dots, bxy, self.radius, p.colour, luma=self._luma_i[dots],
+                             masks=(mask, mo) if p.colour.mode == "hsv" else None)
+        cr = p.contrast_ratio
+        xy = np.full((n, 2), np.nan)
+        sigma = np.full(n, np.nan)
+        contrast = np.full(n, np.nan)
+        ring = np.full(n, np.nan)
+        radius = np.full(n, np.nan)
+        k = 0
+        cxy, con, sig, rng = c.xy.tolist(), c.contrast.tolist(), c.sigma_px.tolist(), c.ring.tolist()
+        for j, (i, r) in enumerate(zip(dots.tolist(), brad.tolist())):
+            q = con[j] / self._con_i[i]
+            if not (1.0 / cr <= q <= cr):  # NaN fails too
+                reason = "appearance"
+                continue
+            # crowded: marker-like pixels on its ring, or a blob grown beyond the dot's own size --
+            # a look-alike touching it may pull it: left out
+            if rng[j] - self._ring_i[i] > 0.12 or r > 1.12 * rad_i[i] + 0.3:
+                reason = "appearance"
+                continue
+            xy[i, 0], xy[i, 1] = cxy[j][0] + org[i, 0], cxy[j][1] + org[i, 1]
+            sigma[i], contrast[i], ring[i], radius[i] = sig[j], con[j], rng[j], r
+            k += 1
+        if k < 2:
+            return None, reason
+        m, why = self._fit(xy, sigma, contrast, radius, th_p, ring)
+        if m is not None:
+            m.others = others
         return m, why
 
     @staticmethod
@@ -712,7 +739,7 @@ class PatternTracker:
         for i in seen:
             a2 = (refc[i][0] - mx) ** 2 + (refc[i][1] - my) ** 2
             den += a2
-            num += max(sig[i], self._sig2) * a2
+            num += max(sig[i], self._sig2t) * a2
         sd = math.sqrt(num) / den if den > 0 else math.inf
         m = _Meas(theta, (cx, cy), xy, k, res, sd, math.sqrt(s2), contrast, radius, rv, np.array(off))
         if ring is not None:
@@ -879,7 +906,8 @@ class PatternTracker:
         hist.append((index, t, m.theta, m.c[0], m.c[1]))
         k = m.used
         rv, last = m.rv, self._rv_last
-        d2, kb = 0.0, 0
+        d2, d2t, kb = 0.0, 0.0, 0
+        ax, ay = self._across
         rres = self._res_ref
         rad, con = m.radius, m.contrast
         for i in range(self._n):
@@ -887,7 +915,9 @@ class PatternTracker:
             if q is None:
                 continue
             if last[i] is not None:
-                d2 += (q[0] - last[i][0]) ** 2 + (q[1] - last[i][1]) ** 2
+                dx, dy = q[0] - last[i][0], q[1] - last[i][1]
+                d2 += dx * dx + dy * dy
+                d2t += (dx * ax + dy * ay) ** 2
                 kb += 1
             rres[i] = (0.8 * rres[i][0] + 0.2 * q[0], 0.8 * rres[i][1] + 0.2 * q[1])
             self._rad_i[i] = 0.95 * self._rad_i[i] + 0.05 * rad[i]
@@ -898,6 +928,10 @@ class PatternTracker:
             # random centroid noise from the change of the residuals between verified frames
             # (a slow bias such as blur shortening the spacing cancels): E|dr|^2 = 2 (2k - 3) s^2
             self._sig2 = 0.9 * self._sig2 + 0.1 * d2 / (2 * (2 * kb - 3))
+            if self._collinear and kb >= 3:  # across the line: k values less rotation and shift
+                self._sig2t = 0.9 * self._sig2t + 0.1 * d2t / (2 * (kb - 2))
+            else:
+                self._sig2t = self._sig2
         self._rv_last = rv
         self._last_sd = m.sd
         for x, y in m.others:
