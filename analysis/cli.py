@@ -48,6 +48,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     from rotrack.analysis.outputs import write_theta_csv
     from rotrack.calibration.plane import load_point_map
     from rotrack.tracker.colour import parse_colour
+    from rotrack.tracker.series import write_track_json
     from rotrack.tracker.track import TrackParams, track_video
 
     params = TrackParams(
@@ -74,8 +75,12 @@ def cmd_track(args: argparse.Namespace) -> int:
         close()
     out.mkdir(parents=True, exist_ok=True)
     path = write_theta_csv(df, out / "theta.csv")
+    facts = write_track_json(summary, out / "track.json")
     print(summary.text())
-    print(f"wrote {path}")
+    print(f"wrote {path}, {facts}")
+    for line in (summary.time_warning, *summary.warnings):
+        if line:
+            print(f"rotrack: warning: {line}", file=sys.stderr)
     if summary.truncated:
         print(f"rotrack: warning: {summary.truncated}", file=sys.stderr)
         return EXIT_TRUNCATED
@@ -179,26 +184,29 @@ def _frame_at(video: Path, n: int):
 
 def cmd_calibrate_colour(args: argparse.Namespace) -> int:
     from rotrack.calibration.colour_learn import learn_colour, write_colour_file
-    from rotrack.tracker.colour import ColourSpec
-    from rotrack.tracker.detect import BlobGate, find_blobs
-    from rotrack.tracker.pattern import find_pattern
+    from rotrack.tracker.colour import colour_from_dict
+    from rotrack.tracker.track import TrackParams, find_pattern_in_image
 
     video = Path(args.video)
     img = _frame_at(video, args.frame)
     learned = learn_colour(img, at_xy=args.at, name=args.name or f"{video.stem}-marker")
-    spec = ColourSpec(learned.name, learned.mode, learned.hsv_ranges, learned.contrast)
-    r = learned.marker_radius_px
-    blobs = find_blobs(img, spec, BlobGate(max(1.0, 0.5 * r), 2.0 * r + 1.0))
-    h, w = img.shape[:2]
-    idx = find_pattern(blobs, max_span_px=0.6 * min(h, w))
-    n_dots = 0 if idx is None else len(idx)
+    # the very search `rotrack track VIDEO --colour FILE` starts with, on this frame
+    found = find_pattern_in_image(img, TrackParams(colour=colour_from_dict(learned.to_dict())))
+    n_dots = 0 if found is None else len(found)
     out = Path(args.out)
     write_colour_file(learned, out, extra={"video": str(video), "frame": args.frame, "pattern_dots": n_dots})
     boxes = "; ".join(f"H {lo[0]}-{hi[0]}, S {lo[1]}-{hi[1]}, V {lo[2]}-{hi[2]}" for lo, hi in learned.hsv_ranges)
+    r = learned.marker_radius_px
+    where = ""
+    if found is not None:
+        near = min(float(((found.xy - learned.blob_xy) ** 2).sum(axis=1).min()) ** 0.5, 1e9)
+        cx, cy = found.xy.mean(axis=0)
+        where = (f" at ({cx:.0f}, {cy:.0f}) px, "
+                 + ("including the clicked one" if near <= max(2.0, r) else "NOT including the clicked one (try --roi)"))
     print(
         f"learned '{learned.name}' from the dot at {args.at[0]:.0f},{args.at[1]:.0f} of frame {args.frame} "
         f"(radius {r:.1f} px, {learned.n_pixels} px): {boxes}; {learned.n_similar_blobs} other blob(s) look alike; "
-        f"the tracker's pattern search finds {n_dots} dot(s) with it."
+        f"the tracker's pattern search finds {n_dots} dot(s) with it{where}."
     )
     print(f"wrote {out} (use: rotrack track VIDEO --colour {out})")
     return EXIT_OK

@@ -21,6 +21,15 @@ def video(tmp_path_factory):
     return path, truth
 
 
+def at_px(text):
+    """The (x, y) of the first "at (X, Y) px" in a summary line."""
+    import re
+
+    m = re.search(r"at \((-?\d+), (-?\d+)\) px", text)
+    assert m, text
+    return float(m.group(1)), float(m.group(2))
+
+
 def run(capsys, *argv):
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
@@ -180,3 +189,58 @@ def test_track_with_seeds_uses_the_template_tracker(tmp_path, capsys):
     assert np.max(np.abs(df["theta_deg"] - (theta - theta[0]))) < 0.5
     code, _, err = run(capsys, "track", path, "--seed", "5000,10", "--out", tmp_path / "bad", "-q")
     assert code == 2 and "--seed" in err and not (tmp_path / "bad" / "theta.csv").exists()
+
+
+def test_track_writes_track_json_with_the_summary_facts(video, tmp_path, capsys):
+    import json
+
+    path, truth = video
+    code, out, err = run(capsys, "track", path, "--out", tmp_path / "o")
+    assert code == 0, err
+    facts = json.loads((tmp_path / "o" / "track.json").read_text())
+    assert facts["frames"] == 90 and facts["tracked"] == 90 and facts["lost"] == 0
+    assert facts["markers"] == {"kind": "dots", "count": 3, "radius_px": pytest.approx(6.0, abs=0.3)}
+    cx = truth[["m0_x_px", "m1_x_px", "m2_x_px"]].to_numpy().mean()
+    cy = truth[["m0_y_px", "m1_y_px", "m2_y_px"]].to_numpy().mean()
+    assert facts["position_px"] == pytest.approx([cx, cy], abs=1.5)
+    assert facts["span_px"] == pytest.approx(92.0, abs=1.0)
+    assert facts["theta_max_deg"] == pytest.approx(30.0, abs=0.3)
+    assert facts["rejected"] == {} and facts["warnings"] == [] and facts["damaged_ranges"] == []
+    assert "track.json" in out
+    assert at_px(out) == pytest.approx((cx, cy), abs=1.5)
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert list(df.columns[4:7]) == ["dots_used", "residual_px", "theta_sd_deg"]
+    assert list(df.columns[-2:]) == ["damaged", "time_estimated"]
+    assert (df["damaged"] == 0).all() and (df["time_estimated"] == 0).all()
+
+
+def test_calibrate_colour_reports_the_pattern_track_then_follows(tmp_path, capsys):
+    """The dots `calibrate colour` says the search finds are the ones `track` starts from (same search)."""
+    spec = A.SceneSpec(width=640, height=480, object_radius_px=120.0, marker_offsets_px=(0.0, 80.0),
+                       marker_radius_px=5.0, marker_bgr=(20, 140, 235))
+    path = tmp_path / "two.mp4"
+    truth = A.render_video(path, ramp(20, 8.0), spec=spec, fps=30.0, seed=5)
+    x, y = truth.loc[0, "m0_x_px"], truth.loc[0, "m0_y_px"]
+    code, out, err = run(capsys, "calibrate", "colour", path, "--at", f"{x:.0f},{y:.0f}", "--out", tmp_path / "c.json")
+    assert code == 0, err
+    cx, cy = truth.loc[0, ["m0_x_px", "m1_x_px"]].mean(), truth.loc[0, ["m0_y_px", "m1_y_px"]].mean()
+    assert "finds 2 dot(s) with it at" in out and "including the clicked one" in out
+    assert at_px(out) == pytest.approx((cx, cy), abs=1.0)
+    where = at_px(out)
+    code, out, err = run(capsys, "track", path, "--colour", tmp_path / "c.json", "--out", tmp_path / "o")
+    assert code == 0 and "first found on frame 0" in out
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert (df["status"] == "tracked").all()
+    first = df.loc[0, ["m0_x_px", "m1_x_px"]].mean(), df.loc[0, ["m0_y_px", "m1_y_px"]].mean()
+    assert first == pytest.approx(where, abs=0.51)  # the same dots (the message rounds to px)
+
+
+def test_warnings_go_to_stderr_and_track_json(tmp_path, capsys):
+    import json
+
+    path = tmp_path / "still.mp4"
+    A.render_video(path, np.zeros(110), spec=SMALL, fps=10.0, seed=9)
+    code, out, err = run(capsys, "track", path, "--out", tmp_path / "o")
+    assert code == 0
+    assert err.startswith("rotrack: warning: theta changed by only") and err.count("\n") == 1
+    assert json.loads((tmp_path / "o" / "track.json").read_text())["warnings"][0] in err

@@ -36,7 +36,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 
-__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage_stack"]
+__all__ = ["ColourSpec", "PRESETS", "parse_colour", "colour_from_dict", "candidate_mask", "coverage_stack"]
 
 HsvRange = tuple[tuple[int, int, int], tuple[int, int, int]]
 
@@ -154,15 +154,9 @@ def parse_colour(text: str) -> ColourSpec:
             raise InputError(f"{p}: colour file not found")
         try:
             d = json.loads(p.read_text(encoding="utf-8"))
-            return ColourSpec(
-                name=str(d.get("name", p.stem)),
-                mode=d.get("mode", "hsv"),
-                hsv_ranges=tuple((tuple(lo), tuple(hi)) for lo, hi in d.get("hsv_ranges", ())),
-                contrast=float(d.get("contrast", 40.0)),
-                radius_px=None if d.get("marker_radius_px") is None else float(d["marker_radius_px"]),
-            )
-        except (ValueError, TypeError, AttributeError) as exc:
+        except (ValueError, UnicodeDecodeError) as exc:
             raise InputError(f"{p}: not a valid colour file ({exc})") from None
+        return colour_from_dict(d, source=str(p), default_name=p.stem)
     raise InputError(
         f"--colour: unknown preset {text!r}; expected one of {', '.join(PRESETS)}, "
         "'hsv:H0-H1,S0-S1,V0-V1' or a colour file path"
@@ -179,6 +173,33 @@ def _one_row(img: np.ndarray) -> np.ndarray:
     if img.shape[1] < 512 and img.flags.c_contiguous:
         return img.reshape(1, -1, img.shape[2]) if img.ndim == 3 else img.reshape(1, -1)
     return img
+
+
+def colour_from_dict(d, *, source: str = "colour file", default_name: str = "colour") -> ColourSpec:
+    """The :class:`ColourSpec` a colour file's content describes (fields: docs/colour.md).
+
+    ``name``, ``mode``, ``hsv_ranges``, ``contrast`` and, when present,
+    ``marker_radius_px`` (written by ``rotrack calibrate colour``); other
+    fields are informational and ignored.
+
+    Raises
+    ------
+    InputError
+        One line naming ``source`` and what is wrong.
+    """
+    try:
+        if not isinstance(d, dict):
+            raise TypeError(f"expected a JSON object, got {type(d).__name__}")
+        r = d.get("marker_radius_px")
+        return ColourSpec(
+            name=str(d.get("name", default_name)),
+            mode=d.get("mode", "hsv"),
+            hsv_ranges=tuple((tuple(lo), tuple(hi)) for lo, hi in d.get("hsv_ranges", ())),
+            contrast=float(d.get("contrast", 40.0)),
+            radius_px=None if r is None else float(r),
+        )
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise InputError(f"{source}: not a valid colour file ({exc})") from None
 
 
 def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np.ndarray:

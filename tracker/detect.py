@@ -310,10 +310,11 @@ class Centroids:
     luma : ndarray (M,) bool
         Whether each dot was weighted by luma (else by its colour difference).
     ring : ndarray (M,)
-        Fraction of the body ring just outside the dot that looks like marker
-        (0 for a lone dot; more when another dot-like blob touches it, whose
-        pixels may pull the centroid, or for a dot elongated by blur or a
-        tilted view).
+        Fraction of the body ring just outside the dot that is marker as
+        fully as the dot itself (coverage > 0.75, and of the markers' colour
+        in mode ``hsv``): 0 for a lone dot, even blurred; more when another
+        dot-like blob touches it, whose pixels may pull the centroid, or for
+        a dot elongated by a tilted view.
     """
 
     xy: np.ndarray
@@ -444,16 +445,21 @@ def refine_centroids(
     alpha, con, noise, lu = coverage_stack(wins, core, border, spec, luma=luma)
     a = alpha.reshape(k, side * side)
     n_ring = len(ring_dy)
-    if spec.mode != "hsv":  # dark/light dots: ring pixels as far from the body as half the dot's contrast
-        frac = (a[:, border] > 0.5).sum(axis=1) / n_ring
+    # another dot-like blob touching this one: ring pixels covered as fully as the dot itself
+    # (a dot's own blur streak covers its ring only partly)
+    strong = a[:, border] > 0.75
+    if spec.mode != "hsv":  # dark/light dots: as far from the body as the dot
+        frac = strong.sum(axis=1) / n_ring
     elif masks is not None and _ring_in_masks(masks, cx, cy, which, half, ok):
-        # marker-coloured pixels on the ring, from the masks already made
+        # ... and of the markers' colour (from the masks already made)
         mk, mo = masks
         ii, jj = cx[idx] - half - mo, cy[idx] - half - mo
-        frac = (mk[which[idx][:, None], jj[:, None] + ring_dy, ii[:, None] + ring_dx] > 0).sum(axis=1) / n_ring
-    else:  # marker-coloured pixels on the ring: something of the dots' colour touches
+        inmask = mk[which[idx][:, None], jj[:, None] + ring_dy, ii[:, None] + ring_dx] > 0
+        frac = (inmask & strong).sum(axis=1) / n_ring
+    else:
         rpx = wins.reshape(k, side * side, 3)[:, border]
-        frac = (candidate_mask(rpx.reshape(-1, 1, 3), spec, radius_px=radius) > 0).reshape(k, -1).sum(axis=1) / n_ring
+        inmask = (candidate_mask(rpx.reshape(-1, 1, 3), spec, radius_px=radius) > 0).reshape(k, -1)
+        frac = (inmask & strong).sum(axis=1) / n_ring
     # weights within radius + 1.5 of the window's centre (the rounded start)
     mom = a @ disc_coords  # (k, 3): weight, sum a x, sum a y
     s = mom[:, 0]

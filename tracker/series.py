@@ -16,7 +16,7 @@ from typing import Callable, Iterable, Protocol
 
 import numpy as np
 
-__all__ = ["STATUSES", "FrameLog", "interpolate_gaps", "TrackSummary", "run_frames", "summarise"]
+__all__ = ["STATUSES", "FrameLog", "interpolate_gaps", "TrackSummary", "run_frames", "summarise", "write_track_json"]
 
 #: The values of theta.csv's ``status`` column, in this order (a categorical).
 STATUSES = ("tracked", "interpolated", "lost")
@@ -469,3 +469,17 @@ def _warnings(s: TrackSummary, duration_s: float) -> tuple[str, ...]:
         out.append(f"{s.n_rejected} of {s.n_frames} frames had a measurement rejected ("
                    + ", ".join(f"{n} {g}" for g, n in s.rejected) + "): look-alike blobs or a poor colour?")
     return tuple(out)
+
+
+def write_track_json(summary: TrackSummary, path) -> "Path":
+    """Write ``summary`` as ``track.json`` (docs/track-json.md), atomically; returns the path."""
+    import json
+    from pathlib import Path
+
+    from rotrack.fileio import atomic_open
+
+    path = Path(path)
+    with atomic_open(path, "w") as fh:
+        json.dump(summary.to_dict(), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    return path

@@ -398,6 +398,7 @@ class PatternTracker:
         self._cand: _Candidate | None = None
         self.log = FrameLog()  # one row per frame
         self._reason: list[str] = []  # per row: the gate that rejected it ('' none)
+        self._flags = (False, False)  # the current frame's damaged / time_estimated
         self._last_sd = 0.0
 
     # ------------------------------------------------------------------ setup
@@ -616,9 +617,9 @@ class PatternTracker:
             if not (1.0 / cr <= q <= cr):  # NaN fails too
                 reason = "appearance"
                 continue
-            # crowded: marker-like pixels on its ring, or a blob grown beyond the dot's own size --
-            # a look-alike touching it may pull it: left out
-            if rng[j] - self._ring_i[i] > 0.12 or r > 1.12 * rad_i[i] + 0.3:
+            # crowded: more marker-like pixels on its ring than the dot has of its own -- a
+            # look-alike touching it may pull it: left out
+            if rng[j] - self._ring_i[i] > 0.12:
                 reason = "appearance"
                 continue
             xy[i, 0], xy[i, 1] = cxy[j][0] + org[i, 0], cxy[j][1] + org[i, 1]
@@ -761,6 +762,7 @@ class PatternTracker:
             ``Frame.from_array(index, time_s, bgr)`` for an array.
         """
         index, t = frame.index, frame.time_s
+        self._flags = (bool(frame.damaged), bool(frame.time_estimated))
         if frame.damaged:  # a placeholder: no pixels; it breaks motion continuity like any lost frame
             self._lost(index, t, "damaged")
             if self.ref is not None and self._confirm_left > 0:
@@ -1082,11 +1084,13 @@ class PatternTracker:
 
     # ------------------------------------------------------------------ records
     def _record(self, index, t, status, theta_deg, used, res, xy, sd_deg=np.nan) -> None:
-        self.log.add(index, t, status, theta_deg, used, res, xy, theta_sd_deg=sd_deg)
+        dmg, est = self._flags
+        self.log.add(index, t, status, theta_deg, used, res, xy, theta_sd_deg=sd_deg, damaged=dmg, time_estimated=est)
         self._reason.append("")
 
     def _lost(self, index: int, t: float, reason: str) -> None:
-        self.log.add(index, t, "lost", np.nan, 0, np.nan, None)
+        dmg, est = self._flags
+        self.log.add(index, t, "lost", np.nan, 0, np.nan, None, damaged=dmg, time_estimated=est)
         self._reason.append(reason)
 
     def rejected(self) -> dict[str, int]:
