@@ -236,7 +236,9 @@ def _process_one(task: dict) -> dict:
         os._exit(3)  # test-only hook (ROTRACK_TEST_CRASH), see the module docstring
     try:
         from rotrack.analysis.pipeline import process_experiment
+        from rotrack.tracker.track import set_decode_threads
 
+        set_decode_threads(task.get("threads"))  # this worker's share of the cores
         res = process_experiment(task["manifest"], out_dir=task["out_dir"], recording=True)
         reason = f"warning: {_one_line(res.track.truncated)}" if res.track.truncated else ""
         return {"status": "done", "reason": reason, "seconds": time.perf_counter() - t0}
@@ -289,6 +291,12 @@ def _mp_context():
     """
     methods = mp.get_all_start_methods()
     return mp.get_context("fork" if "fork" in methods else "spawn")
+
+
+def decode_threads(n_workers: int, cores: int | None = None) -> int:
+    """Decoder threads per worker: the cores shared between the workers, at least 1 (docs/batch.md)."""
+    cores = cores or os.cpu_count() or 1
+    return max(1, cores // max(1, n_workers))
 
 
 def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Callable) -> None:
@@ -512,7 +520,7 @@ def run_batch(
             report(i, BatchRow(exp.name, mf, "skipped", 0.0, "up to date", od))
             continue
         tasks.append((i, {"name": exp.name, "manifest": str(mf), "out_dir": str(od), "crash": crash,
-                          "token": uuid.uuid4().hex}))
+                          "token": uuid.uuid4().hex, "threads": decode_threads(n_workers)}))
 
     # ---- run
     ex, to_close = _dask_executor(executor, scheduler)

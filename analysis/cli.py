@@ -45,10 +45,9 @@ def _progress_bar(enabled: bool, desc: str):
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import write_theta_csv
+    # only what tracking needs before the first frame (pandas comes with the table, after it)
     from rotrack.calibration.plane import load_point_map
     from rotrack.tracker.colour import parse_colour
-    from rotrack.tracker.series import write_track_json
     from rotrack.tracker.track import TrackParams, track_video
 
     params = TrackParams(
@@ -73,6 +72,9 @@ def cmd_track(args: argparse.Namespace) -> int:
             df, summary = track_video(video, params, progress=progress)
     finally:
         close()
+    from rotrack.analysis.outputs import write_theta_csv
+    from rotrack.tracker.series import write_track_json
+
     out.mkdir(parents=True, exist_ok=True)
     path = write_theta_csv(df, out / "theta.csv")
     facts = write_track_json(summary, out / "track.json")

@@ -57,7 +57,8 @@ from rotrack.tracker.video import Frame, VideoReader
 if TYPE_CHECKING:  # pandas is imported only when the table is built
     import pandas as pd
 
-__all__ = ["TrackParams", "PatternTracker", "FoundPattern", "find_pattern_in_image", "track_video", "GATES"]
+__all__ = ["TrackParams", "PatternTracker", "FoundPattern", "find_pattern_in_image", "track_video",
+           "set_decode_threads", "GATES"]
 
 #: The gates a measurement can fail, as counted in the summary and track.json.
 GATES = ("geometry", "appearance", "motion", "uncertainty", "unverified", "unconfirmed", "damaged")
@@ -1183,8 +1184,9 @@ def track_video(
     progress : callable(frames_done, frames_expected) or None
         Called every few frames (for a progress bar).
     threads : int or None
-        Decoder threads (None: FFmpeg's choice); the batch shares the cores
-        between its worker processes with it.
+        Decoder threads (None: the process default of
+        :func:`set_decode_threads`, else FFmpeg's choice); the batch shares
+        the cores between its worker processes with it.
 
     Returns
     -------
@@ -1228,8 +1230,25 @@ def track_video(
     return df, summary
 
 
+_DEFAULT_THREADS: list[int | None] = [None]
+
+
+def set_decode_threads(threads: int | None) -> None:
+    """Decoder threads for :func:`track_video` calls that do not give ``threads`` (this process only).
+
+    The batch calls it in each worker process with ``max(1, cores // workers)``
+    so that N workers on N cores do not oversubscribe them (docs/batch.md).
+    None: FFmpeg's choice.
+    """
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"threads: got {threads!r}, expected None or an integer >= 1")
+    _DEFAULT_THREADS[0] = threads
+
+
 def _reader(path, threads: int | None) -> VideoReader:
     """A VideoReader with ``threads`` decoder threads where the reader takes the option."""
+    if threads is None:
+        threads = _DEFAULT_THREADS[0]
     if threads is None:
         return VideoReader(path)
     try:
