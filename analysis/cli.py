@@ -45,7 +45,7 @@ def _progress_bar(enabled: bool, desc: str):
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import write_theta_csv
+    from rotrack.analysis.outputs import table_path, write_theta_table
     from rotrack.calibration.plane import load_point_map
     from rotrack.tracker.colour import parse_colour
     from rotrack.tracker.track import TrackParams, track_video
@@ -73,7 +73,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     finally:
         close()
     out.mkdir(parents=True, exist_ok=True)
-    path = write_theta_csv(df, out / "theta.csv")
+    path = write_theta_table(df, table_path(out, "theta", args.format))
     print(summary.text())
     print(f"wrote {path}")
     if summary.truncated:
@@ -93,10 +93,22 @@ def cmd_process(args: argparse.Namespace) -> int:
             progress=progress,
             recording=not args.no_recording,
             say=lambda s: print(s, file=sys.stderr),
+            table_format=args.format,
         )
     finally:
         close()
     print(res.text())
+    if args.overlay:
+        from rotrack.analysis.overlay import load_result, render_overlay
+
+        theta, synced, events = load_result(res.out_dir)
+        progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "overlay")
+        try:
+            ov = render_overlay(res.experiment.video, theta, res.out_dir / "overlay.mp4", synced=synced, events=events,
+                                progress=progress)
+        finally:
+            close()
+        print(ov.text())
     if res.track.truncated:
         print(f"rotrack: warning: {res.track.truncated}", file=sys.stderr)
         return EXIT_TRUNCATED
@@ -388,10 +400,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_compare_trk(args: argparse.Namespace) -> int:
-    from rotrack.analysis.trk import format_stats, run_compare
+    from rotrack.analysis.trk_compare import format_stats, run_compare
     from rotrack.fileio import atomic_open
 
-    per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
+    if args.theta and (args.roi or args.colour is not None):
+        raise InputError("--theta: compares an existing theta table; --colour/--roi only apply when rotrack tracks the video")
+    per_frame, stats = run_compare(args.trk, args.tracks, theta=args.theta, colour=args.colour or "red", roi=args.roi,
+                                   far_px=args.far_px)
     print(format_stats(stats))
     if args.out:
         out = Path(args.out)
@@ -406,14 +421,58 @@ def cmd_compare_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_export_trk(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import read_theta_csv
-    from rotrack.analysis.trk import write_tracker_txt, write_trk
+    from rotrack.analysis.outputs import read_theta_table
+    from rotrack.analysis.trk_export import write_tracker_txt, write_trk
 
-    theta = read_theta_csv(args.theta)
+    theta = read_theta_table(args.theta)
     out = Path(args.out)
     written = [write_trk(out.with_suffix(".trk"), theta, video_path=args.video)]
     written.append(write_tracker_txt(out.with_suffix(".txt"), theta, video_path=args.video))
     print("wrote " + ", ".join(map(str, written)))
+    return EXIT_OK
+
+
+def cmd_import_trk(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import table_path
+    from rotrack.analysis.trk_import import import_trk
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path, summary = import_trk(args.trk, args.tracks, table_path(out, "theta", args.format), times=args.times)
+    print(summary.text())
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def cmd_overlay(args: argparse.Namespace) -> int:
+    from rotrack.analysis.overlay import OverlayParams, load_result, parse_frame_range, render_overlay
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise InputError(f"--out: got {out}, expected an .mp4 file")
+    if not out.parent.is_dir():
+        raise InputError(f"--out: {out.parent} is not an existing folder")
+    theta, synced, events = load_result(args.result)
+    params = OverlayParams(scale=args.scale, frames=parse_frame_range(args.frames) if args.frames else None)
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, out.name)
+    try:
+        summary = render_overlay(args.video, theta, out, synced=synced, events=events, params=params,
+                                 progress=progress)
+    finally:
+        close()
+    print(summary.text())
+    return EXIT_OK
+
+
+def cmd_preview(args: argparse.Namespace) -> int:
+    from rotrack.analysis.preview import preview
+    from rotrack.tracker.colour import parse_colour
+    from rotrack.tracker.track import TrackParams
+
+    params = TrackParams(colour=parse_colour(args.colour), roi=args.roi, n_dots=args.dots)
+    res = preview(args.video, args.out, frame=args.frame, params=params)
+    print(res.text())
+    print(f"wrote {args.out}")
     return EXIT_OK
 
 
@@ -488,6 +547,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
         "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
     )
+    t.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="theta table as DIR/theta.csv (default) or DIR/theta.parquet (docs/theta-csv.md)")
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
 
@@ -514,6 +575,10 @@ def build_parser() -> argparse.ArgumentParser:
             help="output folder (default: results/ beside the manifest; demo: results/sample)",
         )
         q.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+        q.add_argument("--overlay", action="store_true",
+                       help="also write DIR/overlay.mp4: the track burnt into the video (docs/overlay.md)")
+        q.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                       help="theta and synced tables as .csv (default) or .parquet")
         q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
         q.set_defaults(func=cmd_process if name == "process" else cmd_demo)
 
@@ -562,9 +627,15 @@ def build_parser() -> argparse.ArgumentParser:
         ".trk's video with rotrack and report the per-frame difference, RMSE and the frames only one side has.",
     )
     ct.add_argument("trk", metavar="FILE.trk")
-    ct.add_argument("--tracks", required=True, metavar="A,B", help="the two PointMass tracks (direction A to B)")
-    ct.add_argument("--colour", "--color", default="red", metavar="PRESET", help="rotrack's marker colour (as for track)")
+    ct.add_argument("--tracks", required=True, metavar="A,B", help="two different PointMass tracks (direction A to B)")
+    ct.add_argument("--theta", metavar="THETA_TABLE",
+                    help="compare this theta.csv/.parquet (any rotrack tracker, e.g. a --seed run) instead of tracking")
+    ct.add_argument("--colour", "--color", default=None, metavar="PRESET",
+                    help="rotrack's marker colour when it tracks the video (as for track; default red)")
     ct.add_argument("--roi", metavar="X,Y,W,H|clicks", help="rotrack's search region, or 'clicks' (around the clicks)")
+    ct.add_argument("--far-px", type=float, metavar="PX",
+                    help="warn when rotrack's pattern centre is farther than this from the clicks' centre "
+                         "(default: the larger of 30 px and the clicked tracks' distance)")
     ct.add_argument("--out", metavar="DIR", help="also write DIR/compare.csv")
     ct.set_defaults(func=cmd_compare_trk)
 
@@ -574,10 +645,57 @@ def build_parser() -> argparse.ArgumentParser:
         description="From a theta.csv: OUT.trk (one PointMass per dot, Tracker opens it) and OUT.txt (Tracker's "
         "TAB-delimited layout). docs/tracker-interop.md.",
     )
-    ex.add_argument("theta", metavar="THETA_CSV")
+    ex.add_argument("theta", metavar="THETA_TABLE", help="theta.csv or theta.parquet")
     ex.add_argument("--video", required=True, help="the video the theta.csv was tracked from")
     ex.add_argument("--out", required=True, metavar="OUT", help="output name (.trk and .txt are added)")
     ex.set_defaults(func=cmd_export_trk)
+
+    im = sub.add_parser(
+        "import-trk",
+        help="turn tracks clicked or fixed in Tracker into a theta.csv",
+        description="Read the PointMass tracks A,B[,C...] of a Tracker .trk (e.g. m0,m1,m2 after export-trk and "
+        "fixing frames in Tracker) and write DIR/theta.csv with rotrack's columns: frames where at least two of the "
+        "tracks are clicked are 'tracked' (theta from the rigid fit to the first frame where all are clicked), the "
+        "others 'lost'; marker m{i} = the i-th track. docs/tracker-interop.md.",
+    )
+    im.add_argument("trk", metavar="FILE.trk")
+    im.add_argument("--tracks", required=True, metavar="A,B[,C...]", help="two or more different PointMass tracks")
+    im.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    im.add_argument("--times", choices=("auto", "video", "tracker"), default="auto",
+                    help="time_s from the video's timestamps (auto: when the video is readable) or Tracker's clip times")
+    im.add_argument("--format", choices=("csv", "parquet"), default="csv", help="DIR/theta.csv (default) or .parquet")
+    im.set_defaults(func=cmd_import_trk)
+
+    ov = sub.add_parser(
+        "overlay",
+        help="burn the track into the video: markers, stick, theta, status, pressure, events",
+        description="Draw a result's track onto its video and write an H.264 MP4 with the same frames and "
+        "timestamps as the source (variable frame rates too); lost and interpolated frames get a coloured border "
+        "and label. RESULT is a result folder (theta.csv, and synced.csv / events.json when present) or a theta "
+        "table. docs/overlay.md.",
+    )
+    ov.add_argument("result", metavar="RESULT_DIR|THETA_TABLE")
+    ov.add_argument("--video", required=True, help="the video the result was tracked from")
+    ov.add_argument("--out", required=True, metavar="FILE.mp4", help="the overlay video to write")
+    ov.add_argument("--scale", type=float, default=1.0, help="output size / source size (default 1)")
+    ov.add_argument("--frames", metavar="A:B", help="only frames A <= frame < B ('A:' to the end)")
+    ov.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    ov.set_defaults(func=cmd_overlay)
+
+    pv = sub.add_parser(
+        "preview",
+        help="one frame with a pixel grid, the candidate blobs and the pattern the tracker picks (PNG)",
+        description="Draw frame N with a pixel grid, every blob of the marker colour that passes the tracker's "
+        "gate (numbered, with its radius), the pattern the dot tracker picks on that frame, and the exact "
+        "--roi / --at / --seed text to copy (also printed). docs/preview.md.",
+    )
+    pv.add_argument("video", help="the video")
+    pv.add_argument("--frame", type=int, default=0, metavar="N", help="frame to show (default 0)")
+    pv.add_argument("--colour", "--color", default="red", metavar="PRESET", help="marker colour (as for track)")
+    pv.add_argument("--roi", type=_roi, metavar="X,Y,W,H", help="search only this region (as for track)")
+    pv.add_argument("--dots", type=int, metavar="N", help="number of dots in the pattern (as for track)")
+    pv.add_argument("--out", required=True, metavar="FILE.png", help="the PNG to write")
+    pv.set_defaults(func=cmd_preview)
 
     op = sub.add_parser(
         "optimize",

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -31,7 +32,7 @@ import pandas as pd
 from rotrack.analysis import events as ev
 from rotrack import model as mdl
 from rotrack.analysis.manifest import Experiment, load_experiment
-from rotrack.analysis.outputs import write_theta_csv
+from rotrack.analysis.outputs import table_path, write_table, write_theta_table
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
 from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
@@ -311,6 +312,7 @@ def process_experiment(
     progress: Callable[[int, int | None], None] | None = None,
     recording: bool = True,
     say: Callable[[str], None] = lambda s: None,
+    table_format: str = "csv",
 ) -> ProcessResult:
     """Process one experiment end to end.
 
@@ -326,6 +328,9 @@ def process_experiment(
         Write ``recording.rrd`` (default True).
     say : callable
         Receives one-line notes while running (e.g. the auto-sync estimate).
+    table_format : {"csv", "parquet"}
+        ``theta`` and ``synced`` tables as ``.csv`` or ``.parquet``
+        (:mod:`rotrack.analysis.outputs`).
 
     Returns
     -------
@@ -338,6 +343,7 @@ def process_experiment(
     """
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
+    table_path(out, "theta", table_format)  # a bad format fails before any work
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
     if exp.markers.seed:
@@ -346,7 +352,13 @@ def process_experiment(
         tp = TemplateParams(point_map=tracker_params(exp).point_map)
         theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
     else:
-        theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
+        try:
+            theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
+        except InputError as exc:
+            # the tracker names its CLI options; process takes them from the manifest
+            msg = re.sub(r"check --colour, --roi and --dots",
+                         f"check [markers] colour, roi and dots in {exp.manifest_path}", str(exc))
+            raise InputError(msg) from None
     video_start, sync_est = _video_start(exp, theta, pressure, ft)
     if sync_est is not None:
         say(
@@ -393,9 +405,7 @@ def process_experiment(
             events=_clean(events),
             model_theta_r=theta_r,
         )
-    theta_csv = write_theta_csv(theta, out / "theta.csv")
-    synced_csv = out / "synced.csv"
-    with atomic_open(synced_csv, "w", newline="") as fh:
-        synced.to_csv(fh, index=False, float_format="%.6f")
+    theta_csv = write_theta_table(theta, table_path(out, "theta", table_format))
+    synced_csv = write_table(synced, table_path(out, "synced", table_format))
     events_json = write_events_json(events, out / "events.json")
     return ProcessResult(exp, out, theta_csv, synced_csv, events_json, rec_path, tsum, video_start, sync_est, events)

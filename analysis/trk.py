@@ -1,18 +1,16 @@
-"""Tracker (Open Source Physics) interop: read and write ``.trk`` files, compare θ.
+"""Tracker (Open Source Physics) ``.trk`` files: read them, θ from clicked tracks.
 
 `Tracker <https://physlets.org/tracker/>`_ is the video-analysis program many
-physics labs use for hand-clicked tracks.  This module
+physics labs use for hand-clicked tracks.  This module reads a ``.trk``
+(OSP XMLControl XML): the video, the clip timing, the coordinate system and
+every ``PointMass`` track (:func:`read_trk`), and computes θ from two
+hand-clicked point tracks, e.g. the two ends of a stick
+(:func:`theta_from_tracks`).  Turning tracks into a theta table is
+:mod:`rotrack.analysis.trk_import`; comparing with rotrack's θ
+:mod:`rotrack.analysis.trk_compare`; writing ``.trk`` and Tracker's text
+:mod:`rotrack.analysis.trk_export`.
 
-* reads a ``.trk`` (OSP XMLControl XML): the video, the clip timing, the
-  coordinate system and every ``PointMass`` track (:func:`read_trk`);
-* computes θ from two hand-clicked point tracks, e.g. the two ends of a stick
-  (:func:`theta_from_tracks`);
-* compares that θ with rotrack's automatic θ (:func:`compare_trk`,
-  :func:`run_compare`, :func:`format_stats`);
-* exports rotrack's measured dot positions as a ``.trk`` Tracker opens
-  (:func:`write_trk`) and as Tracker's delimited text (:func:`write_tracker_txt`).
-
-Formats: docs/tracker-interop.md (and ../shared/notes/tracker-formats.md).
+Formats: docs/tracker-interop.md.
 Angles: docs/conventions.md (θ in degrees, CCW on screen positive, unwrapped).
 
 Frame numbers
@@ -33,35 +31,32 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
-from xml.sax.saxutils import escape as _xml_escape
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_open
 
 __all__ = [
+    "TRACKER_PKG",
+    "MEDIA_PKG",
+    "PANEL_CLASS",
+    "POINTMASS_CLASS",
+    "IMAGE_SUFFIXES",
     "CoordFrame",
     "CoordSystem",
     "TrkTrack",
     "TrkFile",
     "read_trk",
+    "as_trkfile",
     "theta_from_tracks",
-    "compare_trk",
-    "run_compare",
-    "format_stats",
-    "frame_ranges",
-    "write_trk",
-    "write_tracker_txt",
-    "format_tracker_number",
 ]
 
-_PKG = "org.opensourcephysics.cabrillo.tracker."
-_MEDIA = "org.opensourcephysics.media.core."
-PANEL_CLASS = _PKG + "TrackerPanel"
-POINTMASS_CLASS = _PKG + "PointMass"
+TRACKER_PKG = "org.opensourcephysics.cabrillo.tracker."
+MEDIA_PKG = "org.opensourcephysics.media.core."
+PANEL_CLASS = TRACKER_PKG + "TrackerPanel"
+POINTMASS_CLASS = TRACKER_PKG + "PointMass"
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".gif", ".bmp", ".tif", ".tiff")
 
 
@@ -428,7 +423,8 @@ def read_trk(path: str | os.PathLike, *, check_video: bool = True) -> TrkFile:
     )
 
 
-def _as_trk(trk) -> TrkFile:
+def as_trkfile(trk) -> TrkFile:
+    """``trk`` itself when it is a :class:`TrkFile`, else :func:`read_trk` of that path (video not required)."""
     return trk if isinstance(trk, TrkFile) else read_trk(trk, check_video=False)
 
 
@@ -455,7 +451,7 @@ def theta_from_tracks(trk: TrkFile | str | os.PathLike, a: str, b: str, *, world
         assumed to be less than 180° apart) and relative to the first of those
         frames (θ = 0 there).  ``tracker_time_s`` is Tracker's clip time.
     """
-    trk = _as_trk(trk)
+    trk = as_trkfile(trk)
     ta, tb = trk.track(a).data, trk.track(b).data
     m = ta.merge(tb, on="frame", suffixes=("_a", "_b")).sort_values("frame")
     if m.empty:
@@ -473,542 +469,3 @@ def theta_from_tracks(trk: TrkFile | str | os.PathLike, a: str, b: str, *, world
     th = np.degrees(np.unwrap(ang))
     th = th - th[0]
     return pd.DataFrame({"frame": fr.astype("int64"), "tracker_time_s": trk.time_s(fr), "theta_deg": th})
-
-
-# --------------------------------------------------------------------------- compare
-def frame_ranges(frames: Iterable[int]) -> list[tuple[int, int]]:
-    """Sorted frame numbers -> inclusive runs ``[(first, last), ...]``."""
-    out: list[tuple[int, int]] = []
-    for f in sorted(int(x) for x in frames):
-        if out and f == out[-1][1] + 1:
-            out[-1] = (out[-1][0], f)
-        elif not out or f != out[-1][1]:
-            out.append((f, f))
-    return out
-
-
-def _ranges_text(r: Sequence[tuple[int, int]], limit: int = 8) -> str:
-    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in r[:limit]]
-    if len(r) > limit:
-        parts.append(f"... ({len(r) - limit} more runs)")
-    return ", ".join(parts) if parts else "none"
-
-
-def compare_trk(
-    trk_path: TrkFile | str | os.PathLike,
-    *,
-    tracks: tuple[str, str] = ("A", "B"),
-    auto_df: pd.DataFrame | None,
-    statuses: Sequence[str] = ("tracked", "interpolated"),
-    world: bool = False,
-    auto_error: str | None = None,
-) -> tuple[pd.DataFrame, dict]:
-    """Frame-by-frame difference between rotrack's θ and θ from two Tracker tracks.
-
-    Alignment: both θ series are relative to their own first frame (rotrack's
-    to its first tracked frame, the Tracker one to the first frame both
-    tracks are marked), and the direction A→B need not be the direction of
-    rotrack's dot 0 → dot 1.  So each is re-zeroed at the **first frame both
-    sides have** (``align_frame``): diff = (θ_auto − θ_auto[align]) −
-    (θ_ref − θ_ref[align]).  Frames are matched by frame number.
-
-    Parameters
-    ----------
-    trk_path : TrkFile or path
-    tracks : (a, b)
-        Track names; θ_ref = direction from a to b (:func:`theta_from_tracks`).
-    auto_df : DataFrame or None
-        rotrack's table (``frame, time_s, theta_deg, status`` ...); rows with
-        a status in ``statuses`` and a finite θ are used.  None: no automatic
-        θ (e.g. the tracker found no pattern).
-    statuses : sequence of str
-        Which rotrack statuses count (default tracked and interpolated).
-    world : bool
-        θ_ref in Tracker's world frame instead of the image.
-    auto_error : str or None
-        Why ``auto_df`` is None/empty (stored in the stats, shown by
-        :func:`format_stats`).
-
-    Returns
-    -------
-    per_frame : DataFrame
-        One row per frame either side has: ``frame, tracker_time_s, time_s,
-        theta_ref_deg, theta_auto_deg, status, diff_deg, side`` with side
-        ``both`` / ``ref_only`` / ``auto_only``; θ columns aligned (0 at
-        ``align_frame``; where there is no common frame each side is relative
-        to its own first frame and ``diff_deg`` is empty).
-    stats : dict
-        ``trk, tracks, n_ref, n_auto, n_common, align_frame, offset_deg`` (raw
-        θ_auto − θ_ref at align_frame), ``rmse_deg, max_abs_deg,
-        max_abs_frame, mean_deg`` (NaN / None without common frames),
-        ``n_ref_only, ref_only_ranges, n_auto_only, auto_only_ranges``
-        (inclusive frame runs), ``auto_error``.
-    """
-    trk = _as_trk(trk_path)
-    a, b = tracks
-    ref = theta_from_tracks(trk, a, b, world=world)
-    if auto_df is None or len(auto_df) == 0:
-        auto = pd.DataFrame({"frame": pd.Series(dtype="int64"), "time_s": pd.Series(dtype=float),
-                             "theta_auto_deg": pd.Series(dtype=float), "status": pd.Series(dtype=object)})
-    else:
-        for col in ("frame", "theta_deg"):
-            if col not in auto_df.columns:
-                raise InputError(f"auto table: no column {col!r} (expected rotrack's theta table)")
-        sel = np.isfinite(auto_df["theta_deg"].to_numpy(dtype=float))
-        if "status" in auto_df.columns:
-            sel &= auto_df["status"].isin(list(statuses)).to_numpy()
-        auto = auto_df.loc[sel].copy()
-        auto = pd.DataFrame({
-            "frame": auto["frame"].astype("int64").to_numpy(),
-            "time_s": auto["time_s"].to_numpy(dtype=float) if "time_s" in auto else np.nan,
-            "theta_auto_deg": auto["theta_deg"].to_numpy(dtype=float),
-            "status": auto["status"].to_numpy() if "status" in auto else "tracked",
-        })
-    ref = ref.rename(columns={"theta_deg": "theta_ref_deg"})
-    pf = ref.merge(auto, on="frame", how="outer", indicator=True).sort_values("frame").reset_index(drop=True)
-    pf["side"] = pf["_merge"].map({"both": "both", "left_only": "ref_only", "right_only": "auto_only"}).astype(str)
-    pf = pf.drop(columns="_merge")
-    pf["frame"] = pf["frame"].astype("int64")
-    # Tracker time exists for every frame (clip formula)
-    pf["tracker_time_s"] = trk.time_s(pf["frame"].to_numpy())
-
-    both = pf["side"] == "both"
-    n_common = int(both.sum())
-    stats: dict[str, Any] = {
-        "trk": str(trk.path),
-        "tracks": (a, b),
-        "frame": "world" if world else "image",
-        "n_ref": int(len(ref)),
-        "n_auto": int(len(auto)),
-        "n_common": n_common,
-        "align_frame": None,
-        "offset_deg": float("nan"),
-        "rmse_deg": float("nan"),
-        "max_abs_deg": float("nan"),
-        "max_abs_frame": None,
-        "mean_deg": float("nan"),
-        "auto_error": auto_error,
-    }
-    pf["diff_deg"] = np.nan
-    if n_common:
-        f0 = int(pf.loc[both, "frame"].iloc[0])
-        row0 = pf.loc[pf["frame"] == f0].iloc[0]
-        r0, a0 = float(row0["theta_ref_deg"]), float(row0["theta_auto_deg"])
-        pf["theta_ref_deg"] = pf["theta_ref_deg"] - r0
-        pf["theta_auto_deg"] = pf["theta_auto_deg"] - a0
-        d = (pf["theta_auto_deg"] - pf["theta_ref_deg"]).where(both)
-        pf["diff_deg"] = d
-        dd = d[both].to_numpy(dtype=float)
-        k = int(np.argmax(np.abs(dd)))
-        stats.update(
-            align_frame=f0,
-            offset_deg=a0 - r0,
-            rmse_deg=float(np.sqrt(np.mean(dd**2))),
-            max_abs_deg=float(abs(dd[k])),
-            max_abs_frame=int(pf.loc[both, "frame"].iloc[k]),
-            mean_deg=float(np.mean(dd)),
-        )
-    ref_only = pf.loc[pf["side"] == "ref_only", "frame"].tolist()
-    auto_only = pf.loc[pf["side"] == "auto_only", "frame"].tolist()
-    stats.update(
-        n_ref_only=len(ref_only),
-        ref_only_ranges=frame_ranges(ref_only),
-        n_auto_only=len(auto_only),
-        auto_only_ranges=frame_ranges(auto_only),
-    )
-    cols = ["frame", "tracker_time_s", "time_s", "theta_ref_deg", "theta_auto_deg", "status", "diff_deg", "side"]
-    return pf[cols], stats
-
-
-def _roi_from_clicks(trk: TrkFile, names: Sequence[str], margin_px: float, size: tuple[int, int]) -> tuple[int, int, int, int]:
-    xs = np.concatenate([trk.track(n).data["x_px"].to_numpy() for n in names])
-    ys = np.concatenate([trk.track(n).data["y_px"].to_numpy() for n in names])
-    w, h = size
-    x0 = int(max(0, math.floor(xs.min() - margin_px)))
-    y0 = int(max(0, math.floor(ys.min() - margin_px)))
-    x1 = int(min(w, math.ceil(xs.max() + margin_px)))
-    y1 = int(min(h, math.ceil(ys.max() + margin_px)))
-    return (x0, y0, x1 - x0, y1 - y0)
-
-
-def run_compare(
-    trk_path: str | os.PathLike,
-    tracks: tuple[str, str] | str,
-    *,
-    colour: str = "red",
-    roi: tuple[int, int, int, int] | str | None = None,
-    params=None,
-    world: bool = False,
-) -> tuple[pd.DataFrame, dict]:
-    """Track the .trk's video with rotrack and compare with two of its tracks.
-
-    Parameters
-    ----------
-    trk_path : path
-    tracks : (a, b) or "A,B"
-    colour : str
-        ``--colour`` value (preset, ``hsv:...`` or colour file).
-    roi : (x, y, w, h), "x,y,w,h", "clicks" or None
-        Region rotrack searches; ``"clicks"``: the bounding box of the two
-        tracks' clicked points plus 60 px.
-    params : TrackParams or None
-        Other tracker settings (colour and roi above override its fields).
-
-    Returns
-    -------
-    per_frame, stats : as :func:`compare_trk`; ``stats`` also holds
-    ``video``, ``colour``, ``roi`` and ``auto_summary`` (rotrack's summary
-    text).  When rotrack's tracking raises an InputError (typically: no
-    marker pattern found), the comparison is still made with no automatic θ:
-    ``n_common`` = 0, every clicked frame ``ref_only`` and the message in
-    ``stats["auto_error"]`` (the caller decides the exit status).
-
-    Raises
-    ------
-    InputError
-        Bad .trk, unknown track, missing video, an image-sequence video
-        (rotrack reads video files only), bad colour or ROI.
-    """
-    from dataclasses import replace
-
-    from rotrack.tracker.colour import parse_colour
-    from rotrack.tracker.track import TrackParams, track_video
-    from rotrack.tracker.video import probe
-
-    if isinstance(tracks, str):
-        parts = [p.strip() for p in tracks.split(",")]
-        if len(parts) != 2 or not all(parts):
-            raise InputError(f"--tracks: got {tracks!r}, expected two track names 'A,B'")
-        tracks = (parts[0], parts[1])
-    trk = read_trk(trk_path)
-    for n in tracks:
-        trk.track(n)
-    if trk.is_image_sequence:
-        raise InputError(
-            f"{trk.path}: its video is an image sequence ({trk.video_path.name}); rotrack tracks video files only"
-        )
-    info = probe(trk.video_path)
-    if isinstance(roi, str):
-        if roi.strip().lower() == "clicks":
-            roi = _roi_from_clicks(trk, tracks, 60.0, (info.width, info.height))
-        else:
-            try:
-                vals = tuple(int(float(v)) for v in roi.split(","))
-            except ValueError:
-                vals = ()
-            if len(vals) != 4:
-                raise InputError(f"--roi: got {roi!r}, expected x,y,w,h or 'clicks'")
-            roi = vals
-    base = params if params is not None else TrackParams()
-    p = replace(base, colour=parse_colour(colour), roi=tuple(roi) if roi is not None else base.roi)
-    if p.roi is not None:
-        rx, ry, rw, rh = p.roi
-        if rx < 0 or ry < 0 or rx + rw > info.width or ry + rh > info.height:
-            raise InputError(f"--roi: {rx},{ry},{rw},{rh} is outside the {info.width}x{info.height} frame of {trk.video_path}")
-    auto_df, auto_error, summary_text = None, None, None
-    try:
-        auto_df, summary = track_video(trk.video_path, p)
-        summary_text = summary.text()
-    except InputError as exc:
-        auto_error = str(exc)
-    per_frame, stats = compare_trk(trk, tracks=tracks, auto_df=auto_df, world=world, auto_error=auto_error)
-    stats.update(video=str(trk.video_path), colour=p.colour.name, roi=p.roi, auto_summary=summary_text)
-    return per_frame, stats
-
-
-def format_stats(stats: dict) -> str:
-    """A short paragraph for a person from :func:`compare_trk`'s stats."""
-    a, b = stats["tracks"]
-    lines = [f"{stats['trk']}: theta from {a!r} -> {b!r} ({stats.get('frame', 'image')} frame), "
-             f"{stats['n_ref']} clicked frames; rotrack: {stats['n_auto']} frames with theta"]
-    if stats.get("colour") is not None:
-        lines[0] += f" (colour {stats['colour']}, roi {stats.get('roi') or 'whole frame'})"
-    if stats.get("auto_error"):
-        lines.append(f"rotrack tracking failed: {stats['auto_error']}")
-    if stats["n_common"]:
-        lines.append(
-            f"{stats['n_common']} common frames, aligned at frame {stats['align_frame']}: "
-            f"RMSE {stats['rmse_deg']:.2f} deg, max |diff| {stats['max_abs_deg']:.2f} deg "
-            f"(frame {stats['max_abs_frame']}), mean diff {stats['mean_deg']:+.2f} deg"
-        )
-    else:
-        lines.append("0 common frames: no comparison possible (no frame has both a clicked and a rotrack theta)")
-    lines.append(f"only clicked: {stats['n_ref_only']} frames ({_ranges_text(stats['ref_only_ranges'])})")
-    lines.append(f"only rotrack: {stats['n_auto_only']} frames ({_ranges_text(stats['auto_only_ranges'])})")
-    return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------- export
-_MARK = re.compile(r"^m(\d+)_x_px$")
-_COLOURS = [(255, 0, 0), (0, 255, 255), (0, 200, 0), (255, 0, 255), (0, 0, 255), (255, 200, 0), (255, 128, 0)]
-
-
-def _markers(df: pd.DataFrame) -> list[int]:
-    idx = sorted(int(m.group(1)) for c in df.columns if (m := _MARK.match(c)) and f"m{m.group(1)}_y_px" in df.columns)
-    if not idx:
-        raise InputError("theta table: no m{i}_x_px / m{i}_y_px columns to export")
-    return idx
-
-
-def _delta_t_ms(df: pd.DataFrame, fps_or_times) -> float:
-    """Mean frame interval, ms, from an fps, per-frame times (s) or the table's time_s."""
-    if fps_or_times is None:
-        if "time_s" not in df.columns:
-            raise InputError("theta table: no time_s column; give fps_or_times")
-        fps_or_times = df["time_s"].to_numpy(dtype=float)
-    if np.isscalar(fps_or_times):
-        fps = float(fps_or_times)
-        if not fps > 0:
-            raise InputError(f"fps: got {fps_or_times!r}, expected > 0")
-        return 1000.0 / fps
-    t = np.asarray(fps_or_times, dtype=float)
-    frames = df["frame"].to_numpy(dtype=float) if len(t) == len(df) else np.arange(len(t), dtype=float)
-    ok = np.isfinite(t)
-    if ok.sum() < 2 or frames[ok][-1] == frames[ok][0]:
-        raise InputError("frame times: need at least two finite times to get the mean frame interval")
-    return 1000.0 * (t[ok][-1] - t[ok][0]) / (frames[ok][-1] - frames[ok][0])
-
-
-def _d(v: float) -> str:
-    """A double as Java would accept it."""
-    return repr(float(v))
-
-
-def _video_size(video_path: Path) -> tuple[int, int] | None:
-    try:
-        from rotrack.tracker.video import probe
-
-        info = probe(video_path)
-        return info.width, info.height
-    except Exception:  # noqa: BLE001 - size is optional
-        try:
-            import cv2
-
-            img = cv2.imread(str(video_path))
-            return (img.shape[1], img.shape[0]) if img is not None else None
-        except Exception:  # noqa: BLE001
-            return None
-
-
-def _default_coords(size: tuple[int, int] | None) -> CoordFrame:
-    """Tracker-style default axes: origin at the image centre, angle 0, 1 px per unit."""
-    if size is None:
-        return CoordFrame()
-    return CoordFrame(xorigin=size[0] / 2.0, yorigin=size[1] / 2.0)
-
-
-def write_trk(
-    path: str | os.PathLike,
-    theta_df: pd.DataFrame,
-    *,
-    video_path: str | os.PathLike,
-    fps_or_times=None,
-    size: tuple[int, int] | None = None,
-    mass: float = 1.0,
-) -> Path:
-    """Write rotrack's measured dots as a Tracker ``.trk`` (one PointMass per dot).
-
-    Parameters
-    ----------
-    path : path-like
-        The .trk to write (atomically).
-    theta_df : DataFrame
-        rotrack's table: ``frame`` and ``m{i}_x_px, m{i}_y_px``; track ``m{i}``
-        gets a step on every frame where dot i has both coordinates.
-    video_path : path-like
-        The video; written relative to the .trk's folder.  An image file is
-        written as an ``ImageVideo`` (image sequence), anything else as a
-        movie (``XuggleVideo``, as in Tracker's own example files).
-    fps_or_times : float, array or None
-        Frame rate, or per-frame times in s (one per row of ``theta_df``);
-        None: ``theta_df["time_s"]``.  The clip's ``delta_t`` is the mean
-        frame interval (Tracker has no per-frame times).
-    size : (width, height) or None
-        Frame size, px; None: probed from the video.  The coordinate system
-        is Tracker's default look: origin at the image centre, angle 0,
-        scale 1 (world units = px, y up).
-    mass : float
-        Mass written for every track.
-
-    Returns
-    -------
-    Path of the written file.
-    """
-    path = Path(path)
-    video_path = Path(video_path)
-    idx = _markers(theta_df)
-    dt_ms = _delta_t_ms(theta_df, fps_or_times)
-    size = size or _video_size(video_path)
-    cf = _default_coords(size)
-    rel = os.path.relpath(video_path.resolve(), path.resolve().parent).replace(os.sep, "/")
-    n_frames = int(theta_df["frame"].max()) + 1 if len(theta_df) else 0
-    image_seq = video_path.suffix.lower() in IMAGE_SUFFIXES
-    vclass = _MEDIA + "ImageVideo" if image_seq else "org.opensourcephysics.media.xuggle.XuggleVideo"
-    frames = theta_df["frame"].to_numpy(dtype=int)
-
-    out: list[str] = ['<?xml version="1.0" encoding="UTF-8"?>', f'<object class="{PANEL_CLASS}">']
-
-    def prop(indent: int, name: str, typ: str, value: str) -> None:
-        out.append(f'{"    " * indent}<property name="{name}" type="{typ}">{value}</property>')
-
-    prop(1, "semantic_version", "string", "5.1.5")
-    if size:
-        prop(1, "width", "double", _d(size[0]))
-        prop(1, "height", "double", _d(size[1]))
-    out.append('    <property name="videoclip" type="object">')
-    out.append(f'    <object class="{_MEDIA}VideoClip">')
-    out.append('        <property name="video" type="object">')
-    out.append(f'        <object class="{vclass}">')
-    prop(3, "path", "string", _xml_escape(rel))
-    if image_seq:
-        prop(3, "delta_t", "double", _d(dt_ms))
-    out.append("        </object>")
-    out.append("        </property>")
-    prop(2, "video_framecount", "int", str(n_frames))
-    prop(2, "startframe", "int", "0")
-    prop(2, "stepsize", "int", "1")
-    prop(2, "stepcount", "int", str(n_frames))
-    prop(2, "starttime", "double", "0.0")
-    prop(2, "readout", "string", "frame")
-    prop(2, "playallsteps", "boolean", "true")
-    out.append("    </object>")
-    out.append("    </property>")
-    out.append('    <property name="clipcontrol" type="object">')
-    out.append(f'    <object class="{_MEDIA}StepperClipControl">')
-    prop(2, "rate", "double", "1.0")
-    prop(2, "delta_t", "double", _d(dt_ms))
-    prop(2, "frame", "int", "0")
-    out.append("    </object>")
-    out.append("    </property>")
-    out.append('    <property name="coords" type="object">')
-    out.append(f'    <object class="{_MEDIA}ImageCoordSystem">')
-    prop(2, "fixedorigin", "boolean", "true")
-    prop(2, "fixedangle", "boolean", "true")
-    prop(2, "fixedscale", "boolean", "true")
-    prop(2, "locked", "boolean", "false")
-    out.append(f'        <property name="framedata" type="array" class="[L{_MEDIA}ImageCoordSystem$FrameData;">')
-    out.append('            <property name="[0]" type="object">')
-    out.append(f'            <object class="{_MEDIA}ImageCoordSystem$FrameData">')
-    prop(4, "xorigin", "double", _d(cf.xorigin))
-    prop(4, "yorigin", "double", _d(cf.yorigin))
-    prop(4, "angle", "double", _d(cf.angle_deg))
-    prop(4, "xscale", "double", _d(cf.xscale))
-    prop(4, "yscale", "double", _d(cf.yscale))
-    out.append("            </object>")
-    out.append("            </property>")
-    out.append("        </property>")
-    out.append("    </object>")
-    out.append("    </property>")
-    out.append('    <property name="tracks" type="collection" class="java.util.ArrayList">')
-    for k, i in enumerate(idx):
-        x = theta_df[f"m{i}_x_px"].to_numpy(dtype=float)
-        y = theta_df[f"m{i}_y_px"].to_numpy(dtype=float)
-        r, g, bl = _COLOURS[k % len(_COLOURS)]
-        out.append('        <property name="item" type="object">')
-        out.append(f'        <object class="{POINTMASS_CLASS}">')
-        prop(3, "mass", "double", _d(mass))
-        prop(3, "name", "string", f"m{i}")
-        out.append('            <property name="color" type="object">')
-        out.append('            <object class="java.awt.Color">')
-        prop(4, "red", "int", str(r))
-        prop(4, "green", "int", str(g))
-        prop(4, "blue", "int", str(bl))
-        prop(4, "alpha", "int", "255")
-        out.append("            </object>")
-        out.append("            </property>")
-        prop(3, "footprint", "string", "Footprint.Diamond")
-        prop(3, "visible", "boolean", "true")
-        prop(3, "trail", "boolean", "true")
-        out.append(f'            <property name="framedata" type="array" class="[L{POINTMASS_CLASS}$FrameData;">')
-        for n, xv, yv in zip(frames, x, y):
-            if not (np.isfinite(xv) and np.isfinite(yv)):
-                continue
-            out.append(f'                <property name="[{int(n)}]" type="object">')
-            out.append(f'                <object class="{POINTMASS_CLASS}$FrameData">')
-            prop(5, "x", "double", _d(xv))
-            prop(5, "y", "double", _d(yv))
-            out.append("                </object>")
-            out.append("                </property>")
-        out.append("            </property>")
-        out.append('            <property name="keyFrames" type="array" class="[I"/>')
-        out.append("        </object>")
-        out.append("        </property>")
-    out.append("    </property>")
-    out.append("</object>")
-    with atomic_open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write("\n".join(out) + "\n")
-    return path
-
-
-def format_tracker_number(v: float, decimal: str = ".") -> str:
-    """A number the way Tracker's export writes it: ``0.000000E0``, ``-1.234560E-3``; '' for NaN."""
-    if v is None or not np.isfinite(v):
-        return ""
-    mant, exp = f"{float(v):.6E}".split("E")
-    s = f"{mant}E{int(exp)}"
-    if s.startswith("-") and float(mant) == 0.0:
-        s = s[1:]
-    return s.replace(".", decimal) if decimal != "." else s
-
-
-def write_tracker_txt(
-    path: str | os.PathLike,
-    theta_df: pd.DataFrame,
-    *,
-    fps_or_times=None,
-    video_path: str | os.PathLike | None = None,
-    size: tuple[int, int] | None = None,
-    delimiter: str = "\t",
-    decimal: str = ".",
-) -> Path:
-    """Write the dots as Tracker's delimited-text export (one ``t x y`` group per dot).
-
-    Layout (as Tracker's Export Data): with more than one track a first line
-    ``#multi:``; a line with each track's name above its first column; the
-    header ``t x y`` per track, each cell followed by the delimiter; one row
-    per frame from the first to the last frame any dot has, blank cells where
-    a dot is not seen.  Numbers ``0.000000E0``.
-
-    ``t`` is Tracker's clip time ``frame·delta_t`` in s (clip from frame 0, starttime 0)
-    (delta_t = mean frame interval, as :func:`write_trk`), ``x, y`` are world
-    units of the same default axes as :func:`write_trk` (origin at the image
-    centre when the size is known — from ``size`` or ``video_path`` — else
-    at the top-left; 1 unit = 1 px; y up).
-    """
-    path = Path(path)
-    idx = _markers(theta_df)
-    dt_s = _delta_t_ms(theta_df, fps_or_times) / 1000.0
-    if size is None and video_path is not None:
-        size = _video_size(Path(video_path))
-    cf = _default_coords(size)
-    df = theta_df.sort_values("frame")
-    have = np.zeros(len(df), dtype=bool)
-    for i in idx:
-        have |= np.isfinite(df[f"m{i}_x_px"].to_numpy(dtype=float)) & np.isfinite(df[f"m{i}_y_px"].to_numpy(dtype=float))
-    rows = np.flatnonzero(have)
-    lines: list[str] = []
-    dl = delimiter
-    if len(idx) > 1:
-        lines.append("#multi:")
-    lines.append("".join(f"m{i}{dl}{dl}{dl}" for i in idx))
-    lines.append("".join(f"t{dl}x{dl}y{dl}" for _ in idx))
-    if len(rows):
-        sub = df.iloc[rows[0] : rows[-1] + 1]
-        frames = sub["frame"].to_numpy(dtype=float)
-        t = frames * dt_s
-        cols = []
-        for i in idx:
-            x = sub[f"m{i}_x_px"].to_numpy(dtype=float)
-            y = sub[f"m{i}_y_px"].to_numpy(dtype=float)
-            X, Y = cf.to_world(x, y)
-            ok = np.isfinite(X) & np.isfinite(Y)
-            cols.append((np.where(ok, t, np.nan), np.where(ok, X, np.nan), np.where(ok, Y, np.nan)))
-        for r in range(len(sub)):
-            lines.append("".join(
-                f"{format_tracker_number(c[0][r], decimal)}{dl}{format_tracker_number(c[1][r], decimal)}{dl}"
-                f"{format_tracker_number(c[2][r], decimal)}{dl}"
-                for c in cols
-            ))
-    with atomic_open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write("\n".join(lines) + "\n")
-    return path
