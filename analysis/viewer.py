@@ -1,21 +1,24 @@
 """Write one experiment as a rerun recording (``.rrd``) for the rerun viewer.
 
-This is the only module of rotrack that imports ``rerun``; nothing computed
-elsewhere depends on it.  Entity paths, timelines, units and the blueprint
-are described in docs/recording.md; units and time bases in
-docs/conventions.md.
+This is the only module of rotrack that imports ``rerun``; what it logs is
+computed without rerun in :mod:`rotrack.analysis.recording_content`.
+Entity paths, timelines, units and the blueprint are described in
+docs/recording.md; units and time bases in docs/conventions.md.
 
-Everything is logged column-wise (``send_columns``) on one shared duration
-timeline ``video_time`` (video presentation time, frame 0 = 0, integer
-nanoseconds) plus the ``frame`` sequence timeline for per-frame data.  The
-only per-frame Python loop is the JPEG fallback for codecs the viewer cannot
-decode.
+Everything is logged column-wise (``send_columns``) with the smallest
+faithful layout: one multi-series entity per sensor (the F/T sensor's force
+channels in one ``Scalars`` column of width k, not one entity per channel),
+marker labels and colours once (an annotation context and class ids), styles
+static.  Timelines: ``video_time`` (video presentation time, frame 0 = 0,
+integer ns; **nothing is logged before 0 on it**, so the viewer opens on
+frame 0 with the video showing), ``frame`` (per-frame data) and ``log_time``
+(the raw logs' own clock, every sample, including those before the video).
+The only per-frame Python loop is the JPEG fallback for codecs the viewer
+cannot decode.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import uuid
 from concurrent.futures import ThreadPoolExecutor
@@ -29,22 +32,37 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.error_utils import catch_and_log_exceptions
 
+from rotrack.analysis.outputs import marker_ids
+from rotrack.analysis.recording_content import (
+    PHASES,
+    campaign_markdown,
+    event_entries,
+    require_columns,
+    resolve_video_start,
+    state_changes,
+    summary_markdown,
+    to_nanos,
+)
 from rotrack.errors import InputError
 from rotrack.fileio import atomic_path
 
 __all__ = [
     "VIDEO_TIMELINE",
-    "FRAME_TIMELINE",
     "REFERENCE_CODECS",
     "JPEG_MAX_WIDTH",
     "JPEG_QUALITY",
+    "FORCE_CHANNELS",
+    "TORQUE_CHANNELS",
+    "FT_ENTITY",
+    "smallest_faithful",
+    "canonical_codec",
     "write_recording",
     "build_blueprint",
-    "to_nanos",
+    "write_stiffness_recording",
+    "write_campaign_recording",
 ]
 
 VIDEO_TIMELINE = "video_time"
-FRAME_TIMELINE = "frame"
 
 #: FFmpeg codec names the viewer decodes from an embedded MP4 (AV1 natively;
 #: H.264/H.265 with an ``ffmpeg`` >= 5.1 on the viewer machine's PATH).
@@ -56,18 +74,22 @@ JPEG_MAX_WIDTH = 1280
 JPEG_QUALITY = 80
 _JPEG_BATCH = 16  # frames decoded/encoded/sent together in the fallback
 
-FT_CHANNELS = {
-    "fx_N": "/plots/force/fx",
-    "fy_N": "/plots/force/fy",
-    "fz_N": "/plots/force/fz",
-    "tx_Nm": "/plots/torque/tx",
-    "ty_Nm": "/plots/torque/ty",
-    "tz_Nm": "/plots/torque/tz",
-}
-_FT_COLOURS = {
-    "fx": (230, 80, 80), "fy": (80, 200, 90), "fz": (80, 140, 240),
-    "tx": (230, 80, 80), "ty": (80, 200, 90), "tz": (80, 140, 240),
-}
+#: The F/T sensor's entity and the archetype name of its columns (``ft:fx_N`` …).
+FT_ENTITY = "/plots/ft"
+FT_ARCHETYPE = "ft"
+#: (column, series name, colour) of the force plot, in this order (those present are logged).
+FORCE_CHANNELS = (
+    ("preload_N", "preload f_p (N)", (236, 236, 236)),
+    ("fx_N", "fx (N)", (230, 80, 80)),
+    ("fy_N", "fy (N)", (80, 200, 90)),
+    ("fz_N", "fz (N)", (80, 140, 240)),
+)
+#: (column, series name, colour) of the torque plot.
+TORQUE_CHANNELS = (
+    ("tx_Nm", "tx (N·m)", (230, 80, 80)),
+    ("ty_Nm", "ty (N·m)", (80, 200, 90)),
+    ("tz_Nm", "tz (N·m)", (80, 140, 240)),
+)
 _DOT_COLOURS = np.array(
     [
         (255, 64, 64), (64, 220, 64), (64, 160, 255), (255, 200, 0),
@@ -75,79 +97,36 @@ _DOT_COLOURS = np.array(
     ],
     dtype=np.uint8,
 )
-PHASES = ("held", "rotating", "flipped out")
-_PHASE_COLOURS = (0x4CAF50FF, 0xFFA726FF, 0xEF5350FF)
 _STATUS_COLOURS = {"tracked": 0x4CAF50FF, "interpolated": 0xFFCA28FF, "lost": 0xEF5350FF}
 
 
 # --------------------------------------------------------------------------- time
 
 
-def to_nanos(seconds: Any) -> np.ndarray:
-    """Seconds (float) -> ``timedelta64[ns]``, rounded to the nearest ns.
-
-    Both rerun paths (``TimeColumn`` and ``set_time``) get the same integers
-    this way, so values on ``video_time`` join exactly (see the notes on
-    ``TimeColumn`` truncating floats).
-    """
-    s = np.asarray(seconds, dtype=np.float64)
-    return np.round(s * 1e9).astype(np.int64).astype("timedelta64[ns]")
+def _time_cols(t_s: Any) -> list:
+    """The one index of every temporal row: ``video_time`` (integer ns from frame 0)."""
+    return [rr.TimeColumn(VIDEO_TIMELINE, duration=to_nanos(t_s))]
 
 
-def _time_cols(t_s: Any, frames: Any = None) -> list:
-    cols = [rr.TimeColumn(VIDEO_TIMELINE, duration=to_nanos(t_s))]
-    if frames is not None:
-        cols.append(rr.TimeColumn(FRAME_TIMELINE, sequence=np.asarray(frames, dtype=np.int64)))
-    return cols
+def canonical_codec(name: str) -> str:
+    """An FFmpeg codec or decoder name -> the codec's canonical name (``libdav1d`` -> ``av1``)."""
+    import av
 
-
-# --------------------------------------------------------------------------- inputs
-
-
-def _require(df: pd.DataFrame, cols: Sequence[str], what: str) -> None:
-    if not isinstance(df, pd.DataFrame):
-        raise InputError(f"{what}: expected a pandas DataFrame, got {type(df).__name__}")
-    missing = [c for c in cols if c not in df.columns]
-    if missing:
-        raise InputError(
-            f"{what}: missing column(s) {', '.join(map(repr, missing))}; "
-            f"the columns are {', '.join(map(repr, map(str, df.columns)))}"
-        )
-
-
-def _marker_ids(theta_df: pd.DataFrame) -> list[int]:
-    ids = []
-    i = 0
-    while f"m{i}_x_px" in theta_df.columns and f"m{i}_y_px" in theta_df.columns:
-        ids.append(i)
-        i += 1
-    return ids
-
-
-def _resolve_video_start(video_start_s: float | None, synced: pd.DataFrame | None) -> float | None:
-    """The log-clock time of frame 0: given, else read off ``synced``."""
-    if video_start_s is not None:
-        v = float(video_start_s)
-        if not math.isfinite(v):
-            raise InputError(f"video_start_s: not a finite number ({video_start_s!r})")
-        return v
-    if synced is not None and {"time_s", "log_time_s"} <= set(synced.columns) and len(synced):
-        d = synced["log_time_s"].to_numpy(float) - synced["time_s"].to_numpy(float)
-        d = d[np.isfinite(d)]
-        if d.size:
-            return float(np.median(d))
-    return None
+    name = str(name).lower()
+    try:
+        return str(av.Codec(name, "r").canonical_name)
+    except Exception:  # noqa: BLE001 - unknown to this FFmpeg: keep the name
+        return name
 
 
 # --------------------------------------------------------------------------- video
 
 
 def _probe_video(path: Path) -> tuple[int, int]:
-    import av
+    from rotrack.tracker.video import probe
 
-    with av.open(str(path)) as c:
-        cc = c.streams.video[0].codec_context
-        return int(cc.width), int(cc.height)
+    info = probe(path)
+    return int(info.width), int(info.height)
 
 
 def _video_by_reference(rec: rr.RecordingStream, path: Path, entity: str) -> int | None:
@@ -162,27 +141,28 @@ def _video_by_reference(rec: rr.RecordingStream, path: Path, entity: str) -> int
         return None
     if ts.size == 0:
         return None
-    rec.log(entity, asset, static=True)
+    rec.log(entity, asset, _pixel_transform(), static=True)  # one static row: one chunk
     rel = (ts - ts[0]).astype("timedelta64[ns]")  # video_time: frame 0 = 0
     rec.send_columns(
         entity,
-        indexes=[
-            rr.TimeColumn(VIDEO_TIMELINE, duration=rel),
-            rr.TimeColumn(FRAME_TIMELINE, sequence=np.arange(ts.size, dtype=np.int64)),
-        ],
+        indexes=[rr.TimeColumn(VIDEO_TIMELINE, duration=rel)],
         columns=rr.VideoFrameReference.columns_nanos(ts),
     )
     return int(ts.size)
 
 
-def _jpeg_batches(path: Path, max_width: int, quality: int) -> Iterator[tuple[list[bytes], list[float], int, int]]:
-    """Decode ``path`` and yield batches of (jpeg bytes, time_s, width, height).
+def _jpeg_size(w0: int, h0: int, max_width: int) -> tuple[int, int]:
+    if w0 <= max_width:
+        return w0, h0
+    return max_width, max(2, int(round(h0 * max_width / w0 / 2)) * 2)
 
-    Times are presentation timestamps relative to the first frame, computed as
-    :class:`tracker.video.VideoReader` does.  Memory is a few batches.
-    """
-    import av
+
+def _jpeg_batches(path: Path, max_width: int, quality: int) -> Iterator[tuple[list[bytes], list[float], int, int]]:
+    """Decode ``path`` (:class:`rotrack.tracker.video.VideoReader`: the tracker's frame times) and yield
+    batches of (jpeg bytes, time_s, source width, source height).  Memory is a few batches."""
     import cv2
+
+    from rotrack.tracker.video import VideoReader
 
     params = [int(cv2.IMWRITE_JPEG_QUALITY), int(quality)]
 
@@ -192,36 +172,16 @@ def _jpeg_batches(path: Path, max_width: int, quality: int) -> Iterator[tuple[li
             raise RuntimeError("JPEG encoding failed")
         return buf.tobytes()
 
-    with av.open(str(path)) as container, ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
-        stream = container.streams.video[0]
-        stream.thread_type = "AUTO"
-        tb = stream.time_base
-        w0, h0 = int(stream.codec_context.width), int(stream.codec_context.height)
-        if w0 > max_width:
-            w, h = max_width, max(2, int(round(h0 * max_width / w0 / 2)) * 2)
-        else:
-            w, h = w0, h0
-        t0: float | None = None
-        last_t = -np.inf
-        imgs: list[np.ndarray] = []
-        times: list[float] = []
-        for f in container.decode(stream):
-            if f.pts is not None:
-                t_abs = float(f.pts * tb)
-            elif f.time is not None:
-                t_abs = float(f.time)
-            else:
-                t_abs = (last_t + (t0 or 0.0) + 1e-6) if np.isfinite(last_t) else 0.0
-            if t0 is None:
-                t0 = t_abs
-            t = t_abs - t0
-            if t <= last_t:
-                t = float(np.nextafter(last_t, np.inf))
-            last_t = t
-            if (f.width, f.height) != (w, h) or f.format.name != "bgr24":
-                f = f.reformat(width=w, height=h, format="bgr24", interpolation="AREA")
-            imgs.append(f.to_ndarray())
-            times.append(t)
+    reader = VideoReader(path)
+    w0, h0 = reader.info.width, reader.info.height
+    w, h = _jpeg_size(w0, h0, max_width)
+    imgs: list[np.ndarray] = []
+    times: list[float] = []
+    with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
+        for fr in reader:
+            img = fr.bgr()
+            imgs.append(cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) if (w, h) != (w0, h0) else img.copy())
+            times.append(fr.time_s)
             if len(imgs) == _JPEG_BATCH:
                 yield list(pool.map(encode, imgs)), times, w0, h0
                 imgs, times = [], []
@@ -235,13 +195,12 @@ def _video_as_jpeg(rec: rr.RecordingStream, path: Path, entity: str, max_width: 
     for blobs, times, w0, h0 in _jpeg_batches(path, max_width, quality):
         if not scaled:
             # JPEG pixel u -> source pixel s*u - 0.5 (see _pixel_transform)
-            w = min(w0, max_width)
-            h = h0 if w == w0 else max(2, int(round(h0 * max_width / w0 / 2)) * 2)
+            w, h = _jpeg_size(w0, h0, max_width)
             rec.log(entity, _pixel_transform(w0 / w, h0 / h), static=True)
             scaled = True
         rec.send_columns(
             entity,
-            indexes=_time_cols(times, np.arange(n, n + len(blobs))),
+            indexes=_time_cols(times),
             columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/jpeg"] * len(blobs)),
         )
         n += len(blobs)
@@ -265,245 +224,158 @@ def _pixel_transform(sx: float = 1.0, sy: float = 1.0) -> rr.Transform3D:
 
 
 def _log_markers(rec: rr.RecordingStream, theta_df: pd.DataFrame, ids: list[int], radius: float) -> None:
-    """Seen dots as Points2D, the stick through them as LineStrips2D, one row per frame."""
+    """The seen dots as Points2D keypoints of one class "marker pattern", one row per frame.
+
+    Labels, colours and the stick are logged once, as the annotation context
+    of ``/camera/markers``: keypoint i is "dot i" in its colour, and every pair of
+    keypoints is connected, so the viewer draws the stick through the seen
+    dots (>= 2) of every frame.  Per frame only the positions (float32) and
+    the keypoint ids are stored.
+    """
     if not ids or len(theta_df) == 0:
         return
+    kp = [rr.AnnotationInfo(id=i, label=f"dot {i}", color=tuple(int(c) for c in _DOT_COLOURS[k % len(_DOT_COLOURS)]))
+          for k, i in enumerate(ids)]
+    pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
+    context = rr.AnnotationContext([rr.ClassDescription(
+        info=rr.AnnotationInfo(id=0, label="marker pattern", color=(255, 255, 255)),
+        keypoint_annotations=kp, keypoint_connections=pairs)])
     x = np.column_stack([theta_df[f"m{i}_x_px"].to_numpy(float) for i in ids])
     y = np.column_stack([theta_df[f"m{i}_y_px"].to_numpy(float) for i in ids])
-    seen = np.isfinite(x) & np.isfinite(y)  # (F, N)
-    xy = np.stack([x, y], axis=-1)  # (F, N, 2)
-    lengths = seen.sum(axis=1)
-    positions = xy[seen].astype(np.float32)  # frame-major, dots in order
-    n_ids = len(ids)
-    labels = np.broadcast_to(np.array([f"dot {i}" for i in ids]), seen.shape)[seen]
-    colours = np.broadcast_to(_DOT_COLOURS[np.arange(n_ids) % len(_DOT_COLOURS)], (*seen.shape, 3))[seen]
-    idx = _time_cols(theta_df["time_s"], theta_df["frame"])
+    # every frame holds all N dots in order (NaN where a dot is not seen: not drawn, nor its
+    # stick segments), so the keypoint ids are one static list instead of one id per point
+    positions = np.stack([x, y], axis=-1).reshape(-1, 2).astype(np.float32)
+    rec.log("/camera/markers", context,
+            rr.Points2D.from_fields(radii=[radius], class_ids=[0], keypoint_ids=np.asarray(ids, dtype=np.uint16),
+                                    draw_order=[30.0]),
+            static=True)  # one static row: one chunk
     rec.send_columns(
         "/camera/markers",
-        indexes=idx,
-        columns=rr.Points2D.columns(
-            positions=positions,
-            labels=labels.tolist(),
-            colors=colours,
-            radii=np.full(len(positions), radius, dtype=np.float32),
-        ).partition(lengths),
-    )
-    # the stick: one strip per frame with >= 2 seen dots, an empty row otherwise
-    has = lengths >= 2
-    stick_pts = xy[seen & has[:, None]].astype(np.float32)
-    bounds = np.cumsum(lengths[has])[:-1]
-    strips = np.split(stick_pts, bounds) if has.any() else []
-    rec.send_columns(
-        "/camera/stick",
-        indexes=idx,
-        columns=rr.LineStrips2D.columns(strips=strips).partition(has.astype(np.int64)),
-    )
-    rec.log(
-        "/camera/stick",
-        rr.LineStrips2D.from_fields(colors=[(255, 255, 255)], radii=[max(0.5, radius / 3)], draw_order=[20.0]),
-        static=True,
+        indexes=_time_cols(theta_df["time_s"]),
+        columns=rr.Points2D.columns(positions=positions).partition(np.full(len(theta_df), len(ids), dtype=np.int64)),
     )
 
 
 # --------------------------------------------------------------------------- scalars
 
 
-def _style(rec: rr.RecordingStream, entity: str, name: str, colour: Sequence[int], width: float = 1.5) -> None:
-    rec.log(entity, rr.SeriesLines(names=name, colors=[tuple(colour)], widths=width), static=True)
+def _style(rec: rr.RecordingStream, entity: str, names: Sequence[str] | str, colours: Sequence[Sequence[int]],
+           width: float = 1.5) -> None:
+    names = [names] if isinstance(names, str) else list(names)
+    rec.log(entity, rr.SeriesLines(names=names, colors=[tuple(c) for c in colours], widths=[width] * len(names)),
+            static=True)
 
 
-def _send_scalars(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray, frames: np.ndarray | None = None) -> int:
-    """Finite samples of one series; returns how many were logged."""
+def _send_scalars(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray) -> int:
+    """Per-frame (or per-event) samples of one series: the finite ones at video time >= 0; returns how many."""
     t_s = np.asarray(t_s, dtype=float)
     values = np.asarray(values, dtype=float)
-    keep = np.isfinite(values) & np.isfinite(t_s)
+    keep = np.isfinite(values) & np.isfinite(t_s) & (t_s >= 0)
     if not keep.any():
         return 0
     rec.send_columns(
         entity,
-        indexes=_time_cols(t_s[keep], None if frames is None else np.asarray(frames)[keep]),
+        indexes=_time_cols(t_s[keep]),
         columns=rr.Scalars.columns(scalars=values[keep]),
     )
     return int(keep.sum())
 
 
-def _log_run_lengths(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, frames: np.ndarray, states: np.ndarray) -> None:
-    """A StateChange at each frame where ``states`` changes."""
-    if len(states) == 0:
+def _log_theta(rec: rr.RecordingStream, theta_df: pd.DataFrame, model_theta_r: pd.DataFrame | None) -> None:
+    """``/plots/theta``: one row per frame, θ measured and (when given) the model's θ_r as two series.
+
+    NaN (a lost frame; no model value) leaves a gap in that line.  When the
+    model's times are not frame times it goes to ``/plots/theta/model_rest``.
+    """
+    t = theta_df["time_s"].to_numpy(float)
+    th = theta_df["theta_deg"].to_numpy(float)
+    names, colours, cols = ["θ measured (deg)"], [(66, 165, 245)], [th]
+    separate = None
+    if model_theta_r is not None:
+        ns = to_nanos(t).astype(np.int64)
+        m_ns = to_nanos(model_theta_r["time_s"].to_numpy(float)).astype(np.int64)
+        m_v = model_theta_r["theta_r_deg"].to_numpy(float)
+        pos = pd.Index(ns).get_indexer(m_ns)
+        if (pos >= 0).all() and pd.Index(ns).is_unique:
+            col = np.full(len(t), np.nan)
+            col[pos] = m_v
+            names.append("θ_r model (deg)")
+            colours.append((255, 167, 38))
+            cols.append(col)
+        else:
+            separate = (model_theta_r["time_s"].to_numpy(float), m_v)
+    values = np.column_stack(cols)
+    keep = np.isfinite(t) & (t >= 0) & np.isfinite(values).any(axis=1)
+    _style(rec, "/plots/theta", names, colours, 2.0)
+    if keep.any():
+        rec.send_columns("/plots/theta", indexes=_time_cols(t[keep]),
+                         columns=rr.Scalars.columns(scalars=values[keep] if values.shape[1] > 1 else values[keep, 0]))
+    if separate is not None:
+        _style(rec, "/plots/theta/model_rest", "θ_r model (deg)", [(255, 167, 38)], 1.5)
+        _send_scalars(rec, "/plots/theta/model_rest", *separate)
+
+
+def _log_states(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, states: Sequence[str]) -> None:
+    """A StateChange at each change of ``states``."""
+    ch = state_changes(states)
+    if not ch.size:
         return
-    states = np.asarray(states).astype(str)
-    change = np.ones(len(states), dtype=bool)
-    change[1:] = states[1:] != states[:-1]
     rec.send_columns(
         entity,
-        indexes=_time_cols(np.asarray(t_s)[change], np.asarray(frames)[change]),
-        columns=rr.StateChange.columns(state=states[change].tolist()),
+        indexes=_time_cols(np.asarray(t_s)[ch]),
+        columns=rr.StateChange.columns(state=np.asarray(states).astype(str)[ch].tolist()),
     )
 
 
 # --------------------------------------------------------------------------- events
 
 
-def _fmt(v: Any, spec: str, unit: str) -> str:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return "?"
-    return f"{f:{spec}}{unit}" if math.isfinite(f) else "n/a"
-
-
-def _event_time(ev: Mapping[str, Any], theta_df: pd.DataFrame) -> float | None:
-    t = ev.get("time_s")
-    if t is not None and math.isfinite(float(t)):
-        return float(t)
-    fr = ev.get("frame")
-    if fr is not None:
-        hit = theta_df.loc[theta_df["frame"] == int(fr), "time_s"]
-        if len(hit):
-            return float(hit.iloc[0])
-    return None
-
-
-def _rest_times(ra: Mapping[str, Any], video_start_s: float | None) -> tuple[float | None, float | None]:
-    out = []
-    for video_key, log_key in (("start_time_s", "start_s"), ("end_time_s", "end_s")):
-        v = ra.get(video_key)
-        if v is None and ra.get(log_key) is not None and video_start_s is not None:
-            v = float(ra[log_key]) - video_start_s
-        out.append(None if v is None or not math.isfinite(float(v)) else float(v))
-    return out[0], out[1]
-
-
-def _log_events(rec: rr.RecordingStream, events: Mapping[str, Any] | None, theta_df: pd.DataFrame, video_start_s: float | None) -> dict:
-    """TextLog /events, θ markers, rest-angle markers and the /phase lane."""
-    events = events or {}
-    texts: list[tuple[float, str, str]] = []
-    marks_t, marks_v = [], []
-    phase_t, phase_s = [0.0], [PHASES[0]]
-
-    for key, label, level, phase in (
-        ("onset", "rotation onset", "INFO", PHASES[1]),
-        ("flipout", "flip-out", "WARN", PHASES[2]),
-    ):
-        ev = events.get(key)
-        if not ev:
-            continue
-        t = _event_time(ev, theta_df)
-        if t is None:
-            continue
-        fr = ev.get("frame")
-        texts.append((
-            t,
-            level,
-            f"{label}: θ = {_fmt(ev.get('theta_deg'), '.2f', '°')}, p = {_fmt(ev.get('pressure_bar'), '.3f', ' bar')}, "
-            f"f_p = {_fmt(ev.get('preload_N'), '.3f', ' N')} (frame {fr if fr is not None else '?'}, t = {t:.3f} s)",
-        ))
-        th = ev.get("theta_deg")
-        if th is not None and math.isfinite(float(th)):
-            marks_t.append(t)
-            marks_v.append(float(th))
-        phase_t.append(t)
-        phase_s.append(phase)
-
-    rest_t, rest_v = [], []
-    for ra in events.get("rest_angles") or []:
-        t0, t1 = _rest_times(ra, video_start_s)
-        span = (
-            f"t = {t0:.3f}–{t1:.3f} s" if t0 is not None and t1 is not None
-            else f"log time {_fmt(ra.get('start_s'), '.3f', '')}–{_fmt(ra.get('end_s'), '.3f', '')} s"
-        )
-        texts.append((
-            t0 if t0 is not None else 0.0,
-            "INFO",
-            f"rest angle: θ = {_fmt(ra.get('theta_deg'), '.2f', '°')} ± {_fmt(ra.get('theta_spread_deg'), '.2f', '°')} "
-            f"at p = {_fmt(ra.get('pressure_bar'), '.3f', ' bar')}, f_p = {_fmt(ra.get('preload_N'), '.3f', ' N')} ({span})",
-        ))
-        th = ra.get("theta_deg")
-        if th is not None and math.isfinite(float(th)):
-            for t in (t0, t1):
-                if t is not None:
-                    rest_t.append(t)
-                    rest_v.append(float(th))
-
-    if texts:
-        texts.sort(key=lambda r: r[0])
+def _log_events(rec: rr.RecordingStream, events: Any, theta_df: pd.DataFrame, video_start_s: float | None) -> dict:
+    """TextLog ``/events`` (onset, flip-out, each rest plateau) and the ``/phase`` lane."""
+    e = event_entries(events, theta_df, video_start_s)
+    if e.texts:
         rec.send_columns(
             "/events",
-            indexes=_time_cols([r[0] for r in texts]),
-            columns=rr.TextLog.columns(text=[r[2] for r in texts], level=[r[1] for r in texts]),
+            indexes=_time_cols([r[0] for r in e.texts]),
+            columns=rr.TextLog.columns(text=[r[2] for r in e.texts], level=[r[1] for r in e.texts]),
         )
-    if marks_t:
-        rec.log("/plots/theta/events", rr.SeriesPoints(names="events", colors=[(239, 83, 80)], markers="diamond", marker_sizes=6.0), static=True)
-        _send_scalars(rec, "/plots/theta/events", np.array(marks_t), np.array(marks_v))
-    if rest_t:
-        rec.log("/plots/theta/rest_angles", rr.SeriesPoints(names="rest angle (plateau ends)", colors=[(171, 71, 188)], markers="square", marker_sizes=4.0), static=True)
-        _send_scalars(rec, "/plots/theta/rest_angles", np.array(rest_t), np.array(rest_v))
-
-    # phase lane: held from 0, rotating from onset, flipped out after flip-out
-    order = np.argsort(np.array(phase_t), kind="stable")
-    rec.log(
-        "/phase",
-        rr.StateConfiguration(values=list(PHASES), colors=np.array(_PHASE_COLOURS, dtype=np.uint32)),
-        static=True,
-    )
-    rec.send_columns(
-        "/phase",
-        indexes=_time_cols(np.array(phase_t)[order]),
-        columns=rr.StateChange.columns(state=[phase_s[i] for i in order]),
-    )
-    return {"texts": len(texts), "markers": len(marks_t), "phases": len(phase_t)}
-
-
-def _summary_markdown(name: str, video_path: Path, video_codec: str, size: tuple[int, int], mode: str,
-                      n_frames: int, video_start_s: float | None, events: Mapping[str, Any] | None) -> str:
-    lines = [
-        f"# {name}",
-        "",
-        f"- video: `{video_path.name}` ({video_codec}, {size[0]}×{size[1]} px, {n_frames} frames, {mode})",
-        f"- video start on the log clock: {'n/a' if video_start_s is None else f'{video_start_s:.6f} s'}",
-    ]
-    events = events or {}
-    for key in ("onset", "flipout"):
-        ev = events.get(key)
-        if ev:
-            lines.append(
-                f"- {key}: θ = {_fmt(ev.get('theta_deg'), '.2f', '°')} at t = {_fmt(ev.get('time_s'), '.3f', ' s')}, "
-                f"p = {_fmt(ev.get('pressure_bar'), '.3f', ' bar')}, f_p = {_fmt(ev.get('preload_N'), '.3f', ' N')}"
-            )
-        elif key in events:
-            lines.append(f"- {key}: none")
-    ras = events.get("rest_angles") or []
-    if ras:
-        lines += ["", "| p (bar) | f_p (N) | θ rest (°) | spread (°) |", "| --- | --- | --- | --- |"]
-        for ra in ras:
-            lines.append(
-                f"| {_fmt(ra.get('pressure_bar'), '.3f', '')} | {_fmt(ra.get('preload_N'), '.3f', '')} "
-                f"| {_fmt(ra.get('theta_deg'), '.2f', '')} | {_fmt(ra.get('theta_spread_deg'), '.2f', '')} |"
-            )
-    for key in ("model", "comparison"):
-        val = events.get(key)
-        if val:
-            lines += ["", f"## {key}", "", "```json", json.dumps(val, indent=2, default=str, allow_nan=True), "```"]
-    return "\n".join(lines) + "\n"
+    _log_states(rec, "/phase", np.array([p[0] for p in e.phases]), [p[1] for p in e.phases])
+    return {"texts": len(e.texts), "phases": len(e.phases)}
 
 
 # --------------------------------------------------------------------------- blueprint
 
 
-def build_blueprint(name: str, *, size: tuple[int, int] | None = None, torque: bool = False) -> rrb.Blueprint:
-    """Video + overlays on the left; θ, pressure, force (torque), phase, events on the right."""
-    bounds = None
-    if size is not None:
-        w, h = size
-        bounds = rrb.VisualBounds2D(x_range=[-0.5, w - 0.5], y_range=[-0.5, h - 0.5])
-    right = [
-        rrb.TimeSeriesView(origin="/plots/theta", name="θ (deg)"),
-        rrb.TimeSeriesView(origin="/plots/pressure", name="pressure (bar)"),
-        rrb.TimeSeriesView(origin="/plots/force", name="force (N)"),
-    ]
-    shares = [3, 2, 2]
-    if torque:
-        right.append(rrb.TimeSeriesView(origin="/plots/torque", name="torque (N·m)"))
+def _ft_view(title: str, component: str, channels, present: Sequence[str]) -> rrb.TimeSeriesView:
+    """A time-series view of one list component of ``/plots/ft`` (one line per list element)."""
+    from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
+
+    chans = [(label, colour) for col, label, colour in channels if col in present]
+    vis = rr.SeriesLines(names=[n for n, _ in chans], colors=[c for _, c in chans]).visualizer(
+        mappings=[VisualizerComponentMapping(target="Scalars:scalars", source_kind=ComponentSourceKind.SourceComponent,
+                                             source_component=f"{FT_ARCHETYPE}:{component}", selector="[]")])
+    return rrb.TimeSeriesView(origin=FT_ENTITY, contents=f"+ {FT_ENTITY}", name=title, overrides={FT_ENTITY: [vis]})
+
+
+def build_blueprint(name: str, *, size: tuple[int, int] | None = None, torque: bool = False,
+                    ft_columns: Sequence[str] = ()) -> rrb.Blueprint:
+    """Video + overlays on the left; θ, pressure, force (torque), phase, events on the right.
+
+    Every plot is on ``video_time`` from frame 0 (nothing is logged before
+    it), and the time series views share their time axis (rerun's default
+    ``LinkToGlobal``): zooming or panning one moves them all.
+    """
+
+    def plot(origin: str, title: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(origin=origin, name=title)
+
+    right = [plot("/plots/theta", "θ (deg)"), plot("/plots/pressure", "pressure (bar)")]
+    shares = [3, 2]
+    if any(c in ft_columns for c, _, _ in FORCE_CHANNELS):
+        right.append(_ft_view("force (N)", "force", FORCE_CHANNELS, ft_columns))
+        shares.append(2)
+    if torque and any(c in ft_columns for c, _, _ in TORQUE_CHANNELS):
+        right.append(_ft_view("torque (N·m)", "torque", TORQUE_CHANNELS, ft_columns))
         shares.append(2)
     right.append(rrb.StateTimelineView(origin="/", contents=["+ /phase", "+ /tracking"], name="phase / tracking"))
     right.append(rrb.TextLogView(origin="/events", name="events"))
@@ -511,14 +383,13 @@ def build_blueprint(name: str, *, size: tuple[int, int] | None = None, torque: b
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(origin="/camera", name=f"{name}: video", visual_bounds=bounds),
+                rrb.Spatial2DView(origin="/camera", name=f"{name}: video"),
                 rrb.TextDocumentView(origin="/summary", name="summary"),
                 row_shares=[4, 1],
             ),
             rrb.Vertical(*right, row_shares=shares),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=VIDEO_TIMELINE),
     )
 
 
@@ -555,7 +426,8 @@ def write_recording(
     video_path : path-like
         The experiment video.
     video_codec : str
-        Its FFmpeg codec name.  ``av1``, ``h264``, ``hevc`` in an MP4/MOV are
+        Its FFmpeg codec name (a decoder name such as ``libdav1d`` is mapped
+        to its codec, ``av1``).  ``av1``, ``h264``, ``hevc`` in an MP4/MOV are
         embedded as a video asset (by reference); anything else (``mpeg4``,
         ``mjpeg`` ...) is decoded and logged as JPEG frames, at most
         ``jpeg_max_width`` px wide, quality ``jpeg_quality``.
@@ -567,9 +439,10 @@ def write_recording(
         maybe F/T).  Used for ``video_start_s`` when not given, and for the
         pressure / force plots when the raw logs are not given.
     pressure_log, ft_log : DataFrame, optional
-        Raw logs (``log_time_s`` + value columns), put on the video timeline
-        as ``log_time_s - video_start_s`` (times before/after the video are
-        kept).
+        Raw logs (``log_time_s`` + value columns): every sample on
+        ``log_time``; on ``video_time`` at ``log_time_s - video_start_s``
+        the samples from frame 0 on (none before, so the viewer opens on the
+        video; those after the video are kept).
     video_start_s : float, optional
         Log-clock time of frame 0.  Needed with raw logs unless ``synced``
         gives it.
@@ -596,35 +469,34 @@ def write_recording(
     """
     path = Path(path)
     video_path = Path(video_path)
-    codec = str(video_codec).lower()
+    codec = canonical_codec(video_codec)
 
     # ---- validate before touching the disk
-    _require(theta_df, ["frame", "time_s", "theta_deg"], "theta_df")
+    require_columns(theta_df, ["frame", "time_s", "theta_deg"], "theta_df")
     if synced is not None:
-        _require(synced, ["time_s"], "synced")
+        require_columns(synced, ["time_s"], "synced")
     if pressure_log is not None:
-        _require(pressure_log, ["log_time_s", "pressure_bar"], "pressure_log")
+        require_columns(pressure_log, ["log_time_s", "pressure_bar"], "pressure_log")
     if ft_log is not None:
-        _require(ft_log, ["log_time_s"], "ft_log")
+        require_columns(ft_log, ["log_time_s"], "ft_log")
     if model_theta_r is not None:
-        _require(model_theta_r, ["time_s", "theta_r_deg"], "model_theta_r")
+        require_columns(model_theta_r, ["time_s", "theta_r_deg"], "model_theta_r")
     t_chk = pd.to_numeric(theta_df["time_s"], errors="coerce").to_numpy(float)
     if not np.isfinite(t_chk).all():
         bad = int(np.flatnonzero(~np.isfinite(t_chk))[0])
         raise InputError(f"theta_df: time_s is missing or not a number in row {bad}")
     if not video_path.is_file():
         raise InputError(f"{video_path}: video file not found")
-    vstart = _resolve_video_start(video_start_s, synced)
+    vstart = resolve_video_start(video_start_s, synced)
     if vstart is None and (pressure_log is not None or ft_log is not None):
         raise InputError("raw pressure/F/T logs given without video_start_s (and no synced table to read it from)")
     size = tuple(int(v) for v in video_size) if video_size is not None else _probe_video(video_path)
-    ids = _marker_ids(theta_df)
-    t_frames = theta_df["time_s"].to_numpy(float)
-    frames = theta_df["frame"].to_numpy(np.int64)
-    torque = any(c in (ft_log.columns if ft_log is not None else ()) or
-                 c in (synced.columns if synced is not None else ()) for c in ("tx_Nm", "ty_Nm", "tz_Nm"))
-
-    blueprint = build_blueprint(name, size=size, torque=torque)
+    ids = marker_ids(theta_df)
+    ft_src = ft_log if ft_log is not None else synced
+    ft_columns = [c for c, _, _ in FORCE_CHANNELS + TORQUE_CHANNELS if ft_src is not None and c in ft_src.columns]
+    if any(c.startswith("f") for c in ft_columns):
+        ft_columns = [c for c in ft_columns if c != "preload_N"]  # as _log_ft
+    blueprint = build_blueprint(name, size=size, torque=True, ft_columns=ft_columns)
     rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
     with atomic_path(path) as tmp:
         # strict: any rerun API problem raises here instead of a warning and a silently
@@ -635,8 +507,8 @@ def write_recording(
                 rec.send_recording_name(name)
                 _write_contents(
                     rec, name=name, video_path=video_path, codec=codec, size=size, theta_df=theta_df,
-                    ids=ids, t_frames=t_frames, frames=frames, synced=synced, pressure_log=pressure_log,
-                    ft_log=ft_log, vstart=vstart, events=events, model_theta_r=model_theta_r,
+                    ids=ids, synced=synced, pressure_log=pressure_log, ft_log=ft_log, vstart=vstart,
+                    events=events, model_theta_r=model_theta_r,
                     jpeg_max_width=int(jpeg_max_width), jpeg_quality=int(jpeg_quality),
                 )
             finally:
@@ -644,20 +516,76 @@ def write_recording(
     return path
 
 
+def smallest_faithful(values: np.ndarray) -> np.ndarray:
+    """``values`` as float32 when that changes no sample by as much as half the data's own step, else float64.
+
+    The step is the smallest non-zero difference between the distinct
+    values (a logged sensor's resolution, e.g. 1e-5 N for a CSV with 5
+    decimals).  Data that varies continuously (no repeated quantum) stays
+    float64 unless float32 keeps every value to 1e-7 relative.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    fin = v[np.isfinite(v)]
+    if fin.size == 0:
+        return v.astype(np.float32)
+    err = float(np.max(np.abs(fin.astype(np.float32).astype(np.float64) - fin)))
+    u = np.unique(fin)
+    step = float(np.min(np.diff(u))) if u.size > 1 else float("inf")
+    scale = float(np.max(np.abs(fin))) or 1.0
+    ok = err < 0.5 * step if u.size < 0.5 * fin.size else err <= 1e-7 * scale
+    return v.astype(np.float32) if ok or err == 0 else v
+
+
+def _fixed_lists(values: np.ndarray) -> "pa.FixedSizeListArray":
+    """(N, k) -> an Arrow array of N fixed-size lists of k (float32 when faithful, else float64)."""
+    import pyarrow as pa
+
+    v = smallest_faithful(values)
+    return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(v).ravel()), v.shape[1])
+
+
+def _log_ft(rec: rr.RecordingStream, src: pd.DataFrame, video_t: np.ndarray) -> list[str]:
+    """The F/T sensor as ONE entity ``/plots/ft``: per sample one row with two components,
+    ``ft:force`` (the force channels present, :data:`FORCE_CHANNELS` order) and ``ft:torque``.
+
+    One row per sample for the whole sensor (not one entity per channel)
+    stores the row ids and times once; the force and torque views plot the
+    lists through component mappings (selector ``[]``, :func:`build_blueprint`).
+    Samples before frame 0 are not logged (``video_time`` starts at the
+    video).  Returns the channel columns logged.
+    """
+    video_t = np.asarray(video_t, dtype=float)
+    groups = {name: [c for c, _, _ in chans if c in src.columns]
+              for name, chans in (("force", FORCE_CHANNELS), ("torque", TORQUE_CHANNELS))}
+    if any(c != "preload_N" for c in groups["force"]):
+        # preload_N of an F/T log is |normal channel|, already plotted as that channel
+        groups["force"] = [c for c in groups["force"] if c != "preload_N"]
+    groups = {k: v for k, v in groups.items() if v}
+    if not groups:
+        return []
+    allcols = [c for v in groups.values() for c in v]
+    values = np.column_stack([src[c].to_numpy(float) for c in allcols])
+    keep = np.isfinite(video_t) & (video_t >= 0) & np.isfinite(values).any(axis=1)
+    if not keep.any():
+        return []
+    comps = {name: _fixed_lists(src.loc[keep, cols].to_numpy(float)) for name, cols in groups.items()}
+    rec.send_columns(FT_ENTITY, indexes=_time_cols(video_t[keep]),
+                     columns=rr.DynamicArchetype.columns(archetype=FT_ARCHETYPE, components=comps))
+    return allcols
+
+
 def _write_contents(
     rec: rr.RecordingStream, *, name: str, video_path: Path, codec: str, size: tuple[int, int],
-    theta_df: pd.DataFrame, ids: list[int], t_frames: np.ndarray, frames: np.ndarray,
-    synced: pd.DataFrame | None, pressure_log: pd.DataFrame | None, ft_log: pd.DataFrame | None,
-    vstart: float | None, events: Mapping[str, Any] | None, model_theta_r: pd.DataFrame | None,
-    jpeg_max_width: int, jpeg_quality: int,
+    theta_df: pd.DataFrame, ids: list[int], synced: pd.DataFrame | None, pressure_log: pd.DataFrame | None,
+    ft_log: pd.DataFrame | None, vstart: float | None, events: Mapping[str, Any] | None,
+    model_theta_r: pd.DataFrame | None, jpeg_max_width: int, jpeg_quality: int,
 ) -> None:
+    t_frames = theta_df["time_s"].to_numpy(float)
     # ---- the video
     n_video = None
     mode = "embedded video"
     if codec in REFERENCE_CODECS:
         n_video = _video_by_reference(rec, video_path, "/camera/video")
-        if n_video is not None:
-            rec.log("/camera/video", _pixel_transform(), static=True)
     if n_video is None:
         mode = f"JPEG frames (≤ {jpeg_max_width} px wide)"
         n_video = _video_as_jpeg(rec, video_path, "/camera/video", jpeg_max_width, jpeg_quality)
@@ -665,51 +593,34 @@ def _write_contents(
     # ---- overlays
     _log_markers(rec, theta_df, ids, radius=max(2.0, size[0] / 240))
 
-    # ---- θ and tracking status
-    _style(rec, "/plots/theta/measured", "θ measured (deg)", (66, 165, 245), 2.0)
-    _send_scalars(rec, "/plots/theta/measured", t_frames, theta_df["theta_deg"].to_numpy(float), frames)
-    if model_theta_r is not None:
-        _style(rec, "/plots/theta/model_rest", "θ_r model (deg)", (255, 167, 38), 1.5)
-        _send_scalars(rec, "/plots/theta/model_rest", model_theta_r["time_s"].to_numpy(float),
-                      model_theta_r["theta_r_deg"].to_numpy(float))
+    # ---- θ (measured, and the model's rest angle beside it), tracking status
+    _log_theta(rec, theta_df, model_theta_r)
     if "status" in theta_df.columns:
-        rec.log("/tracking", rr.StateConfiguration(values=list(_STATUS_COLOURS), colors=np.array(list(_STATUS_COLOURS.values()), dtype=np.uint32)), static=True)
-        _log_run_lengths(rec, "/tracking", t_frames, frames, theta_df["status"].fillna("lost").to_numpy())
+        rec.log("/tracking", rr.StateConfiguration(values=list(_STATUS_COLOURS),
+                                                   colors=np.array(list(_STATUS_COLOURS.values()), dtype=np.uint32)),
+                static=True)
+        _log_states(rec, "/tracking", t_frames, theta_df["status"].astype(object).fillna("lost").to_numpy())
 
-    # ---- pressure, preload, F/T: raw logs on the video timeline, else the synced table
+    # ---- pressure and F/T: raw logs on video_time from frame 0, else the synced table
     if pressure_log is not None:
-        p_t = pressure_log["log_time_s"].to_numpy(float) - vstart
-        p_v = pressure_log["pressure_bar"].to_numpy(float)
+        p_t, p_v = pressure_log["log_time_s"].to_numpy(float) - vstart, pressure_log["pressure_bar"].to_numpy(float)
     elif synced is not None and "pressure_bar" in synced.columns:
         p_t, p_v = synced["time_s"].to_numpy(float), synced["pressure_bar"].to_numpy(float)
     else:
         p_t = p_v = None
-    if p_t is not None:
-        _style(rec, "/plots/pressure", "pressure (bar)", (38, 198, 218), 2.0)
+    if p_t is not None:  # one series: named by its entity, no style chunk
         _send_scalars(rec, "/plots/pressure", p_t, p_v)
-
-    src = None
     if ft_log is not None:
-        src, src_t = ft_log, ft_log["log_time_s"].to_numpy(float) - vstart
+        _log_ft(rec, ft_log, ft_log["log_time_s"].to_numpy(float) - vstart)
     elif synced is not None:
-        src, src_t = synced, synced["time_s"].to_numpy(float)
-    if src is not None:
-        if "preload_N" in src.columns:
-            _style(rec, "/plots/force/preload", "preload f_p (N)", (236, 236, 236), 2.0)
-            _send_scalars(rec, "/plots/force/preload", src_t, src["preload_N"].to_numpy(float))
-        for col, entity in FT_CHANNELS.items():
-            if col in src.columns:
-                ch = entity.rsplit("/", 1)[1]
-                unit = "N" if col.endswith("_N") else "N·m"
-                _style(rec, entity, f"{ch} ({unit})", _FT_COLOURS[ch], 1.0)
-                _send_scalars(rec, entity, src_t, src[col].to_numpy(float))
+        _log_ft(rec, synced, synced["time_s"].to_numpy(float))
 
     # ---- events, phase lane, summary
     _log_events(rec, events, theta_df, vstart)
     rec.log(
         "/summary",
         rr.TextDocument(
-            _summary_markdown(name, video_path, codec, size, mode, n_video, vstart, events),
+            summary_markdown(name, video_path.name, codec, size, mode, n_video, vstart, events),
             media_type=rr.MediaType.MARKDOWN,
         ),
         static=True,
@@ -747,7 +658,7 @@ def write_stiffness_recording(path: str | os.PathLike, table: pd.DataFrame, *, n
         k_x_N_per_mm, k_y_N_per_mm, k_z_N_per_mm``, docs/finger-table.md).
     """
     path = Path(path)
-    _require(table, ("offset_mm", "pressure_bar") + tuple(c for c, _, _ in _STIFF_SERIES), "finger table")
+    require_columns(table, ("offset_mm", "pressure_bar") + tuple(c for c, _, _ in _STIFF_SERIES), "finger table")
     rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
     views = [rrb.TimeSeriesView(origin=f"/stiffness/{label}", name=f"{label} ({unit})") for _, label, unit in _STIFF_SERIES]
     blueprint = rrb.Blueprint(rrb.Grid(*views), rrb.TimePanel(timeline="pressure_mbar"))
@@ -765,7 +676,7 @@ def write_stiffness_recording(path: str | os.PathLike, table: pd.DataFrame, *, n
                         if not keep.any():
                             continue
                         entity = f"/stiffness/{label}/offset_{off:g}mm"
-                        _style(rec, entity, f"offset {off:g} mm", palette[j % len(palette)])
+                        _style(rec, entity, f"offset {off:g} mm", [palette[j % len(palette)]])
                         rec.log(entity, rr.SeriesPoints(names=f"offset {off:g} mm",
                                                         colors=[palette[j % len(palette)]]), static=True)
                         rec.send_columns(entity, indexes=[rr.TimeColumn("pressure_mbar", sequence=mbar[keep])],
@@ -813,7 +724,7 @@ def write_campaign_recording(path: str | os.PathLike, summary: pd.DataFrame, *,
     timeline ``pressure_mbar`` (integer millibar).  Written atomically.
     """
     path = Path(path)
-    _require(summary, ("name",) + tuple(c for _, c, _, _, _ in _CAMPAIGN_SERIES), "campaign summary")
+    require_columns(summary, ("name",) + tuple(c for _, c, _, _, _ in _CAMPAIGN_SERIES), "campaign summary")
     rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
     idx = np.arange(len(summary), dtype=np.int64)
     groups = ("onset_preload", "flipout_angle", "onset_pressure")
@@ -875,31 +786,8 @@ def write_campaign_recording(path: str | os.PathLike, summary: pd.DataFrame, *,
                             static=True)
                     rec.send_columns(entity, indexes=[rr.TimeColumn("pressure_mbar", sequence=mbar[order])],
                                      columns=rr.Scalars.columns(scalars=th[keep][order]))
-                rec.log("/campaign/summary", rr.TextDocument(_campaign_markdown(summary), media_type=rr.MediaType.MARKDOWN),
+                rec.log("/campaign/summary", rr.TextDocument(campaign_markdown(summary), media_type=rr.MediaType.MARKDOWN),
                         static=True)
             finally:
                 rec.disconnect()
     return path
-
-
-def _campaign_markdown(summary: pd.DataFrame) -> str:
-    cols = [("name", "experiment", "{}"), ("status", "status", "{}"), ("k_t_N_per_mm", "k_t N/mm", "{:.3g}"),
-            ("radius_mm", "r mm", "{:.3g}"), ("onset_preload_N", "onset f_p N", "{:.3g}"),
-            ("predicted_instability_preload_N", "model f_p^i N", "{:.3g}"),
-            ("flipout_angle_deg", "flip-out deg", "{:.3g}"), ("predicted_flipout_angle_deg", "model θ_f deg", "{:.3g}"),
-            ("rest_angle_error_deg", "rest err deg", "{:.2g}"), ("tracked_fraction", "tracked", "{:.0%}")]
-    cols = [c for c in cols if c[0] in summary.columns]
-
-    def cell(v, fmt):
-        if v is None or (isinstance(v, float) and not math.isfinite(v)) or v is pd.NA:
-            return "–"
-        try:
-            return fmt.format(v)
-        except (ValueError, TypeError):
-            return str(v)
-
-    lines = [f"# Campaign: {len(summary)} experiment(s)", "",
-             "| " + " | ".join(h for _, h, _ in cols) + " |", "|" + "---|" * len(cols)]
-    for _, r in summary.iterrows():
-        lines.append("| " + " | ".join(cell(r[c], f) for c, _, f in cols) + " |")
-    return "\n".join(lines) + "\n"
