@@ -249,7 +249,7 @@ def draw_overlay(img: np.ndarray, row: Mapping[str, Any], *, ids: list[int], sca
     r = ring_radius_px * scale
     for i, p in pts:
         cv2.circle(img, _fixed(p), int(round(r * 16)), colour, max(2, int(round(2 * scale))), cv2.LINE_AA, shift=4)
-        _label(img, str(i), (int(p[0] + r + 2), int(p[1] - r - 2)), fs * 0.8, colour, th_txt)
+        _label(img, str(i), (int(p[0] + r + 5), int(p[1] - r - 3)), fs * 0.8, colour, th_txt)
 
     # lost / interpolated frames: a border in the status colour and a label
     if status != "tracked":
@@ -308,6 +308,11 @@ def render_overlay(
     progress: Callable[[int, int | None], None] | None = None,
 ) -> OverlaySummary:
     """Write the overlay video of a track.
+
+    The overlay has one frame per source frame of the range, at the source's
+    presentation times (exactly, for a source with a 1/90000 s time base such
+    as rotrack's own; to 1/90000 s otherwise); a range ``frames=(A, B)``
+    starts at time 0: its times are the source's minus frame A's.
 
     Parameters
     ----------
@@ -401,8 +406,11 @@ def render_overlay(
             raise InputError(f"{video}: decodes {first + len(times)} frames, but the theta table has {n_src}; "
                              "was it tracked from another video?")
 
+    # the source's presentation times; a range A:B starts at 0 (its times minus frame A's): an MP4
+    # starting later keeps its start only to the movie timescale's 1 ms, which would shift every frame
     src_times = sel["time_s"].to_numpy(float)
-    write_video(out, frames(), fps=info.fps_nominal or 30.0, times_s=src_times, codec="h264", crf=params.crf)
+    write_video(out, frames(), fps=info.fps_nominal or 30.0, times_s=src_times - src_times[0], codec="h264",
+                crf=params.crf)
     if progress is not None:
         progress(len(times), len(sel))
     return OverlaySummary(out, len(times), first, ow, oh, counts["tracked"], counts["interpolated"], counts["lost"])

@@ -55,6 +55,7 @@ __all__ = [
     "TORQUE_CHANNELS",
     "FT_ENTITY",
     "smallest_faithful",
+    "data_resolution",
     "canonical_codec",
     "write_recording",
     "build_blueprint",
@@ -516,24 +517,37 @@ def write_recording(
     return path
 
 
-def smallest_faithful(values: np.ndarray) -> np.ndarray:
-    """``values`` as float32 when that changes no sample by as much as half the data's own step, else float64.
+def data_resolution(values: np.ndarray, *, max_decimals: int = 9) -> float | None:
+    """The decimal quantum of logged values (1e-5 for a CSV with 5 decimals), or None if they have none.
 
-    The step is the smallest non-zero difference between the distinct
-    values (a logged sensor's resolution, e.g. 1e-5 N for a CSV with 5
-    decimals).  Data that varies continuously (no repeated quantum) stays
-    float64 unless float32 keeps every value to 1e-7 relative.
+    The smallest ``10**-k`` (k <= ``max_decimals``) of which every finite value
+    is a whole multiple, to 1e-3 of the quantum.
     """
     v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return None
+    for k in range(max_decimals + 1):
+        scaled = v * 10.0**k
+        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-3):
+            return 10.0**-k
+    return None
+
+
+def smallest_faithful(values: np.ndarray) -> np.ndarray:
+    """``values`` as float32 when that moves no sample by half the data's own resolution, else float64.
+
+    The resolution is the values' decimal quantum (:func:`data_resolution`:
+    a sensor log written with 5 decimals has 1e-5); values without one
+    (computed, continuous) stay float64.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    q = data_resolution(v)
+    if q is None:
+        return v
     fin = v[np.isfinite(v)]
-    if fin.size == 0:
-        return v.astype(np.float32)
-    err = float(np.max(np.abs(fin.astype(np.float32).astype(np.float64) - fin)))
-    u = np.unique(fin)
-    step = float(np.min(np.diff(u))) if u.size > 1 else float("inf")
-    scale = float(np.max(np.abs(fin))) or 1.0
-    ok = err < 0.5 * step if u.size < 0.5 * fin.size else err <= 1e-7 * scale
-    return v.astype(np.float32) if ok or err == 0 else v
+    err = float(np.max(np.abs(fin.astype(np.float32).astype(np.float64) - fin))) if fin.size else 0.0
+    return v.astype(np.float32) if err < 0.5 * q else v
 
 
 def _fixed_lists(values: np.ndarray) -> "pa.FixedSizeListArray":

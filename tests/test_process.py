@@ -76,8 +76,8 @@ def test_recording_has_the_timeline_entities(slip_experiment):
     paths = set()
     for ch in reader.stream():
         paths.add(str(ch.entity_path))
-    for entity in ("/camera/video", "/camera/markers", "/plots/theta/measured", "/plots/pressure",
-                   "/plots/force/preload", "/events", "/phase"):
+    for entity in ("/camera/video", "/camera/markers", "/plots/theta", "/plots/pressure",
+                   "/plots/ft", "/events", "/phase"):
         assert entity in paths, sorted(paths)
 
 

@@ -10,17 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rotrack.analysis.trk import (
-    compare_trk,
-    format_stats,
-    format_tracker_number,
-    frame_ranges,
-    read_trk,
-    run_compare,
-    theta_from_tracks,
-    write_tracker_txt,
-    write_trk,
-)
+from rotrack.analysis.trk import read_trk, theta_from_tracks
+from rotrack.analysis.trk_compare import compare_trk, format_stats, frame_ranges, run_compare
+from rotrack.analysis.trk_export import format_tracker_number, write_tracker_txt, write_trk
 from rotrack.errors import InputError
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
@@ -308,21 +300,27 @@ def test_write_tracker_txt_layout(tmp_path):
     p = tmp_path / "dots.txt"
     write_tracker_txt(p, df, fps_or_times=25.0, size=(640, 480))
     lines = p.read_text(encoding="utf-8").splitlines()
+    # Tracker's Export Data / DataTool layout (../shared/notes/tracker-formats.md): one shared t column,
+    # the names line with a leading delimiter, each name above its track's first data column
     assert lines[0] == "#multi:"
-    assert lines[1] == "m0\t\t\tm1\t\t\tm2\t\t\t"
-    assert lines[2] == "t\tx\ty\t" * 3
+    assert lines[1] == "\tm0\t\tm1\t\tm2\t"
+    assert lines[2] == "t\tx\ty\tx\ty\tx\ty"
     assert len(lines) == 3 + 6
-    first = lines[3].split("\t")
-    assert len(first) == 10 and first[-1] == ""
+    cells = [line.split("\t") for line in lines[1:]]
+    assert {len(c) for c in cells} == {7}  # every line has the header's cells: no stray or trailing cell
+    first = cells[2]
     assert first[0] == "0.000000E0"
     assert float(first[1]) == pytest.approx(df.loc[0, "m0_x_px"] - 320, abs=1e-4)
     assert float(first[2]) == pytest.approx(240 - df.loc[0, "m0_y_px"], abs=1e-4)
-    assert first[6:9] == ["", "", ""]  # m2 not seen on frame 0
-    assert lines[4].split("\t")[0] == "4.000000E-2"
-    # one track: no #multi line
+    assert first[5:7] == ["", ""]  # m2 not seen on frame 0
+    assert float(first[3]) == pytest.approx(df.loc[0, "m1_x_px"] - 320, abs=1e-4)
+    assert cells[3][0] == "4.000000E-2"
+    # DataTool reads column 0 as the shared time and track k from column 1 + 2k: m1 of frame 1
+    assert float(cells[3][1 + 2 * 1]) == pytest.approx(df.loc[1, "m1_x_px"] - 320, abs=1e-4)
+    # one track: no #multi line, same layout
     write_tracker_txt(p, df[["frame", "time_s", "m0_x_px", "m0_y_px"]])
     lines = p.read_text(encoding="utf-8").splitlines()
-    assert lines[:2] == ["m0\t\t\t", "t\tx\ty\t"]
+    assert lines[:2] == ["\tm0\t", "t\tx\ty"]
 
 
 def test_format_tracker_number():

@@ -88,7 +88,7 @@ def _inputs(video: Path, codec: str) -> dict:
     rng = np.random.default_rng(0)
     ft_log = pd.DataFrame({"log_time_s": f_t})
     for c in ("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"):
-        ft_log[c] = rng.normal(size=len(f_t))
+        ft_log[c] = np.round(rng.normal(size=len(f_t)), 5)  # a sensor log with 5 decimals
     ft_log["preload_N"] = np.abs(ft_log["fy_N"])
     synced = pd.DataFrame({
         "frame": th["frame"], "time_s": th["time_s"], "log_time_s": VIDEO_START + th["time_s"],
@@ -145,9 +145,11 @@ def _times(batches, component: str, timeline: str = "video_time") -> np.ndarray:
     return np.asarray(t, dtype=np.int64)
 
 
-def _sorted_scalars(batches) -> tuple[np.ndarray, np.ndarray]:
-    t = _times(batches, "Scalars:scalars")
-    v = np.array([x[0] for x in _column(batches, "Scalars:scalars")])
+def _sorted_scalars(batches, component: str = "Scalars:scalars") -> tuple[np.ndarray, np.ndarray]:
+    """Times (ns) and values, (N,) for one series or (N, k) for k, sorted by time."""
+    t = _times(batches, component)
+    rows = [x if len(x) != 1 else x[0] for x in _column(batches, component)]
+    v = np.array([np.asarray(r, dtype=float) if isinstance(r, list) else r for r in rows], dtype=float)
     o = np.argsort(t, kind="stable")
     return t[o], v[o]
 
@@ -168,16 +170,27 @@ def test_file_complete_and_no_temp_left(h264_recording):
     (entry,) = r.recordings()
     assert entry.application_id == "rotrack" and entry.recording_id == "test-rec"
     assert r.blueprints(), "default blueprint stored"
-    assert "/plots/theta/measured" in str(r.store().summary())  # needs the footer
+    assert "/plots/theta" in str(r.store().summary())  # needs the footer
 
 
 def test_entities_exist(h264_recording):
     _, _, ents = h264_recording
-    for e in ("/camera/video", "/camera/markers", "/camera/stick", "/plots/theta/measured",
-              "/plots/theta/model_rest", "/plots/theta/events", "/plots/pressure", "/plots/force/preload",
-              "/plots/force/fx", "/plots/force/fy", "/plots/force/fz", "/plots/torque/tx",
-              "/plots/torque/ty", "/plots/torque/tz", "/events", "/phase", "/tracking", "/summary"):
+    for e in ("/camera/video", "/camera/markers", "/plots/theta", "/plots/pressure", "/plots/ft",
+              "/events", "/phase", "/tracking", "/summary"):
         assert e in ents, e
+
+
+def test_nothing_before_frame_zero_and_one_timeline(h264_recording):
+    """The viewer opens at the earliest logged time: that must be video frame 0 (logs start 0.5 s earlier)."""
+    out, _, _ = h264_recording
+    first = {}
+    for ch in rc.RrdReader(out).stream().filter(is_static=False):
+        b = ch.to_record_batch()
+        idx = [f.name for f in b.schema if f.metadata and f.metadata.get(b"rerun:kind") == b"index"]
+        assert idx == ["video_time"], (ch.entity_path, idx)
+        first[ch.entity_path] = min(first.get(ch.entity_path, 2**62), min(b.column("video_time").cast("int64").to_pylist()))
+    assert min(first.values()) == 0
+    assert first["/camera/video"] == 0 and first["/plots/pressure"] >= 0 and first["/plots/ft"] >= 0
 
 
 def test_video_by_reference(h264_recording, h264):
@@ -185,6 +198,7 @@ def test_video_by_reference(h264_recording, h264):
     static = ents["/camera/video"]["static"]
     assert _column(static, "AssetVideo:media_type") == [["video/mp4"]]
     assert len(_column(static, "AssetVideo:blob")[0][0]) == h264.stat().st_size
+    assert _column(static, "Transform3D:translation") == [[[-0.5, -0.5, 0.0]]]
     temporal = ents["/camera/video"]["temporal"]
     assert not _column(temporal, "EncodedImage:blob")
     ts = np.array([x[0] for x in _column(temporal, "VideoFrameReference:timestamp")])
@@ -195,59 +209,63 @@ def test_video_by_reference(h264_recording, h264):
     np.testing.assert_allclose(np.sort(t), _ns(inp["theta_df"].time_s), atol=1000)
 
 
-def test_theta_samples_and_times(h264_recording):
+def test_theta_and_model_one_row_per_frame(h264_recording):
     _, inp, ents = h264_recording
-    th = inp["theta_df"]
-    ok = th.theta_deg.notna().to_numpy()
-    t, v = _sorted_scalars(ents["/plots/theta/measured"]["temporal"])
-    assert len(v) == ok.sum() == N_FRAMES - 3
-    np.testing.assert_array_equal(t, _ns(th.time_s[ok]))  # to the nanosecond
-    np.testing.assert_array_equal(v, th.theta_deg[ok].to_numpy())
-    frames = _times(ents["/plots/theta/measured"]["temporal"], "Scalars:scalars", "frame")
-    np.testing.assert_array_equal(np.sort(frames), th.frame[ok].to_numpy())
-    names = _column(ents["/plots/theta/measured"]["static"], "SeriesLines:names")
-    assert names == [["θ measured (deg)"]]
-    t, v = _sorted_scalars(ents["/plots/theta/model_rest"]["temporal"])
-    m = inp["model_theta_r"].dropna()
-    np.testing.assert_array_equal(t, _ns(m.time_s))
+    th, model = inp["theta_df"], inp["model_theta_r"]
+    t, v = _sorted_scalars(ents["/plots/theta"]["temporal"])
+    assert v.shape == (N_FRAMES, 2)
+    np.testing.assert_array_equal(t, _ns(th.time_s))  # to the nanosecond
+    np.testing.assert_array_equal(v[:, 0], th.theta_deg.to_numpy())  # NaN (a gap) on the lost frames
+    assert np.isnan(v[10:13, 0]).all()
+    np.testing.assert_array_equal(v[:, 1], model.theta_r_deg.to_numpy())
+    names = _column(ents["/plots/theta"]["static"], "SeriesLines:names")
+    assert names == [["θ measured (deg)", "θ_r model (deg)"]]
 
 
-def test_logs_on_video_timeline(h264_recording):
+def test_logs_on_video_timeline_from_frame_zero(h264_recording):
     _, inp, ents = h264_recording
     pl, ft = inp["pressure_log"], inp["ft_log"]
     t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
-    assert len(v) == len(pl)
-    np.testing.assert_array_equal(t, _ns(pl.log_time_s - VIDEO_START))
-    assert t[0] < 0  # before the video: kept, negative time
-    np.testing.assert_array_equal(v, pl.pressure_bar.to_numpy())
-    for ent, col in (("/plots/force/preload", "preload_N"), ("/plots/force/fx", "fx_N"), ("/plots/torque/tz", "tz_Nm")):
-        t, v = _sorted_scalars(ents[ent]["temporal"])
-        assert len(v) == len(ft), ent
-        np.testing.assert_array_equal(t, _ns(ft.log_time_s - VIDEO_START))
-        np.testing.assert_allclose(v, ft[col].to_numpy())
+    after = (pl.log_time_s - VIDEO_START).to_numpy() >= 0
+    assert 0 < after.sum() == len(v) < len(pl)  # the samples before the video are not on video_time
+    np.testing.assert_array_equal(t, _ns(pl.log_time_s[after] - VIDEO_START))
+    np.testing.assert_array_equal(v, pl.pressure_bar[after].to_numpy())
+    # the F/T sensor: one entity, one row per sample, force and torque lists (float32: faithful here)
+    ftb = ents["/plots/ft"]["temporal"]
+    t_ft = _times(ftb, "ft:force")
+    after = (ft.log_time_s - VIDEO_START).to_numpy() >= 0
+    np.testing.assert_array_equal(np.sort(t_ft), _ns(ft.log_time_s[after] - VIDEO_START))
+    force = np.array([r[0] for r in _column(ftb, "ft:force")])
+    torque = np.array([r[0] for r in _column(ftb, "ft:torque")])
+    assert force.shape == (after.sum(), 3) and torque.shape == (after.sum(), 3)
+    np.testing.assert_allclose(force, ft.loc[after, ["fx_N", "fy_N", "fz_N"]].to_numpy(), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(torque, ft.loc[after, ["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy(), rtol=1e-6, atol=1e-6)
+    b = next(iter(ftb))
+    assert str(b.schema.field("ft:force").type) == "list<item: fixed_size_list<item: float>[3]>"
 
 
-def test_markers_and_stick_partitioned(h264_recording):
+def test_markers_all_dots_per_frame_nan_where_unseen(h264_recording):
     _, inp, ents = h264_recording
     th = inp["theta_df"]
     mk = ents["/camera/markers"]["temporal"]
     pos = _column(mk, "Points2D:positions")
-    labels = _column(mk, "Points2D:labels")
-    frames = _times(mk, "Points2D:positions", "frame")
-    assert len(pos) == N_FRAMES  # one row per frame, empty where nothing is seen
-    by_frame = dict(zip(frames.tolist(), zip(pos, labels)))
-    assert by_frame[0][1] == ["dot 0", "dot 1", "dot 2"]
-    np.testing.assert_allclose(by_frame[0][0], [[th.m0_x_px[0], th.m0_y_px[0]], [th.m1_x_px[0], th.m1_y_px[0]],
-                                                [th.m2_x_px[0], th.m2_y_px[0]]], atol=1e-4)
-    assert by_frame[31][1] == ["dot 0", "dot 1"]
-    assert by_frame[11][0] == [] and by_frame[40][1] == ["dot 0"]
-    np.testing.assert_array_equal(np.sort(_times(mk, "Points2D:positions")), _ns(th.time_s))
-    st = ents["/camera/stick"]["temporal"]
-    strips = dict(zip(_times(st, "LineStrips2D:strips", "frame").tolist(), _column(st, "LineStrips2D:strips")))
-    assert len(strips) == N_FRAMES
-    assert len(strips[0]) == 1 and len(strips[0][0]) == 3
-    assert len(strips[31][0]) == 2
-    assert strips[11] == [] and strips[40] == []
+    t = _times(mk, "Points2D:positions")
+    assert len(pos) == N_FRAMES and all(len(p) == 3 for p in pos)  # one row per frame, all three dots
+    by_t = dict(zip(t.tolist(), pos))
+    f0 = np.array(by_t[int(_ns(th.time_s[0]))], dtype=float)
+    np.testing.assert_allclose(f0, [[th.m0_x_px[0], th.m0_y_px[0]], [th.m1_x_px[0], th.m1_y_px[0]],
+                                    [th.m2_x_px[0], th.m2_y_px[0]]], atol=1e-4)
+    f31 = np.array(by_t[int(_ns(th.time_s[31]))], dtype=float)
+    assert np.isfinite(f31[:2]).all() and np.isnan(f31[2]).all()  # dot 2 not seen
+    assert np.isnan(np.array(by_t[int(_ns(th.time_s[11]))], dtype=float)).all()  # lost: nothing drawn
+    st = ents["/camera/markers"]["static"]
+    assert _column(st, "Points2D:keypoint_ids") == [[0, 1, 2]] and _column(st, "Points2D:class_ids") == [[0]]
+    ctx = _column(st, "AnnotationContext:context")[0][0][0]
+    kp = {k["id"]: k["label"] for k in ctx["class_description"]["keypoint_annotations"]}
+    assert kp == {0: "dot 0", 1: "dot 1", 2: "dot 2"}
+    # every pair connected: the stick is drawn through whichever >= 2 dots are seen
+    assert sorted((c["keypoint0"], c["keypoint1"]) for c in ctx["class_description"]["keypoint_connections"]) == \
+        [(0, 1), (0, 2), (1, 2)]
 
 
 def test_events_phase_and_tracking(h264_recording):
@@ -264,9 +282,6 @@ def test_events_phase_and_tracking(h264_recording):
     # rest plateau 1 placed from its log-clock start, plateau 2 from start_time_s
     np.testing.assert_array_equal(t_ev, np.sort(_ns([ev["onset"]["time_s"], ev["flipout"]["time_s"],
                                                      (VIDEO_START + 0.1) - VIDEO_START, 0.9])))
-    t, v = _sorted_scalars(ents["/plots/theta/events"]["temporal"])
-    np.testing.assert_array_equal(t, _ns([ev["onset"]["time_s"], ev["flipout"]["time_s"]]))
-    np.testing.assert_array_equal(v, [ev["onset"]["theta_deg"], ev["flipout"]["theta_deg"]])
     ph = ents["/phase"]["temporal"]
     assert [s[0] for s in _column(ph, "StateChange:state")] == ["held", "rotating", "flipped out"]
     np.testing.assert_array_equal(_times(ph, "StateChange:state"),
@@ -294,7 +309,9 @@ def test_mpeg4_falls_back_to_jpeg(mpeg4, tmp_path):
     # pressure / preload from the synced table when no raw logs are given
     t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
     np.testing.assert_array_equal(t, _ns(inp["synced"].time_s))
-    assert "/plots/force/preload" in ents and "/events" not in ents
+    pre = np.array([r[0] for r in _column(ents["/plots/ft"]["temporal"], "ft:force")])
+    np.testing.assert_allclose(pre[:, 0], inp["synced"].preload_N.to_numpy(), rtol=1e-6)  # only the preload here
+    assert "/events" not in ents
     assert [s[0] for s in _column(ents["/phase"]["temporal"], "StateChange:state")] == ["held"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fallback.rrd"]
 
@@ -314,6 +331,27 @@ def test_jpeg_downscaled_and_mapped_to_source_pixels(tmp_path):
     st = ents["/camera/video"]["static"]
     assert _column(st, "Transform3D:scale") == [[[2.0, 2.0, 1.0]]]
     assert _column(st, "Transform3D:translation") == [[[-0.5, -0.5, 0.0]]]
+
+
+def test_av1_decoder_name_is_embedded_by_reference(tmp_path):
+    """probe() may report the decoder (libdav1d); the codec is av1, which the viewer decodes natively."""
+    video = _make_video(tmp_path / "clip_av1.mp4", "libsvtav1", n=8)
+    th = pd.DataFrame({"frame": np.arange(8), "time_s": _pts_times(video), "theta_deg": 0.0})
+    assert viewer.canonical_codec("libdav1d") == "av1" and viewer.canonical_codec("h264") == "h264"
+    out = write_recording(tmp_path / "av1.rrd", name="a", video_path=video, video_codec="libdav1d", theta_df=th)
+    ents = _read(out)
+    assert len(_column(ents["/camera/video"]["static"], "AssetVideo:blob")[0][0]) == video.stat().st_size
+    assert not _column(ents["/camera/video"]["temporal"], "EncodedImage:blob")
+    assert "av1" in _column(ents["/summary"]["static"], "TextDocument:text")[0][0]
+
+
+def test_smallest_faithful_types():
+    sensor = np.round(np.random.default_rng(0).normal(0, 5, 1000), 5)  # a 1e-5 N resolution log
+    assert viewer.smallest_faithful(sensor).dtype == np.float32
+    assert viewer.data_resolution(sensor) == pytest.approx(1e-5)
+    fine = np.round(np.random.default_rng(0).normal(0, 5e4, 1000), 9)  # 1e-9 steps on 5e4: float32 would lose them
+    assert viewer.smallest_faithful(fine).dtype == np.float64
+    assert viewer.smallest_faithful(np.random.default_rng(0).normal(size=10)).dtype == np.float64  # computed values
 
 
 def test_bad_theta_df_leaves_nothing(h264, tmp_path):
@@ -351,7 +389,9 @@ def test_video_start_read_from_synced(h264, tmp_path):
     inp.update(video_start_s=None)
     out = write_recording(tmp_path / "s.rrd", **inp)
     t, _ = _sorted_scalars(_read(out)["/plots/pressure"]["temporal"])
-    np.testing.assert_allclose(t, _ns(inp["pressure_log"].log_time_s - VIDEO_START), atol=1000)
+    pl = inp["pressure_log"]
+    after = (pl.log_time_s - VIDEO_START).to_numpy() >= 0
+    np.testing.assert_allclose(t, _ns(pl.log_time_s[after] - VIDEO_START), atol=1000)
 
 
 def test_no_markers_no_status_minimal(h264, tmp_path):
@@ -359,8 +399,19 @@ def test_no_markers_no_status_minimal(h264, tmp_path):
     th = pd.DataFrame({"frame": np.arange(len(times)), "time_s": times, "theta_deg": np.zeros(len(times))})
     out = write_recording(tmp_path / "m.rrd", name="m", video_path=h264, video_codec="h264", theta_df=th)
     ents = _read(out)
-    assert "/camera/video" in ents and "/plots/theta/measured" in ents and "/phase" in ents
-    assert "/camera/markers" not in ents and "/plots/pressure" not in ents
+    assert "/camera/video" in ents and "/plots/theta" in ents and "/phase" in ents
+    assert "/camera/markers" not in ents and "/plots/pressure" not in ents and "/plots/ft" not in ents
+
+
+def test_sample_recording_beyond_the_video_at_most_1_5x_the_logs(tmp_path):
+    """Issue 12: the .rrd minus the embedded video <= 1.5 x the raw log CSVs, on the bundled sample."""
+    from rotrack.analysis.pipeline import process_experiment
+
+    sample = Path(__file__).resolve().parents[1] / "videos" / "sample"
+    res = process_experiment(sample, out_dir=tmp_path)
+    beyond = res.recording.stat().st_size - (sample / "video.mp4").stat().st_size
+    logs = (sample / "ft.csv").stat().st_size + (sample / "pressure.csv").stat().st_size
+    assert beyond <= 1.5 * logs, (beyond, logs, beyond / logs)
 
 
 def test_stiffness_recording_plots_over_pressure(tmp_path):
