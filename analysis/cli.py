@@ -28,20 +28,11 @@ def _roi(text: str) -> tuple[int, int, int, int]:
     return vals  # type: ignore[return-value]
 
 
-def _progress_bar(enabled: bool, desc: str):
-    """A tqdm-backed progress callback, or None when not on a terminal."""
-    if not enabled:
-        return None, lambda: None
-    from tqdm import tqdm
+def _progress_bar(enabled: bool, desc: str, unit: str = "frame"):
+    """A tqdm progress callback and its close (``rotrack.progress``), or (None, no-op) when not enabled."""
+    from rotrack.progress import progress_callback
 
-    bar = tqdm(desc=desc, unit="frame", leave=False, dynamic_ncols=True, file=sys.stderr)
-
-    def update(done: int, total: int | None) -> None:
-        if total and bar.total != total:
-            bar.total = total
-        bar.update(done - bar.n)
-
-    return update, bar.close
+    return progress_callback(bool(enabled), desc, unit=unit)
 
 
 def cmd_track(args: argparse.Namespace) -> int:
@@ -376,7 +367,7 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
 def cmd_batch(args: argparse.Namespace) -> int:
     from rotrack.analysis.campaign import run_campaign
 
-    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments")
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments", "experiment")
     try:
         report, summary = run_campaign(
             args.root,

@@ -19,7 +19,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 import pandas as pd
@@ -305,7 +305,7 @@ def render_overlay(
     synced: pd.DataFrame | None = None,
     events: Any = None,
     params: OverlayParams = OverlayParams(),
-    progress: Callable[[int, int | None], None] | None = None,
+    progress: Any = None,
 ) -> OverlaySummary:
     """Write the overlay video of a track.
 
@@ -330,7 +330,9 @@ def render_overlay(
         events.json content (or the typed events): ``onset`` and ``flipout``
         with their ``frame``.
     params : OverlayParams
-    progress : callable(done, total) or None
+    progress : callable(done, total), bool or None
+        A callback, True (a ``tqdm.auto`` bar), False, or None: a bar only in
+        an interactive session (:mod:`rotrack.progress`).
 
     Returns
     -------
@@ -409,8 +411,14 @@ def render_overlay(
     # the source's presentation times; a range A:B starts at 0 (its times minus frame A's): an MP4
     # starting later keeps its start only to the movie timescale's 1 ms, which would shift every frame
     src_times = sel["time_s"].to_numpy(float)
-    write_video(out, frames(), fps=info.fps_nominal or 30.0, times_s=src_times - src_times[0], codec="h264",
-                crf=params.crf)
-    if progress is not None:
-        progress(len(times), len(sel))
+    from rotrack.progress import progress_callback
+
+    progress, close = progress_callback(progress, out.name)
+    try:
+        write_video(out, frames(), fps=info.fps_nominal or 30.0, times_s=src_times - src_times[0], codec="h264",
+                    crf=params.crf)
+        if progress is not None:
+            progress(len(times), len(sel))
+    finally:
+        close()
     return OverlaySummary(out, len(times), first, ow, oh, counts["tracked"], counts["interpolated"], counts["lost"])

@@ -24,7 +24,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import pandas as pd
@@ -42,6 +42,9 @@ from rotrack.tracker.colour import PRESETS, parse_colour
 from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.track import TrackParams, track_video
 from rotrack.tracker.video import probe
+
+if TYPE_CHECKING:
+    from rotrack.progress import ProgressLike
 
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
 
@@ -305,11 +308,27 @@ def write_events_json(events: dict, path: Path) -> Path:
     return path
 
 
+def _track(exp: Experiment, progress) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track the experiment's video with the manifest's ``[markers]`` (dots, or ``seed`` markers)."""
+    if exp.markers.seed:
+        from rotrack.tracker.template import TemplateParams, track_video_template
+
+        tp = TemplateParams(point_map=tracker_params(exp).point_map)
+        return track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
+    try:
+        return track_video(exp.video, tracker_params(exp), progress=progress)
+    except InputError as exc:
+        # the tracker names its CLI options; process takes them from the manifest
+        msg = re.sub(r"check --colour, --roi and --dots",
+                     f"check [markers] colour, roi and dots in {exp.manifest_path}", str(exc))
+        raise InputError(msg) from None
+
+
 def process_experiment(
     path: str | Path,
     *,
     out_dir: str | Path | None = None,
-    progress: Callable[[int, int | None], None] | None = None,
+    progress: "ProgressLike" = None,
     recording: bool = True,
     say: Callable[[str], None] = lambda s: None,
     table_format: str = "csv",
@@ -322,8 +341,10 @@ def process_experiment(
         ``experiment.toml`` or its folder.
     out_dir : path-like or None
         Where to write; default ``results/`` beside the manifest.
-    progress : callable or None
-        Tracker progress callback (frames done, frames expected).
+    progress : callable, bool or None
+        Tracker progress: a callback (frames done, frames expected), True for
+        a bar (``tqdm.auto``: a widget in Jupyter), False for none, None for a
+        bar only in an interactive session (:mod:`rotrack.progress`).
     recording : bool
         Write ``recording.rrd`` (default True).
     say : callable
@@ -341,24 +362,18 @@ def process_experiment(
     InputError
         Any bad input, one line naming file and field; nothing is written then.
     """
+    from rotrack.progress import progress_callback
+
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
+    progress, close_progress = progress_callback(progress, exp.name)
     table_path(out, "theta", table_format)  # a bad format fails before any work
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
-    if exp.markers.seed:
-        from rotrack.tracker.template import TemplateParams, track_video_template
-
-        tp = TemplateParams(point_map=tracker_params(exp).point_map)
-        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
-    else:
-        try:
-            theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
-        except InputError as exc:
-            # the tracker names its CLI options; process takes them from the manifest
-            msg = re.sub(r"check --colour, --roi and --dots",
-                         f"check [markers] colour, roi and dots in {exp.manifest_path}", str(exc))
-            raise InputError(msg) from None
+    try:
+        theta, tsum = _track(exp, progress)
+    finally:
+        close_progress()
     video_start, sync_est = _video_start(exp, theta, pressure, ft)
     if sync_est is not None:
         say(
