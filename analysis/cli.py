@@ -277,11 +277,15 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
 def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_stiffness
-    from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+    from rotrack.calibration.fingertable import write_finger_table
+    from rotrack.calibration.stiffness import analyse_stiffness, read_stiffness_runs
 
     spec = load_calibration_spec(args.spec)
     runs = read_stiffness_runs(spec.runs) if spec.runs else None
-    table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    result = analyse_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    for note in result.warnings:
+        print(f"rotrack: warning: {note}", file=sys.stderr)
+    table = result.table
     png = Path(args.png) if args.png else Path(args.out).with_suffix(".png")
     plot_stiffness(table, png)
     written = [str(args.out), str(png)]
@@ -417,14 +421,56 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_PULL_KEYS = ("runs", "log", "time", "fz", "sep", "skip", "sign")
+_PULL_SEPS = {"tab": "\t", "\\t": "\t", ";": ";", ",": ",", "space": "whitespace", "whitespace": "whitespace"}
+
+
+def _pull_source(text: str):
+    """``--pull PULLSPEC`` -> a pull CSV path or a :class:`rotrack.calibration.pull.PullSession`.
+
+    ``PULLSPEC`` is a pull summary CSV, or
+    ``runs=RUNS.csv[,log=FT.csv][,time=COL][,fz=COL][,sep=S][,skip=N][,sign=-1]``
+    (docs/optimize.md).  Paths must not contain commas.
+    """
+    from rotrack.calibration.logs import LogFormat
+    from rotrack.calibration.pull import PullParams, PullSession
+    from rotrack.calibration.sessions import FtLogSpec
+
+    if not text.strip():
+        raise InputError("--pull: empty; expected a pull table CSV or runs=RUNS.csv,log=FT.csv,time=COL")
+    if "=" not in text:
+        return Path(text)
+    kv: dict[str, str] = {}
+    for part in text.split(","):
+        if "=" not in part:
+            raise InputError(f"--pull: {part!r} is not key=value (keys: {', '.join(_PULL_KEYS)})")
+        k, v = part.split("=", 1)
+        if k.strip() not in _PULL_KEYS:
+            raise InputError(f"--pull: unknown key {k.strip()!r} (keys: {', '.join(_PULL_KEYS)})")
+        kv[k.strip()] = v.strip()
+    if "runs" not in kv:
+        raise InputError("--pull: runs=RUNS.csv is required")
+    sep = kv.get("sep")
+    if sep is not None and sep not in _PULL_SEPS:
+        raise InputError(f"--pull: sep={sep!r}, expected tab, ';', space or whitespace")
+    try:
+        skip, sign = int(kv.get("skip", "0")), int(kv.get("sign", "1"))
+    except ValueError:
+        raise InputError("--pull: skip and sign must be integers") from None
+    ft = FtLogSpec(path=kv.get("log", ""), time=kv.get("time", "time_s"),
+                   channels={"fz": kv["fz"]} if "fz" in kv else None, normal="fz",
+                   fmt=LogFormat(sep=_PULL_SEPS[sep] if sep else None, skip_rows=skip))
+    return PullSession(runs=kv["runs"], ft_log=ft, params=PullParams(sign=sign))
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
     from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
-    from rotrack.calibration.pull import load_pull_spec
+    from rotrack.calibration.pull import load_pull
 
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
-        pull = load_pull_spec(args.pull)
+        pull = load_pull(_pull_source(args.pull))
         cmp = compare_with_pull(rec, pull)
         if args.png:
             plot_pull(pull, args.png, recommendation=rec)

@@ -42,7 +42,7 @@ from rotrack.analysis.figures import check_out, save_png  # noqa: E402
 
 from rotrack.model import FingerParams, rest_angle_deg, slip_angle_deg  # noqa: E402
 from rotrack.errors import InputError  # noqa: E402
-from rotrack.calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table  # noqa: E402
+from rotrack.calibration.fingers import REQUIRED_COLUMNS, ROTATION_AXES, FingerCurve, read_finger_table  # noqa: E402
 
 __all__ = [
     "N_FINGERS",
@@ -328,7 +328,7 @@ def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: flo
     r = _positive("radius_mm", radius_mm)
     m = _positive("mu", mu)
     marg = _positive("margin", margin)
-    if axis not in AXES:
+    if axis not in ROTATION_AXES:
         raise InputError(f"axis: got {axis!r}, expected 'x' or 'z' (the rotation axis)")
     if isinstance(fine_points, bool) or not isinstance(fine_points, int) or fine_points < 2:
         raise InputError(f"fine_points: got {fine_points!r}, expected an integer >= 2")

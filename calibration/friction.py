@@ -23,14 +23,16 @@ Pipeline (:func:`measure_friction`, details in ``docs/friction.md``):
    contact area, offset and surface; repeats of one parameter set give the
    summary's mean and min/max.
 
-Inputs are frames or specs as in :mod:`calibration.stiffness` (one clock;
-``time_offset_s`` shifts a log onto the F/T clock).
-
-Bottom layer: imports nothing from :mod:`tracker` or :mod:`analysis`.
+Inputs are frames or specs as in :mod:`rotrack.calibration.sessions` (one
+clock; ``time_offset_s`` shifts a log onto the F/T clock).  The tables'
+columns, their writer and the summary's reader and lookup by grip condition
+(:func:`~rotrack.calibration.frictiontable.friction_for`) are in
+:mod:`rotrack.calibration.frictiontable`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -40,25 +42,31 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import curve_fit
 
-from rotrack.errors import InputError
-from rotrack.fileio import atomic_open
-from rotrack.calibration.logs import FT_CHANNELS, LogFormat
-from rotrack.calibration.stiffness import (
-    AXES,
-    _choice,
-    _ft_frame,
-    _num,
-    _Pressure,
-    _read_small_table,
-    _runs_of,
-    _source,
-    _tcp_frame,
-    cluster_1d,
-    tcp_velocity,
+from rotrack.calibration.frictiontable import (  # noqa: F401  (re-exported: the tables' columns and writer)
+    METADATA_COLUMNS,
+    RUN_COLUMNS,
+    SUMMARY_COLUMNS,
+    write_friction_table,
 )
+from rotrack.calibration.logs import FT_CHANNELS, LogFormat
+from rotrack.calibration.sessions import (
+    AXES,
+    PressureSource,
+    check_choice,
+    cluster_1d,
+    ft_frame,
+    read_small_table,
+    source_of,
+    tcp_frame,
+    tcp_velocity,
+    true_runs,
+)
+from rotrack.errors import InputError
+from rotrack.validate import check_number, show
 
 __all__ = [
     "FrictionParams",
+    "RunFit",
     "RUN_COLUMNS",
     "SUMMARY_COLUMNS",
     "METADATA_COLUMNS",
@@ -68,31 +76,6 @@ __all__ = [
     "measure_friction",
     "write_friction_table",
 ]
-
-#: Run-table metadata columns (all optional besides ``run``) and their kinds.
-METADATA_COLUMNS = {
-    "pressure_bar": "number",
-    "contact_area_cm2": "number",
-    "offset_axis": "text",
-    "offset_mm": "number",
-    "surface": "text",
-}
-
-#: Columns of the per-run frame returned by :func:`measure_friction`.
-RUN_COLUMNS = (
-    "run", "start_s", "end_s", "travel_mm", "speed_mm_per_s",
-    "pressure_bar", "pressure_level_bar", "contact_area_cm2", "offset_axis", "offset_mm", "surface",
-    "normal_N", "k_y_N_per_mm", "mu", "mu_std", "break_mm", "stick_end_mm", "slide_start_mm",
-    "n_stick", "n_slide",
-)
-
-#: Columns of the summary (one row per parameter set).
-SUMMARY_COLUMNS = (
-    "surface", "contact_area_cm2", "offset_axis", "offset_mm", "pressure_bar", "n_runs",
-    "mu", "mu_min", "mu_max",
-    "k_y_N_per_mm", "k_y_min_N_per_mm", "k_y_max_N_per_mm",
-    "normal_N", "normal_min_N", "normal_max_N",
-)
 
 
 @dataclass(frozen=True)
@@ -164,25 +147,21 @@ class FrictionParams:
 
     def __post_init__(self) -> None:
         o = "FrictionParams"
-        _choice(o, "slide_axis", self.slide_axis, AXES)
-        _choice(o, "slide_sign", self.slide_sign, (1, -1))
-        _choice(o, "tangential_sign", self.tangential_sign, (1, -1))
-        _choice(o, "tangential", self.tangential, tuple(FT_CHANNELS))
+        check_choice(f"{o}.slide_axis", self.slide_axis, AXES)
+        check_choice(f"{o}.slide_sign", self.slide_sign, (1, -1))
+        check_choice(f"{o}.tangential_sign", self.tangential_sign, (1, -1))
+        check_choice(f"{o}.tangential", self.tangential, tuple(FT_CHANNELS))
         nc = self.normal_channels
         if isinstance(nc, str) or not nc or any(c not in FT_CHANNELS for c in nc) or self.tangential in nc:
-            raise InputError(f"{o}.normal_channels: got {nc!r}, expected F/T channels (e.g. ('fx', 'fz')) "
+            raise InputError(f"{o}.normal_channels = {show(nc)} is invalid: expected F/T channels (e.g. ('fx', 'fz')) "
                              f"other than the tangential {self.tangential!r}")
         for name in ("slide_speed_mm_s", "min_travel_mm", "smooth_s", "min_normal_N", "slide_tol",
                      "smooth_mm", "max_tail_rise", "pressure_tol_bar"):
-            _num(o, name, getattr(self, name), gt=0)
+            check_number(f"{o}.{name}", getattr(self, name), gt=0)
         for name in ("speed_tolerance", "stick_fraction", "tail_fraction"):
-            _num(o, name, getattr(self, name), gt=0)
-            if getattr(self, name) >= 1:
-                raise InputError(f"{o}.{name}: got {getattr(self, name)!r}, expected a number between 0 and 1")
+            check_number(f"{o}.{name}", getattr(self, name), gt=0, lt=1)
         for name, lo in (("min_stick_samples", 2), ("pressure_decimals", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise InputError(f"{o}.{name}: got {v!r}, expected an integer >= {lo}")
+            object.__setattr__(self, name, check_number(f"{o}.{name}", getattr(self, name), ge=lo, integer=True))
 
 
 # --------------------------------------------------------------------------- #
@@ -210,8 +189,8 @@ def find_slides(tcp: pd.DataFrame, *, params: FrictionParams = FrictionParams())
     InputError
         ``"no slides found in <tcp>: ..."``.
     """
-    tcp = _tcp_frame(tcp)
-    src = _source(tcp, "tcp_log")
+    tcp = tcp_frame(tcp)
+    src = source_of(tcp, "tcp_log")
     t = tcp["log_time_s"].to_numpy(dtype=np.float64)
     a = AXES.index(params.slide_axis)
     y = tcp[f"{params.slide_axis}_mm"].to_numpy(dtype=np.float64)
@@ -220,7 +199,7 @@ def find_slides(tcp: pd.DataFrame, *, params: FrictionParams = FrictionParams())
     band = np.abs(v - v0) <= params.speed_tolerance * v0
     moving = v > 0.05 * v0
     rows = []
-    for i0, i1 in _runs_of(band):
+    for i0, i1 in true_runs(band):
         # extend to the whole motion (the speed ramps)
         j0, j1 = i0, i1
         while j0 > 0 and moving[j0 - 1]:
@@ -249,7 +228,38 @@ def _two_piece(d, f0, k, db, k2):
     return f0 + k * np.minimum(d, db) + k2 * np.maximum(d - db, 0.0)
 
 
-def analyse_run(d_mm, f_t, f_n, *, params: FrictionParams = FrictionParams(), name: str = "run") -> dict:
+@dataclass(frozen=True)
+class RunFit:
+    """What :func:`analyse_run` found in one slide.
+
+    Attributes
+    ----------
+    k_y_N_per_mm : float
+        Stick stiffness: slope of f_t over d in the stick window, N/mm.
+    mu, mu_std : float
+        Mean and std (ddof 1) of f_t/f_n while sliding.
+    normal_N : float
+        Mean f_n while sliding, N.
+    break_mm : float
+        Break point d_b of the two-piece fit, mm.
+    stick_end_mm, slide_start_mm : float
+        End of the stick window and start of the sliding phase, mm.
+    n_stick, n_slide : int
+        F/T samples in the stick window / the sliding phase.
+    """
+
+    k_y_N_per_mm: float
+    mu: float
+    mu_std: float
+    normal_N: float
+    break_mm: float
+    stick_end_mm: float
+    slide_start_mm: float
+    n_stick: int
+    n_slide: int
+
+
+def analyse_run(d_mm, f_t, f_n, *, params: FrictionParams = FrictionParams(), name: str = "run") -> RunFit:
     """Stick stiffness, break point and μ of one slide.
 
     Parameters
@@ -265,10 +275,7 @@ def analyse_run(d_mm, f_t, f_n, *, params: FrictionParams = FrictionParams(), na
 
     Returns
     -------
-    dict
-        ``k_y_N_per_mm``, ``mu``, ``mu_std`` (std of f_t/f_n while sliding),
-        ``normal_N`` (mean f_n while sliding), ``break_mm`` (d_b),
-        ``stick_end_mm``, ``slide_start_mm``, ``n_stick``, ``n_slide``.
+    RunFit
 
     Raises
     ------
@@ -338,17 +345,17 @@ def analyse_run(d_mm, f_t, f_n, *, params: FrictionParams = FrictionParams(), na
     if first >= len(d) or len(d) - first < params.min_stick_samples:
         raise InputError(never)
     sl = slice(first, None)
-    return {
-        "k_y_N_per_mm": k_y,
-        "mu": float(np.mean(ratio[sl])),
-        "mu_std": float(np.std(ratio[sl], ddof=1)),
-        "normal_N": float(np.mean(fn[sl])),
-        "break_mm": db,
-        "stick_end_mm": float(d[stick][-1]),
-        "slide_start_mm": float(d[first]),
-        "n_stick": n_stick,
-        "n_slide": int(len(d) - first),
-    }
+    return RunFit(
+        k_y_N_per_mm=k_y,
+        mu=float(np.mean(ratio[sl])),
+        mu_std=float(np.std(ratio[sl], ddof=1)),
+        normal_N=float(np.mean(fn[sl])),
+        break_mm=db,
+        stick_end_mm=float(d[stick][-1]),
+        slide_start_mm=float(d[first]),
+        n_stick=n_stick,
+        n_slide=int(len(d) - first),
+    )
 
 
 # --------------------------------------------------------------------------- #
@@ -373,7 +380,7 @@ def read_friction_runs(path: str | os.PathLike, *, fmt: LogFormat = LogFormat())
         Missing ``run`` column (listing the columns), a bad number, a run
         number that is not a positive integer or appears twice.
     """
-    df = _read_small_table(path, required={"run": "run number"},
+    df = read_small_table(path, required={"run": "run number"},
                            numeric={k: k for k, v in METADATA_COLUMNS.items() if v == "number"},
                            text={k: k for k, v in METADATA_COLUMNS.items() if v == "text"}, fmt=fmt)
     lines = df.attrs["lines"]
@@ -443,15 +450,15 @@ def measure_friction(ft_log, tcp_log, *, params: FrictionParams = FrictionParams
     """
     if not isinstance(params, FrictionParams):
         raise InputError(f"params: expected a FrictionParams, got {type(params).__name__}")
-    tcp = _tcp_frame(tcp_log)
-    ft = _ft_frame(ft_log, (params.tangential, *params.normal_channels))
-    fsrc = _source(ft, "ft_log")
-    tsrc = _source(tcp, "tcp_log")
+    tcp = tcp_frame(tcp_log)
+    ft = ft_frame(ft_log, (params.tangential, *params.normal_channels))
+    fsrc = source_of(ft, "ft_log")
+    tsrc = source_of(tcp, "tcp_log")
     slides = find_slides(tcp, params=params)
     if runs is not None:
         if not isinstance(runs, pd.DataFrame):
             runs = read_friction_runs(runs)
-        rsrc = _source(runs, "runs")
+        rsrc = source_of(runs, "runs")
         _check_run_table(runs, rsrc)
         want = set(int(r) for r in runs["run"])
         have = set(slides["run"].tolist())
@@ -463,7 +470,7 @@ def measure_friction(ft_log, tcp_log, *, params: FrictionParams = FrictionParams
         meta = runs.set_index("run")
     else:
         meta = None
-    pfun = _Pressure(pressure_log)
+    pfun = PressureSource(pressure_log)
 
     t_tcp = tcp["log_time_s"].to_numpy(dtype=np.float64)
     pos = tcp[f"{params.slide_axis}_mm"].to_numpy(dtype=np.float64)
@@ -490,7 +497,7 @@ def measure_friction(ft_log, tcp_log, *, params: FrictionParams = FrictionParams
                     else:
                         md[k] = "" if val is None or (isinstance(val, float) and math.isnan(val)) else str(val)
         row.update(md)
-        row.update(res)
+        row.update(dataclasses.asdict(res))
         rows.append(row)
     out = pd.DataFrame(rows)
     pr = out["pressure_bar"].to_numpy(dtype=np.float64)
@@ -529,28 +536,3 @@ def _summary(runs: pd.DataFrame) -> pd.DataFrame:
     out["n_runs"] = out["n_runs"].astype(np.int64)
     return out.sort_values(["surface", "contact_area_cm2", "offset_axis", "offset_mm", "pressure_bar"],
                            kind="stable", na_position="first").reset_index(drop=True)
-
-
-def write_friction_table(df: pd.DataFrame, path: str | os.PathLike) -> None:
-    """Write a friction runs or summary frame as CSV, atomically.
-
-    Comma separated, ``.`` decimals, 6 significant digits, empty cells for
-    NaN / unknown metadata.
-
-    Raises
-    ------
-    InputError
-        The frame is neither a runs nor a summary frame, or the file cannot
-        be written.
-    """
-    cols = list(df.columns)
-    if cols[: len(RUN_COLUMNS)] != list(RUN_COLUMNS) and cols[: len(SUMMARY_COLUMNS)] != list(SUMMARY_COLUMNS):
-        raise InputError(f"{path}: not a friction table: the columns must be those of measure_friction's runs "
-                         f"({RUN_COLUMNS[0]}, {RUN_COLUMNS[1]}, ...) or summary ({SUMMARY_COLUMNS[0]}, ...)")
-    try:
-        with atomic_open(path, "w", newline="") as fh:
-            df.to_csv(fh, index=False, float_format="%.6g", lineterminator="\n")
-    except FileNotFoundError:
-        raise InputError(f"{path}: cannot write: the folder does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror})") from None

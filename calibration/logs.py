@@ -57,6 +57,10 @@ __all__ = [
     "parse_iso_time",
     "clean_column_name",
     "channel_key",
+    "find_column",
+    "to_float",
+    "parse_times",
+    "check_increasing",
 ]
 
 #: Value of :attr:`LogFormat.sep` for "runs of spaces and/or tabs".
@@ -195,7 +199,7 @@ def _quote_list(names) -> str:
     return ", ".join(repr(n) for n in names)
 
 
-def _find_column(df: pd.DataFrame, name: str, path, field: str) -> str:
+def find_column(df: pd.DataFrame, name: str, path, field: str) -> str:
     """Exact column lookup; an InputError listing the columns otherwise."""
     dups = df.attrs.get("duplicate_columns", ())
     if name in dups:
@@ -423,7 +427,13 @@ def _missing_what(cell: str) -> str:
     return "missing value (empty)" if cell == "" else f"missing value ({cell!r})"
 
 
-def _to_float(df: pd.DataFrame, col: str, path, fmt: LogFormat, *, required: bool, field: str) -> np.ndarray:
+def to_float(df: pd.DataFrame, col: str, path, fmt: LogFormat, *, required: bool, field: str) -> np.ndarray:
+    """Column ``col`` of a :func:`read_table` frame as float64 (missing cells NaN unless ``required``).
+
+    Raises :class:`InputError` naming ``path``, the line and the column (and
+    ``field``, what the column holds) for a missing required cell, a cell
+    that is not a number in ``fmt.decimal`` notation, or an infinite one.
+    """
     # Fast path: numpy parses the whole column; anything unusual (a parse
     # error, NaN/inf, '_' digit groups, the other decimal mark) falls through
     # to the cell-by-cell validation below, which finds and reports it.
@@ -498,7 +508,8 @@ def parse_iso_time(text: str) -> float:
     return (dt - _EPOCH).total_seconds()
 
 
-def _parse_times(df: pd.DataFrame, col: str, path, fmt: LogFormat) -> np.ndarray:
+def parse_times(df: pd.DataFrame, col: str, path, fmt: LogFormat) -> np.ndarray:
+    """Time column ``col`` of a :func:`read_table` frame in seconds (``fmt.time_format`` / ``time_scale``)."""
     text = df[col].astype(object)
     missing = _missing_mask(text)
     lines = df.index.to_numpy()
@@ -513,7 +524,7 @@ def _parse_times(df: pd.DataFrame, col: str, path, fmt: LogFormat) -> np.ndarray
         numeric = re.fullmatch(_number_re("."), first) or re.fullmatch(_number_re(","), first)
         kind = "seconds" if numeric else "iso"
     if kind == "seconds":
-        return _to_float(df, col, path, fmt, required=True, field="time") * float(fmt.time_scale)
+        return to_float(df, col, path, fmt, required=True, field="time") * float(fmt.time_scale)
     if fmt.time_scale != 1:
         raise InputError(
             f"{path}: column {col!r}: time_scale applies to numeric times only, but the times are ISO timestamps"
@@ -530,7 +541,8 @@ def _parse_times(df: pd.DataFrame, col: str, path, fmt: LogFormat) -> np.ndarray
     return out
 
 
-def _check_increasing(t: np.ndarray, df: pd.DataFrame, col: str, path) -> None:
+def check_increasing(t: np.ndarray, df: pd.DataFrame, col: str, path) -> None:
+    """:class:`InputError` naming the line unless the times ``t`` (of column ``col``) strictly increase."""
     if len(t) < 2:
         return
     bad = np.nonzero(np.diff(t) <= 0)[0]
@@ -589,11 +601,11 @@ def read_pressure_log(
         an unparsable ISO timestamp.
     """
     df = _load(path, fmt)
-    tcol = _find_column(df, time_col, path, "time")
-    vcol = _find_column(df, value_col, path, "pressure value")
-    t = _parse_times(df, tcol, path, fmt)
-    p = _to_float(df, vcol, path, fmt, required=True, field="pressure value")
-    _check_increasing(t, df, tcol, path)
+    tcol = find_column(df, time_col, path, "time")
+    vcol = find_column(df, value_col, path, "pressure value")
+    t = parse_times(df, tcol, path, fmt)
+    p = to_float(df, vcol, path, fmt, required=True, field="pressure value")
+    check_increasing(t, df, tcol, path)
     out = pd.DataFrame({"log_time_s": t, "pressure_bar": p})
     out.attrs["source"] = str(path)
     return out
@@ -655,11 +667,11 @@ def read_ft_log(
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise InputError(f"{path}: channels: unknown channel {key!r}, expected {_quote_list(FT_CHANNELS)}{hint}")
     df = _load(path, fmt)
-    tcol = _find_column(df, time_col, path, "time")
+    tcol = find_column(df, time_col, path, "time")
     used: dict[str, str] = {}
     for ch in FT_CHANNELS:
         if ch in channels:
-            used[ch] = _find_column(df, channels[ch], path, f"channel {ch}")
+            used[ch] = find_column(df, channels[ch], path, f"channel {ch}")
     taken = set(used.values()) | {tcol}
     dups = set(df.attrs.get("duplicate_columns", ()))
     for ch in FT_CHANNELS:
@@ -682,13 +694,13 @@ def read_ft_log(
             f"{path}: no column for the normal channel {normal!r} (looked for a name like "
             f"'{normal.capitalize()} [N]', any case); the columns are {_quote_list(df.columns)}"
         )
-    t = _parse_times(df, tcol, path, fmt)
+    t = parse_times(df, tcol, path, fmt)
     data: dict[str, np.ndarray] = {"log_time_s": t}
     for ch, col in used.items():
-        data[FT_CHANNELS[ch]] = _to_float(
+        data[FT_CHANNELS[ch]] = to_float(
             df, col, path, fmt, required=(ch == normal), field=f"channel {ch}"
         )
-    _check_increasing(t, df, tcol, path)
+    check_increasing(t, df, tcol, path)
     ordered = {"log_time_s": data["log_time_s"]}
     for ch, out_name in FT_CHANNELS.items():
         if out_name in data:

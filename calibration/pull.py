@@ -10,7 +10,8 @@ out of the fingers) and the pull force is **0**.
 Inputs (``docs/optimize.md``):
 
 - **one F/T log** for the whole session (a frame of
-  :func:`calibration.logs.read_ft_log` or a :class:`~calibration.stiffness.FtLogSpec`,
+  :func:`rotrack.calibration.logs.read_ft_log` or a
+  :class:`~rotrack.calibration.sessions.FtLogSpec`,
   columns mapped like every rotrack log) plus a **run table** with one row
   per lift: ``run, offset_mm, pressure_bar, start_s, end_s`` (log clock, s)
   and optionally ``flew_out`` (``1/0``, ``yes/no``, ``true/false``, empty =
@@ -34,10 +35,11 @@ lower bound of the grasp's capacity.
 
 :func:`max_pull` summarises per (offset, pressure): ``pull_N`` (mean over the
 repeats), ``n_runs``, ``pull_min_N``, ``pull_max_N``, ``n_flew_out``,
-``n_held_to_end``.  :func:`simulate_pull_logs` writes a session with known
-pull forces (tests, docs).
-
-Bottom layer: imports nothing from :mod:`tracker` or :mod:`analysis`.
+``n_held_to_end``.  :func:`load_pull` gives that summary from a pull CSV
+or a :class:`PullSession` (run table + F/T log spec + :class:`PullParams`:
+what ``rotrack optimize --pull`` builds from its option).
+:func:`simulate_pull_logs` writes a session with known pull forces (tests,
+docs).
 """
 
 from __future__ import annotations
@@ -52,10 +54,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import pandas as pd
 
+from rotrack.calibration.logs import LogFormat, read_table
+from rotrack.calibration.sessions import FtLogSpec, check_choice, read_small_table, write_small_table
 from rotrack.errors import InputError
 from rotrack.fileio import atomic_open
-from rotrack.calibration.logs import LogFormat, read_table
-from rotrack.calibration.stiffness import FtLogSpec, _read_small_table
+from rotrack.validate import check_number, fmt_g
 
 __all__ = [
     "PULL_RUN_COLUMNS",
@@ -66,7 +69,8 @@ __all__ = [
     "max_pull",
     "read_pull_table",
     "write_pull_table",
-    "load_pull_spec",
+    "PullSession",
+    "load_pull",
     "PullSim",
     "simulate_pull_logs",
 ]
@@ -82,10 +86,6 @@ _TRUE = frozenset({"1", "yes", "y", "true", "t", "x"})
 _FALSE = frozenset({"0", "no", "n", "false", "f"})
 _EMPTY = frozenset({"", "nan", "na", "n/a", "null", "none", "-"})
 _KEY_ATOL = 1e-9
-
-
-def _g(x: float) -> str:
-    return f"{x:g}"
 
 
 @dataclass(frozen=True)
@@ -114,13 +114,11 @@ class PullParams:
     flew_out_below_N: float = 0.3
 
     def __post_init__(self) -> None:
-        if self.sign not in (1, -1) or isinstance(self.sign, bool):
-            raise InputError(f"PullParams.sign: got {self.sign!r}, expected 1 or -1")
-        for name, gt in (("baseline_s", True), ("flew_out_below_N", False)):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            if not ok or (v <= 0 if gt else v < 0):
-                raise InputError(f"PullParams.{name}: got {v!r}, expected a finite number {'>' if gt else '>='} 0")
+        check_choice("PullParams.sign", self.sign, (1, -1))
+        check_number("PullParams.baseline_s", self.baseline_s, gt=0, unit="s")
+        check_number("PullParams.flew_out_below_N", self.flew_out_below_N, ge=0, unit="N")
+        if not isinstance(self.tare, bool):
+            raise InputError(f"PullParams.tare = {self.tare!r} is invalid: expected True or False")
 
 
 # --------------------------------------------------------------------------- #
@@ -172,7 +170,7 @@ def read_pull_runs(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) -> 
         numeric = {"start_s": "run start", "end_s": "run end"}
     else:
         required.update({"start_s": "run start", "end_s": "run end"})
-    df = _read_small_table(path, required=required, numeric=numeric,
+    df = read_small_table(path, required=required, numeric=numeric,
                            text={"flew_out": "flew-out flag", "file": "run log file"}, fmt=fmt)
     src = str(path)
     lines = df.attrs["lines"]
@@ -191,7 +189,7 @@ def read_pull_runs(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) -> 
     p = df["pressure_bar"].to_numpy(dtype=float)
     if (p < 0).any():
         i = int(np.argmax(p < 0))
-        raise InputError(f"{src}: line {lines[i]}, column 'pressure_bar': negative pressure {_g(p[i])}")
+        raise InputError(f"{src}: line {lines[i]}, column 'pressure_bar': negative pressure {fmt_g(p[i], 6)}")
     if "flew_out" in df.columns:
         df["flew_out"] = [_flag(v, src, lines[i]) for i, v in enumerate(df["flew_out"].tolist())]
     else:
@@ -219,7 +217,7 @@ def _check_spans(df: pd.DataFrame, src: str, lines=None) -> None:
     bad = np.nonzero(both & (b <= a))[0]
     if bad.size:
         i = int(bad[0])
-        raise InputError(f"{src}: line {lines[i]}: end_s {_g(b[i])} <= start_s {_g(a[i])}")
+        raise InputError(f"{src}: line {lines[i]}: end_s {fmt_g(b[i], 6)} <= start_s {fmt_g(a[i], 6)}")
     one = np.isfinite(a) ^ np.isfinite(b)
     if one.any():
         i = int(np.argmax(one))
@@ -231,7 +229,7 @@ def _check_spans(df: pd.DataFrame, src: str, lines=None) -> None:
         if ov.size:
             i, j = order[ov[0]], order[ov[0] + 1]
             raise InputError(f"{src}: runs {int(df['run'].iloc[i])} and {int(df['run'].iloc[j])} overlap "
-                             f"({_g(sa[ov[0]])}..{_g(sb[ov[0]])} s and {_g(sa[ov[0] + 1])}..{_g(sb[ov[0] + 1])} s)")
+                             f"({fmt_g(sa[ov[0]], 6)}..{fmt_g(sb[ov[0]], 6)} s and {fmt_g(sa[ov[0] + 1], 6)}..{fmt_g(sb[ov[0] + 1], 6)} s)")
 
 
 def _runs_frame(runs) -> pd.DataFrame:
@@ -282,8 +280,8 @@ def _one_run(t: np.ndarray, fz: np.ndarray, row: Mapping, params: PullParams, sr
     m = (t >= a) & (t <= b) & np.isfinite(fz)
     run = int(row["run"])
     if m.sum() < 3:
-        raise InputError(f"{src}: run {run}: {int(m.sum())} F/T samples in {_g(a)}..{_g(b)} s "
-                         f"(log covers {_g(t[0]) if t.size else '?'}..{_g(t[-1]) if t.size else '?'} s); "
+        raise InputError(f"{src}: run {run}: {int(m.sum())} F/T samples in {fmt_g(a, 6)}..{fmt_g(b, 6)} s "
+                         f"(log covers {fmt_g(t[0], 6) if t.size else '?'}..{fmt_g(t[-1], 6) if t.size else '?'} s); "
                          "check start_s/end_s and the log's time column")
     tw, fw = t[m], fz[m]
     head = tw <= tw[0] + params.baseline_s
@@ -344,7 +342,7 @@ def pull_runs(ft_log, runs, *, params: PullParams = PullParams()) -> pd.DataFram
             rows.append(_one_run(df["log_time_s"].to_numpy(float), df["fz_N"].to_numpy(float), row, params,
                                  str(row["file"])))
     else:
-        if ft_log is None:
+        if ft_log is None or (isinstance(ft_log, FtLogSpec) and not str(ft_log.path).strip()):
             raise InputError(f"{src_rt}: no F/T log given (and no 'file' column naming one log per run)")
         df = _ft_of(ft_log, "ft_log")
         src = str(df.attrs.get("source", "ft_log"))
@@ -401,12 +399,8 @@ def write_pull_table(df: pd.DataFrame, path: str | os.PathLike) -> None:
         if c not in df.columns:
             raise InputError(f"write_pull_table: no column {c!r}")
     cols = [c for c in PULL_SUMMARY_COLUMNS if c in df.columns]
-    try:
-        with atomic_open(path, "w", newline="") as fh:
-            fh.write("# rotrack max-pull summary: pull_N = mean max f_z over the lift per (offset, pressure), N\n")
-            df[cols].to_csv(fh, index=False, float_format="%.6g", lineterminator="\n")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror})") from None
+    write_small_table(df[cols], path,
+                      comment="rotrack max-pull summary: pull_N = mean max f_z over the lift per (offset, pressure), N")
 
 
 def read_pull_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat(sep=",", comment="#")) -> pd.DataFrame:
@@ -416,7 +410,7 @@ def read_pull_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat(sep="
     n_held_to_end`` (missing: 1, ``pull_N``, ``pull_N``, 0, 0).  A hand-made
     table with one row per run (repeated (offset, pressure)) is averaged.
     """
-    df = _read_small_table(path, required={"offset_mm": "offset", "pressure_bar": "pressure", "pull_N": "pull force"},
+    df = read_small_table(path, required={"offset_mm": "offset", "pressure_bar": "pressure", "pull_N": "pull force"},
                            numeric={c: c for c in PULL_SUMMARY_COLUMNS[3:]}, fmt=fmt)
     if (df["pull_N"] < 0).any():
         raise InputError(f"{path}: column 'pull_N': negative pull force")
@@ -440,53 +434,55 @@ def read_pull_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat(sep="
     return out
 
 
-def load_pull_spec(spec: str) -> pd.DataFrame:
-    """The measured pull summary from the CLI's ``--pull PULLSPEC``.
+@dataclass(frozen=True)
+class PullSession:
+    """A max-pull session on disk: its run table, how to read its F/T log(s), and :class:`PullParams`.
 
-    ``PULLSPEC`` is either
-
-    - a path to a pull summary CSV (:func:`read_pull_table`), or
-    - ``runs=RUNS.csv[,log=FT.csv][,time=COL][,fz=COL][,sep=S][,skip=N][,sign=-1]``:
-      a run table (:func:`read_pull_runs`) and the session's F/T log (omit
-      ``log`` when the run table has a ``file`` column); ``time`` is the
-      time column (default ``time_s``), ``fz`` the f_z column (default:
-      found by name, ``Fz [N]`` etc.), ``sep`` ``tab``/``;``/``,``/``space``
-      and ``skip`` junk lines of the F/T log(s).  Paths must not contain
-      commas.
+    Attributes
+    ----------
+    runs : path-like
+        The run table (:func:`read_pull_runs`).
+    ft_log : FtLogSpec or None
+        The session's F/T log (``normal="fz"``).  When the run table has a
+        ``file`` column (one log per run) its ``path`` is ignored and it gives
+        the columns and layout of every run's file; None then means
+        ``FtLogSpec(path="", time="time_s", normal="fz")``.
+    params : PullParams
     """
-    if not isinstance(spec, str) or not spec.strip():
-        raise InputError("--pull: empty; expected a pull table CSV or runs=RUNS.csv,log=FT.csv,time=COL")
-    if "=" not in spec:
-        return read_pull_table(spec)
-    kv: dict[str, str] = {}
-    for part in spec.split(","):
-        if "=" not in part:
-            raise InputError(f"--pull: {part!r} is not key=value (keys: runs, log, time, fz, sep, skip, sign)")
-        k, v = part.split("=", 1)
-        k = k.strip()
-        if k not in ("runs", "log", "time", "fz", "sep", "skip", "sign"):
-            raise InputError(f"--pull: unknown key {k!r} (keys: runs, log, time, fz, sep, skip, sign)")
-        kv[k] = v.strip()
-    if "runs" not in kv:
-        raise InputError("--pull: runs=RUNS.csv is required")
-    seps = {"tab": "\t", "\\t": "\t", ";": ";", ",": ",", "space": "whitespace", "whitespace": "whitespace"}
-    sep = kv.get("sep")
-    if sep is not None and sep not in seps:
-        raise InputError(f"--pull: sep={sep!r}, expected tab, ';', space or whitespace")
-    try:
-        skip = int(kv.get("skip", "0"))
-        sign = int(kv.get("sign", "1"))
-    except ValueError:
-        raise InputError("--pull: skip and sign must be integers") from None
-    fmt = LogFormat(sep=seps[sep] if sep else None, skip_rows=skip)
-    template = FtLogSpec(path=kv.get("log", ""), time=kv.get("time", "time_s"),
-                         channels={"fz": kv["fz"]} if "fz" in kv else None, normal="fz", fmt=fmt)
-    runs = read_pull_runs(kv["runs"])
-    if "file" in runs.columns:
-        return max_pull(template, runs, params=PullParams(sign=sign))
-    if "log" not in kv:
-        raise InputError("--pull: log=FT.csv is required when the run table has no 'file' column")
-    return max_pull(template.read(), runs, params=PullParams(sign=sign))
+
+    runs: str | os.PathLike
+    ft_log: FtLogSpec | None = None
+    params: PullParams = PullParams()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.runs, (str, os.PathLike)) or not str(self.runs).strip():
+            raise InputError(f"PullSession.runs = {self.runs!r} is invalid: expected the run table's path")
+        if self.ft_log is not None and not isinstance(self.ft_log, FtLogSpec):
+            raise InputError(f"PullSession.ft_log: expected an FtLogSpec or None, got {type(self.ft_log).__name__}")
+        if not isinstance(self.params, PullParams):
+            raise InputError(f"PullSession.params: expected PullParams, got {type(self.params).__name__}")
+
+
+def load_pull(source: str | os.PathLike | PullSession) -> pd.DataFrame:
+    """The measured pull summary (:data:`PULL_SUMMARY_COLUMNS`) from a pull CSV or a session.
+
+    Parameters
+    ----------
+    source : path-like or PullSession
+        A pull summary CSV (:func:`read_pull_table`), or a session whose run
+        table and F/T log(s) :func:`max_pull` analyses.
+
+    Raises
+    ------
+    InputError
+        From the readers; a session without an F/T log whose run table has no
+        ``file`` column.
+    """
+    if isinstance(source, PullSession):
+        return max_pull(source.ft_log, read_pull_runs(source.runs), params=source.params)
+    if isinstance(source, (str, os.PathLike)):
+        return read_pull_table(source)
+    raise InputError(f"pull: expected a pull table path or a PullSession, got {type(source).__name__}")
 
 
 # --------------------------------------------------------------------------- #
@@ -591,7 +587,7 @@ def simulate_pull_logs(folder: str | os.PathLike, *, offsets_mm=(10.0, 30.0), pr
     with atomic_open(runs_path, "w", newline="") as fh:
         fh.write("run,offset_mm,pressure_bar,start_s,end_s,flew_out\n")
         for r in runs:
-            fh.write(f"{r['run']},{_g(r['offset_mm'])},{_g(r['pressure_bar'])},{r['start_s']:.4f},"
+            fh.write(f"{r['run']},{fmt_g(r['offset_mm'], 6)},{fmt_g(r['pressure_bar'], 6)},{r['start_s']:.4f},"
                      f"{r['end_s']:.4f},{r['flew_out']}\n")
     spec = FtLogSpec(path=ft_path, time="time [s]", normal="fz", fmt=LogFormat(sep="\t"))
     return PullSim(ft_log=spec, runs_path=runs_path, truth=pd.DataFrame(truth))

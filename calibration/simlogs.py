@@ -40,7 +40,7 @@ from scipy.signal import lfilter
 
 from rotrack.fileio import atomic_open
 from rotrack.calibration.logs import LogFormat
-from rotrack.calibration.stiffness import AXES, FtLogSpec, PressureLogSpec, TcpLogSpec
+from rotrack.calibration.sessions import AXES, FtLogSpec, PressureLogSpec, TcpLogSpec
 
 __all__ = [
     "StiffnessSimSpec",

@@ -42,6 +42,7 @@ __all__ = [
     "FingerParams",
     "Dynamics",
     "instability_preload",
+    "instability_preload_N",
     "slip_preload",
     "rest_angle_deg",
     "normal_force_N",
@@ -173,7 +174,22 @@ def instability_preload(p: FingerParams) -> float:
     eigenvalues are imaginary (oscillation about 0, decaying with damping),
     for ``f_p > k_t r`` one is real and positive.
     """
-    return p.k_t_N_per_mm * p.radius_mm
+    return instability_preload_N(p.k_t_N_per_mm, p.radius_mm)
+
+
+def instability_preload_N(k_t_N_per_mm: ArrayLike, radius_mm: ArrayLike) -> float | np.ndarray:
+    """``f_p^i = k_t r`` for transverse stiffnesses that vary, e.g. with pressure along a finger table, N.
+
+    Vectorised over ``k_t_N_per_mm`` and ``radius_mm`` (broadcast; NaN passes
+    through as NaN); :func:`instability_preload` is the same for one
+    :class:`FingerParams`.
+
+    >>> instability_preload_N([0.2, 0.3], 20.0)
+    array([4., 6.])
+    """
+    kt = np.asarray(k_t_N_per_mm, dtype=float)
+    out = kt * np.asarray(radius_mm, dtype=float)
+    return float(out) if out.ndim == 0 else out
 
 
 def rest_angle_deg(p: FingerParams, preload_N: ArrayLike) -> float | np.ndarray:

@@ -75,6 +75,22 @@ def test_calibration_spec_unknown_key_and_missing_log(stiffness_session, tmp_pat
     assert code == 2 and "gone.csv" in err and not (tmp_path / "f.csv").exists()
 
 
+def test_calibrate_stiffness_offset_axis_that_merges_positions(stiffness_session, tmp_path, capsys):
+    d, logs, _ = stiffness_session
+    spec = write_calibration_spec(d / "wrong_axis.toml", ft=logs.ft, tcp=logs.tcp, pressure=logs.pressure,
+                                  stiffness={"offset_axis": "x"})
+    code, out, err = run(capsys, "calibrate", "stiffness", spec, "--out", tmp_path / "f.csv")
+    assert code == 2 and not (tmp_path / "f.csv").exists()
+    assert len(err.strip().splitlines()) == 1
+    assert "StiffnessParams.offset_axis = 'x' merges positions that differ along z" in err
+    spec = write_calibration_spec(d / "constant.toml", ft=logs.ft, tcp=logs.tcp, pressure=logs.pressure,
+                                  stiffness={"offset_mm": 7.5})
+    code, out, err = run(capsys, "calibrate", "stiffness", spec, "--out", tmp_path / "f.csv")
+    assert code == 0, err
+    assert err.startswith("rotrack: warning: ") and "offset_mm = 7.5 for the whole log merges positions" in err
+    assert len(pd.read_csv(tmp_path / "f.csv")) == 3
+
+
 def test_calibrate_friction_recovers_mu(tmp_path, capsys):
     logs = simulate_friction_logs(tmp_path)
     spec = write_calibration_spec(tmp_path / "calibration.toml", ft=logs.ft, tcp=logs.tcp, pressure=logs.pressure,
@@ -107,6 +123,13 @@ def test_optimize_with_measured_pulls(tmp_path, capsys):
     # stable only while 4 P <= 0.8 k_z r: offset 30 (k_z r = 4.8 N) allows P <= 0.96 bar, offset 10 (3.6 N) 0.72 bar
     assert "recommended: offset 30 mm, pressure 0.96 bar" in out
     assert (tmp_path / "pull.png").stat().st_size > 10_000
+    # the PULLSPEC syntax is the CLI's: one-line errors naming --pull or the file
+    for spec, msg in ((f"runs={sim.runs_path},bogus=1", "--pull: unknown key 'bogus'"),
+                      (f"runs={sim.runs_path}", "runs.csv: no F/T log given"),
+                      (f"log={sim.ft_log.path}", "--pull: runs=RUNS.csv is required")):
+        code, out, err = run(capsys, "optimize", "--table", tmp_path / "fingers.csv", "--radius-mm", "30",
+                             "--mu", "0.6", "--axis", "x", "--pull", spec)
+        assert code == 2 and msg in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_compare_trk_and_export(tmp_path, capsys):

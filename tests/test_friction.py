@@ -12,16 +12,8 @@ import pytest
 
 from rotrack.analysis.figures import plot_friction
 from rotrack.errors import InputError
-from rotrack.calibration.friction import (
-    RUN_COLUMNS,
-    SUMMARY_COLUMNS,
-    FrictionParams,
-    analyse_run,
-    find_slides,
-    measure_friction,
-    read_friction_runs,
-    write_friction_table,
-)
+from rotrack.calibration.friction import FrictionParams, analyse_run, find_slides, measure_friction, read_friction_runs
+from rotrack.calibration.frictiontable import RUN_COLUMNS, SUMMARY_COLUMNS, write_friction_table
 from rotrack.calibration.simlogs import FrictionRunSpec, FrictionSimSpec, simulate_friction_logs
 
 TOL = 0.03  # the brief: μ and k within 3 %
@@ -111,8 +103,8 @@ def test_analyse_run_on_clean_curve():
     fn = np.full_like(d, 4.0)
     ft = np.minimum(0.5 * d, 0.6 * 4.0)
     r = analyse_run(d, ft, fn)
-    assert abs(r["mu"] - 0.6) < 1e-3 and abs(r["k_y_N_per_mm"] - 0.5) < 1e-3
-    assert abs(r["break_mm"] - 4.8) < 0.05
+    assert abs(r.mu - 0.6) < 1e-3 and abs(r.k_y_N_per_mm - 0.5) < 1e-3
+    assert abs(r.break_mm - 4.8) < 0.05
 
 
 # --------------------------------------------------------------------------- #
@@ -173,5 +165,5 @@ def test_find_slides_counts(session):
 def test_bad_params():
     with pytest.raises(InputError, match=r"FrictionParams\.normal_channels"):
         FrictionParams(normal_channels=("fy",))
-    with pytest.raises(InputError, match=r"FrictionParams\.stick_fraction: got 1\.5"):
+    with pytest.raises(InputError, match=r"FrictionParams\.stick_fraction = 1\.5 is invalid: expected a finite number > 0 and < 1"):
         FrictionParams(stick_fraction=1.5)

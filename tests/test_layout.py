@@ -39,10 +39,7 @@ ENTRY_POINTS = {"rotrack.__main__"}
 KNOWN_VIOLATIONS = {
     "rotrack.analysis.campaign -> matplotlib",
     "rotrack.analysis.optimize -> matplotlib",
-    "rotrack.calibration.friction -> rotrack.calibration.stiffness",
     "rotrack.calibration.plane -> rotrack.calibration.camera",
-    "rotrack.calibration.pull -> rotrack.calibration.stiffness",
-    "rotrack.calibration.stiffness -> rotrack.calibration.logs",
     "rotrack.analysis.calibspec -> rotrack.analysis.manifest",
     "rotrack.analysis.sync -> rotrack.analysis.events",
 }

@@ -21,7 +21,8 @@ from rotrack.calibration.fingers import read_finger_table
 from rotrack.calibration.pull import (
     PULL_SUMMARY_COLUMNS,
     PullParams,
-    load_pull_spec,
+    PullSession,
+    load_pull,
     max_pull,
     pull_runs,
     read_pull_runs,
@@ -209,13 +210,13 @@ def test_one_log_per_run(tmp_path, pull_session):
     a = max_pull(None, tmp_path / "runs.csv")
     b = max_pull(pull_session.ft_log, pull_session.runs_path)
     np.testing.assert_allclose(a["pull_N"], b["pull_N"], atol=1e-9)
-    # the CLI spec: both forms
-    c = load_pull_spec(f"runs={tmp_path / 'runs.csv'}")
+    # what `optimize --pull` builds: a session (both forms) or a pull CSV
+    c = load_pull(PullSession(runs=tmp_path / "runs.csv"))
     np.testing.assert_allclose(c["pull_N"], b["pull_N"], atol=1e-9)
-    d = load_pull_spec(f"runs={pull_session.runs_path},log={pull_session.ft_log.path},time=time [s],sep=tab")
+    d = load_pull(PullSession(runs=pull_session.runs_path, ft_log=pull_session.ft_log))
     np.testing.assert_allclose(d["pull_N"], b["pull_N"], atol=1e-9)
     write_pull_table(b, tmp_path / "pull.csv")
-    e = load_pull_spec(str(tmp_path / "pull.csv"))
+    e = load_pull(tmp_path / "pull.csv")
     np.testing.assert_allclose(e["pull_N"], b["pull_N"], atol=1e-5)
     assert list(e["n_runs"]) == list(b["n_runs"])
 

@@ -13,17 +13,9 @@ import pytest
 from rotrack.analysis.figures import plot_stiffness
 from rotrack.errors import InputError
 from rotrack.calibration.simlogs import StiffnessSimSpec, simulate_stiffness_logs
-from rotrack.calibration.stiffness import (
-    FINGER_TABLE_COLUMNS,
-    StiffnessParams,
-    TcpLogSpec,
-    analyse_stiffness,
-    cluster_1d,
-    measure_stiffness,
-    read_finger_table,
-    read_tcp_log,
-    write_finger_table,
-)
+from rotrack.calibration.fingertable import FINGER_TABLE_COLUMNS, read_finger_table, write_finger_table
+from rotrack.calibration.sessions import TcpLogSpec, cluster_1d, read_tcp_log
+from rotrack.calibration.stiffness import StiffnessParams, analyse_stiffness, measure_stiffness
 
 TOL = 0.03  # the brief: k within 3 %
 
@@ -97,17 +89,53 @@ def test_pressureless_pauses_are_not_rows(result):
     assert (result.table["pressure_bar"] > 0).all()
 
 
-def test_offsets_from_origin_sign_and_constant(session):
+def test_offsets_from_origin_and_sign(session, result):
     z0 = session.truth["base_mm"][2]
     t = measure_stiffness(session.ft, session.tcp, session.pressure,
                           params=StiffnessParams(offset_origin_mm=z0 + 20.0, offset_sign=-1))
     assert sorted(t["offset_mm"].unique()) == [0.0, 10.0, 20.0]
-    # a wrong axis: the z moves never exceed the gap, x sees a single offset
-    t = measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_axis="x"))
-    assert t["offset_mm"].unique().tolist() == [0.0]
-    t = measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_mm=7.5))
+    assert result.warnings == ()  # the right axis: one base position per row
+
+
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_offsets_detected_along_the_wrong_axis_are_refused(session, axis):
+    # the offsets are 10 mm apart along z: detecting them along x or y would merge the
+    # 9 (offset, pressure) conditions into 3 rows with averaged stiffness
+    with pytest.raises(InputError) as e:
+        measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_axis=axis))
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert re.search(rf"rtde\.csv: StiffnessParams\.offset_axis = '{axis}' merges positions that differ along z: "
+                     r"3 of 3 rows .* at 3 positions along z \(210, 220, 230 mm; .*set offset_axis = 'z'", msg)
+
+
+def test_offsets_along_y_found_and_named(tmp_path):
+    s = simulate_stiffness_logs(tmp_path, StiffnessSimSpec(offset_axis="y", offsets_mm=(0.0, 15.0), seed=3))
+    with pytest.raises(InputError, match=r"differ along y: .* at 2 positions along y \(-135, -120 mm; "):
+        measure_stiffness(s.ft, s.tcp, s.pressure)  # default offset_axis = "z"
+    t = measure_stiffness(s.ft, s.tcp, s.pressure, params=StiffnessParams(offset_axis="y"))
+    assert sorted(t["offset_mm"].unique()) == [0.0, 15.0] and len(t) == 6
+
+
+def test_constant_offset_merging_positions_warns(session):
+    with pytest.warns(UserWarning) as rec:
+        t = measure_stiffness(session.ft, session.tcp, session.pressure, params=StiffnessParams(offset_mm=7.5))
     assert t["offset_mm"].unique().tolist() == [7.5]
-    assert len(t) == 3  # 3 pressures; the three offsets are merged
+    assert len(t) == 3  # 3 pressures; the three offsets are merged, as asked -- but not silently
+    (w,) = rec
+    msg = str(w.message)
+    assert "\n" not in msg
+    assert re.search(r"offset_mm = 7\.5 for the whole log merges positions that differ along z: 3 of 3 rows", msg)
+
+
+def test_run_table_span_holding_several_positions_warns(session, result):
+    p = result.pauses
+    one_span = pd.DataFrame({"start_s": [p["start_s"].min() - 1], "end_s": [p["end_s"].max() + 1], "offset_mm": [5.0]})
+    one_span.attrs["source"] = "runs.csv"
+    res = analyse_stiffness(session.ft, session.tcp, session.pressure, runs=one_span)
+    assert len(res.table) == 3
+    (msg,) = res.warnings
+    assert re.search(r"the run table runs\.csv merges positions that differ along z: 3 of 3 rows", msg)
 
 
 def test_run_table_gives_offset_and_pressure(session, result, tmp_path):
@@ -138,7 +166,7 @@ def test_finger_table_roundtrip(result, tmp_path):
     back = read_finger_table(path)
     assert tuple(back.columns) == FINGER_TABLE_COLUMNS
     np.testing.assert_allclose(back["k_y_N_per_mm"], result.table["k_y_N_per_mm"], rtol=1e-5)
-    assert (back["n_x"] == result.table["n_x"]).all()
+    assert (back["n_x"].to_numpy() == result.table["n_x"].to_numpy()).all()  # index: the file line
     assert not list(tmp_path.glob(".*part*"))
 
 
@@ -148,7 +176,9 @@ def test_read_finger_table_errors(result, tmp_path):
     text = path.read_text()
     bad = tmp_path / "bad.csv"
     bad.write_text(text.replace("preload_N", "preload", 1))
-    with pytest.raises(InputError, match=r"bad\.csv: not a finger table: column 3 is 'preload', expected 'preload_N'"):
+    # one finger-table reader (rotrack.calibration.fingertable): the message lists the file's columns
+    with pytest.raises(InputError, match=r"bad\.csv: missing column\(s\) 'preload_N' of the finger table; "
+                                         r"the file has: 'offset_mm', 'pressure_bar', 'preload', "):
         read_finger_table(bad)
     lines = text.splitlines()
     lines.append(lines[1])
@@ -238,12 +268,15 @@ def test_no_pressure_source(session):
 
 
 def test_bad_params():
-    with pytest.raises(InputError, match=r"StiffnessParams\.offset_axis: got 'w'"):
+    with pytest.raises(InputError, match=r"StiffnessParams\.offset_axis = 'w' is invalid: expected one of 'x', 'y', 'z'"):
         StiffnessParams(offset_axis="w")
-    with pytest.raises(InputError, match=r"StiffnessParams\.still_speed_mm_s: got -1"):
+    with pytest.raises(InputError, match=r"StiffnessParams\.still_speed_mm_s = -1 is invalid: expected a finite number > 0"):
         StiffnessParams(still_speed_mm_s=-1)
     with pytest.raises(InputError, match=r"StiffnessParams\.settle_s"):
         StiffnessParams(settle_s=0.6)
+    with pytest.raises(InputError, match=r"StiffnessParams\.min_samples = 2\.5 is invalid: expected an integer >= 1"):
+        StiffnessParams(min_samples=2.5)
+    assert StiffnessParams(min_samples=12.0).min_samples == 12 and type(StiffnessParams(min_samples=12.0).min_samples) is int
 
 
 def test_cluster_1d():
