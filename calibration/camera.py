@@ -19,8 +19,6 @@ imports :mod:`tracker` or :mod:`analysis`.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,8 +27,9 @@ from typing import Any, Iterable, Iterator
 import cv2
 import numpy as np
 
+from rotrack.calibration.jsonio import check_header, field_int, field_numbers, nested_floats, read_json, write_json
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_open
+from rotrack.validate import check_number
 
 __all__ = [
     "CameraModel",
@@ -186,37 +185,35 @@ class CameraModel:
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write the model as a JSON file (atomically; see docs/camera-plane.md)."""
-        with atomic_open(path, "w") as fh:
-            json.dump(self.to_dict(), fh, indent=2)
-            fh.write("\n")
+        write_json(self.to_dict(), path)
 
     @classmethod
     def from_dict(cls, d: Any, where: str) -> "CameraModel":
         """Build a model from a parsed JSON object; ``where`` names it in errors."""
-        _check_header(d, CAMERA_FORMAT, where)
-        size = _field_numbers(d, "image_size_px", where, shape=(2,))
+        check_header(d, fmt=CAMERA_FORMAT, version=_VERSION, where=where)
+        size = field_numbers(d, "image_size_px", where, shape=(2,))
         if not all(v >= 1 and v == int(v) for v in size):
             raise InputError(f"{where}: field 'image_size_px': expected [width, height], positive integers")
-        K = _field_numbers(d, "camera_matrix", where, shape=(3, 3))
+        K = field_numbers(d, "camera_matrix", where, shape=(3, 3))
         if not (K[0, 0] > 0 and K[1, 1] > 0 and np.allclose(K[2], [0, 0, 1]) and K[1, 0] == 0):
             raise InputError(f"{where}: field 'camera_matrix': expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]]"
                              " with fx, fy > 0")
-        D = _field_numbers(d, "dist_coeffs", where)
+        D = field_numbers(d, "dist_coeffs", where)
         if D.ndim != 1 or D.size not in (4, 5, 8, 12, 14):
             raise InputError(f"{where}: field 'dist_coeffs': expected 4, 5, 8, 12 or 14 numbers")
-        rms = float(_field_numbers(d, "rms_px", where, shape=()))
-        used = _field_int(d, "n_views_used", where)
-        skipped = _field_int(d, "n_views_skipped", where)
+        rms = float(field_numbers(d, "rms_px", where, shape=()))
+        used = field_int(d, "n_views_used", where)
+        skipped = field_int(d, "n_views_skipped", where)
         b = d.get("board")
         if not isinstance(b, dict):
             raise InputError(f"{where}: field 'board' missing or not an object {{cols, rows, square_mm}}")
-        cols = _field_int(b, "cols", where, prefix="board.")
-        rows = _field_int(b, "rows", where, prefix="board.")
-        sq = float(_field_numbers(b, "square_mm", where, shape=(), prefix="board."))
+        cols = field_int(b, "cols", where, prefix="board.")
+        rows = field_int(b, "rows", where, prefix="board.")
+        sq = float(field_numbers(b, "square_mm", where, shape=(), prefix="board."))
         src = d.get("source", "")
         return cls(
             image_size=(int(size[0]), int(size[1])),
-            camera_matrix=_nested(K),
+            camera_matrix=nested_floats(K),
             dist_coeffs=tuple(float(v) for v in D),
             rms_px=rms,
             n_views_used=used,
@@ -235,7 +232,7 @@ class CameraModel:
             Missing or unreadable file, invalid JSON, a missing or malformed
             field (one line naming the file and the field).
         """
-        return cls.from_dict(_read_json(path), str(path))
+        return cls.from_dict(read_json(path), str(path))
 
 
 # --------------------------------------------------------------------------
@@ -281,9 +278,7 @@ def calibrate_camera(images: Iterable[np.ndarray], *, board: tuple[int, int], sq
         than 3 views with the board.
     """
     cols, rows = _check_board(board)
-    sq = float(square_mm)
-    if not (math.isfinite(sq) and sq > 0):
-        raise InputError(f"square_mm: got {square_mm!r}, expected a positive number of mm")
+    sq = float(check_number("square_mm", square_mm, gt=0, unit="mm"))
     objp = np.zeros((cols * rows, 3), np.float32)
     objp[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * sq
     obj_pts: list[np.ndarray] = []
@@ -318,7 +313,7 @@ def calibrate_camera(images: Iterable[np.ndarray], *, board: tuple[int, int], sq
         raise InputError(f"{source}: calibration did not converge ({n_found} views)")
     return CameraModel(
         image_size=size,
-        camera_matrix=_nested(K),
+        camera_matrix=nested_floats(K),
         dist_coeffs=tuple(float(v) for v in np.ravel(D)),
         rms_px=float(rms),
         n_views_used=n_found,
@@ -360,10 +355,10 @@ def frames_from_video(path: str | os.PathLike, *, every: int | None = None,
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
-    if every is not None and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
-        raise InputError(f"every: got {every!r}, expected a positive integer")
-    if every is None and (isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1):
-        raise InputError(f"max_frames: got {max_frames!r}, expected a positive integer")
+    if every is not None:
+        every = check_number("every", every, ge=1, integer=True)
+    else:
+        max_frames = check_number("max_frames", max_frames, ge=1, integer=True)
     try:
         container = av.open(str(path))
     except Exception as exc:  # av.error.*
@@ -490,56 +485,3 @@ def _count_frames(container, stream) -> int:
         if pkt.size:
             n += 1
     return n
-
-
-def _nested(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    return tuple(tuple(float(v) for v in row) for row in np.asarray(a, dtype=float))
-
-
-def _check_header(d: Any, fmt: str, where: str) -> None:
-    """A calibration JSON object with the expected ``format`` and ``version`` (absent = accepted)."""
-    if not isinstance(d, dict):
-        raise InputError(f"{where}: expected a JSON object")
-    if d.get("format", fmt) != fmt:
-        raise InputError(f"{where}: field 'format' is {d.get('format')!r}, expected {fmt!r}")
-    if d.get("version", _VERSION) != _VERSION:
-        raise InputError(f"{where}: field 'version' is {d.get('version')!r}, expected {_VERSION}")
-
-
-def _read_json(path) -> Any:
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read ({type(exc).__name__})") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-
-
-def _field_numbers(d: dict, name: str, where: str, *, shape: tuple[int, ...] | None = None,
-                   prefix: str = "") -> np.ndarray:
-    if name not in d:
-        raise InputError(f"{where}: field '{prefix}{name}' missing")
-    v = d[name]
-    try:
-        a = np.array(v, dtype=float)
-        bad = any(isinstance(x, bool) for x in np.ravel(np.array(v, dtype=object)))
-    except (TypeError, ValueError):
-        a, bad = None, True
-    want = "a number" if shape == () else (f"an array of shape {shape}" if shape else "an array of numbers")
-    if bad or a is None or (shape is not None and a.shape != shape) or not np.isfinite(a).all():
-        raise InputError(f"{where}: field '{prefix}{name}': expected {want} (finite), got {json.dumps(v)[:60]}")
-    return a
-
-
-def _field_int(d: dict, name: str, where: str, prefix: str = "") -> int:
-    if name not in d:
-        raise InputError(f"{where}: field '{prefix}{name}' missing")
-    v = d[name]
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise InputError(f"{where}: field '{prefix}{name}': expected a non-negative integer, got {json.dumps(v)[:60]}")
-    return v

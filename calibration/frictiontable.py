@@ -21,7 +21,6 @@ Units as in ``docs/conventions.md``: bar, mm, cm², N, N/mm; μ has none.
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from typing import Any

@@ -32,7 +32,6 @@ This module is the bottom layer: it never imports :mod:`tracker` or
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -41,9 +40,10 @@ from typing import Any
 import cv2
 import numpy as np
 
-from rotrack.calibration.camera import CameraModel, _check_header, _field_int, _field_numbers, _nested, _read_json
+from rotrack.calibration.camera import CameraModel
+from rotrack.calibration.jsonio import check_header, field_int, field_numbers, nested_floats, read_json, write_json
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_open
+from rotrack.validate import check_number
 
 __all__ = [
     "PlaneMap",
@@ -207,46 +207,44 @@ class PlaneMap:
 
     def to_json(self, path: str | os.PathLike) -> None:
         """Write the map as a JSON file (atomically; see docs/camera-plane.md)."""
-        with atomic_open(path, "w") as fh:
-            json.dump(self.to_dict(), fh, indent=2)
-            fh.write("\n")
+        write_json(self.to_dict(), path)
 
     @classmethod
     def from_dict(cls, d: Any, where: str) -> "PlaneMap":
         """Build a map from a parsed JSON object; ``where`` names it in errors."""
-        _check_header(d, PLANE_FORMAT, where)
+        check_header(d, fmt=PLANE_FORMAT, version=_VERSION, where=where)
         method = d.get("method")
         if method not in _METHODS:
             raise InputError(f"{where}: field 'method' is {method!r}, expected 'points' or 'ellipse'")
         units = d.get("units", "mm")
         if units not in ("mm", "px"):
             raise InputError(f"{where}: field 'units' is {units!r}, expected 'mm' or 'px'")
-        H = _field_numbers(d, "homography", where, shape=(3, 3))
+        H = field_numbers(d, "homography", where, shape=(3, 3))
         if abs(np.linalg.det(H)) < 1e-300 or H[2, 2] == 0:
             raise InputError(f"{where}: field 'homography': singular matrix")
         H = H / H[2, 2]
-        rms = float(_field_numbers(d, "residual_rms", where, shape=())) if "residual_rms" in d else 0.0
-        mx = float(_field_numbers(d, "residual_max", where, shape=())) if "residual_max" in d else 0.0
-        n = _field_int(d, "n_points", where) if "n_points" in d else 0
+        rms = float(field_numbers(d, "residual_rms", where, shape=())) if "residual_rms" in d else 0.0
+        mx = float(field_numbers(d, "residual_max", where, shape=())) if "residual_max" in d else 0.0
+        n = field_int(d, "n_points", where) if "n_points" in d else 0
         ell = None
         e = d.get("ellipse")
         if e is not None:
             if not isinstance(e, dict):
                 raise InputError(f"{where}: field 'ellipse': expected an object or null")
-            c = _field_numbers(e, "center_px", where, shape=(2,), prefix="ellipse.")
-            ax = _field_numbers(e, "axes_px", where, shape=(2,), prefix="ellipse.")
-            ang = float(_field_numbers(e, "angle_deg", where, shape=(), prefix="ellipse."))
+            c = field_numbers(e, "center_px", where, shape=(2,), prefix="ellipse.")
+            ax = field_numbers(e, "axes_px", where, shape=(2,), prefix="ellipse.")
+            ang = float(field_numbers(e, "angle_deg", where, shape=(), prefix="ellipse."))
             if not (ax > 0).all():
                 raise InputError(f"{where}: field 'ellipse.axes_px': expected two positive lengths")
             ell = ((float(c[0]), float(c[1])), (float(ax[0]), float(ax[1])), ang)
         centre = None
         if d.get("centre_xy_px") is not None:
-            c = _field_numbers(d, "centre_xy_px", where, shape=(2,))
+            c = field_numbers(d, "centre_xy_px", where, shape=(2,))
             centre = (float(c[0]), float(c[1]))
         cam = None
         if d.get("camera") is not None:
             cam = CameraModel.from_dict(d["camera"], f"{where}: field 'camera'")
-        return cls(homography=_nested(H), method=method, units=units, residual_rms=rms,
+        return cls(homography=nested_floats(H), method=method, units=units, residual_rms=rms,
                    residual_max=mx, n_points=n, camera=cam, ellipse=ell, centre_xy=centre,
                    source=str(d.get("source", "")))
 
@@ -260,7 +258,7 @@ class PlaneMap:
             Missing or unreadable file, invalid JSON, a missing or malformed
             field (one line naming the file and the field).
         """
-        return cls.from_dict(_read_json(path), str(path))
+        return cls.from_dict(read_json(path), str(path))
 
 
 # --------------------------------------------------------------------------
@@ -320,7 +318,7 @@ def plane_from_points(image_xy, plane_mm, *, camera: CameraModel | None = None,
         raise InputError(f"{source}: plane_mm is mirrored relative to the image;"
                          " plane y must point down like the image's (see docs/camera-plane.md)")
     res = np.linalg.norm(_transform(H, img) - pln, axis=1)
-    return PlaneMap(homography=_nested(H), method="points", units="mm",
+    return PlaneMap(homography=nested_floats(H), method="points", units="mm",
                     residual_rms=float(np.sqrt(np.mean(res ** 2))), residual_max=float(res.max()),
                     n_points=n, camera=camera, source=str(source))
 
@@ -375,7 +373,7 @@ def plane_from_ellipse_params(center, axes, angle_deg: float, *, radius_mm: floa
     ell = ((cx, cy), (w, h), ang)
     c = None if centre_xy is None else _centre(centre_xy, source)
     H = _ellipse_homography(ell, c, radius_mm, source)
-    return PlaneMap(homography=_nested(H), method="ellipse", units="px" if radius_mm is None else "mm",
+    return PlaneMap(homography=nested_floats(H), method="ellipse", units="px" if radius_mm is None else "mm",
                     camera=camera, ellipse=ell, centre_xy=None if c is None else (c[0], c[1]),
                     source=str(source))
 
@@ -469,7 +467,7 @@ def plane_from_ellipse(image: np.ndarray, *, near_xy=None, radius_mm: float | No
     q = _transform(H, pts)
     scale = float(radius_mm) if radius_mm is not None else max(ell[1]) / 2
     res = np.abs(np.linalg.norm(q, axis=1) - scale)
-    return PlaneMap(homography=_nested(H), method="ellipse", units="px" if radius_mm is None else "mm",
+    return PlaneMap(homography=nested_floats(H), method="ellipse", units="px" if radius_mm is None else "mm",
                     residual_rms=float(np.sqrt(np.mean(res ** 2))), residual_max=float(res.max()),
                     n_points=int(len(pts)), camera=camera,
                     ellipse=tuple((tuple(float(v) for v in ell[0]), tuple(float(v) for v in ell[1]),
@@ -671,9 +669,7 @@ def _ellipse_homography(ell, centre: np.ndarray | None, radius_mm, source: str) 
     ``radius_mm``, or to the semi-major axis in px.
     """
     if radius_mm is not None:
-        r = float(radius_mm) if not isinstance(radius_mm, bool) else float("nan")
-        if not (math.isfinite(r) and r > 0):
-            raise InputError(f"radius_mm: got {radius_mm!r}, expected a positive number of mm")
+        check_number("radius_mm", radius_mm, gt=0, unit="mm")
     C = _conic(ell)
     (cx, cy), (w, h), _ = ell
     a, b = max(w, h) / 2, min(w, h) / 2

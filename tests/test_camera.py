@@ -188,6 +188,8 @@ def test_bad_inputs():
         calibrate_camera([blank(0)], board=(9,), square_mm=25.0)
     with pytest.raises(InputError, match="square_mm"):
         calibrate_camera([blank(0)], board=(9, 6), square_mm=0.0)
+    with pytest.raises(InputError, match=r"^square_mm = '25mm' is invalid: expected a finite number > 0 \(mm\)$"):
+        calibrate_camera([blank(0)], board=(9, 6), square_mm="25mm")  # a traceback (ValueError) before
 
 
 # ---------------------------------------------------------------- files
@@ -215,6 +217,17 @@ def test_json_round_trip(model, tmp_path):
         CameraModel.from_json(bad)
     with pytest.raises(InputError, match="no such file"):
         CameraModel.from_json(tmp_path / "absent.json")
+    # the header: the same check (calibration.jsonio) for camera and plane files
+    d = json.loads(f.read_text())
+    bad.write_text(json.dumps(dict(d, version=2)))
+    with pytest.raises(InputError, match=r"bad\.json: field 'version' is 2, expected 1$"):
+        CameraModel.from_json(bad)
+    bad.write_text(json.dumps(dict(d, format="rotrack.plane")))
+    with pytest.raises(InputError, match=r"bad\.json: field 'format' is 'rotrack\.plane', expected 'rotrack\.camera'$"):
+        CameraModel.from_json(bad)
+    bad.write_text(json.dumps(dict(d, board=dict(d["board"], cols=True))))
+    with pytest.raises(InputError, match=r"bad\.json: field 'board\.cols': expected a non-negative integer, got true$"):
+        CameraModel.from_json(bad)
 
 
 def test_frames_from_video_and_images(views, tmp_path):

@@ -39,7 +39,6 @@ ENTRY_POINTS = {"rotrack.__main__"}
 KNOWN_VIOLATIONS = {
     "rotrack.analysis.campaign -> matplotlib",
     "rotrack.analysis.optimize -> matplotlib",
-    "rotrack.calibration.plane -> rotrack.calibration.camera",
     "rotrack.analysis.calibspec -> rotrack.analysis.manifest",
     "rotrack.analysis.sync -> rotrack.analysis.events",
 }

@@ -282,6 +282,13 @@ def test_plane_json_round_trip(tmp_path):
         PlaneMap.from_json(bad)
     with pytest.raises(InputError, match="no such file"):
         PlaneMap.from_json(tmp_path / "absent.json")
+    d = json.loads((tmp_path / "plane1.json").read_text())
+    bad.write_text(json.dumps(dict(d, version=3)))
+    with pytest.raises(InputError, match=r"bad\.json: field 'version' is 3, expected 1$"):
+        PlaneMap.from_json(bad)
+    bad.write_text(json.dumps(dict(d, camera={"format": "rotrack.camera", "rms_px": 0.1})))
+    with pytest.raises(InputError, match=r"bad\.json: field 'camera': field 'image_size_px' missing$"):
+        PlaneMap.from_json(bad)
 
 
 def test_procrustes_vectorised_and_nan():
