@@ -124,6 +124,12 @@ def test_duplicate_offset_pressure(tmp_path):
         read_finger_table(p)
 
 
+def test_count_must_be_a_whole_number(tmp_path):
+    rows = ["10,0,1,0.1,0.5,0.2,,,,,3,2,2,2", "10,0.5,3,0.1,0.6,0.25,,,,,3,1.5,2,2"]
+    with pytest.raises(InputError, match=r"bad\.csv: line 3, column 'n_x': 1\.5 is not a count \(a whole number >= 0\)$"):
+        read_finger_table(write(tmp_path, table_text(rows)))
+
+
 def test_negative_stiffness(tmp_path):
     rows = ["10,0,1,0.1,0.5,0.2", "10,0.5,3,-0.1,0.6,0.2"]
     p = write(tmp_path, table_text(rows, HEADER.split(",preload_spread_N")[0]))
@@ -254,6 +260,11 @@ def test_onset_matches_model_instability_preload(table):
     pt = finger_params_at(c, p_on, mu=0.4, radius_mm=20.0)
     fp = FingerParams(**pt.params_kwargs())
     assert pt.preload_N == pytest.approx(instability_preload(fp), abs=1e-9)  # f_p = k_t r at onset
+    assert pt.finger_params() == fp
+    # the curve's f_p^i(P) is the model's k_t r: 20 (0.2 + 0.1 P) at offset 15 about x
+    P = np.array([0.0, 0.5, 2.0, 2.5])
+    np.testing.assert_allclose(c.instability_preload_N(P, radius_mm=20.0), [4.0, 5.0, 8.0, np.nan], rtol=1e-12)
+    assert c.instability_preload_N(p_on, radius_mm=20.0) == pytest.approx(pt.preload_N, abs=1e-9)
 
 
 def test_empty_stiffness_allowed_unless_the_axis_needs_it(tmp_path):
