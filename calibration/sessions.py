@@ -233,6 +233,15 @@ def read_tcp_log(
     return out
 
 
+def _check_spec(spec, name: str) -> None:
+    """Construction checks every log spec shares: a path, a LogFormat, a numeric clock offset."""
+    if not isinstance(spec.path, (str, os.PathLike)):
+        raise InputError(f"{name}.path = {show(spec.path)} is invalid: expected a file path")
+    if not isinstance(spec.fmt, LogFormat):
+        raise InputError(f"{name}.fmt: expected a LogFormat, got {type(spec.fmt).__name__}")
+    check_number(f"{name}.time_offset_s", spec.time_offset_s, unit="s")
+
+
 @dataclass(frozen=True)
 class TcpLogSpec:
     """Where and how to read a TCP pose log (see :func:`read_tcp_log`).
@@ -259,6 +268,10 @@ class TcpLogSpec:
     unit: str = "m"
     fmt: LogFormat = LogFormat()
     time_offset_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_spec(self, "TcpLogSpec")
+        check_choice("TcpLogSpec.unit", self.unit, ("m", "mm"))
 
     def read(self) -> pd.DataFrame:
         """The log as :func:`read_tcp_log` returns it."""
@@ -299,6 +312,9 @@ class FtLogSpec:
     fmt: LogFormat = LogFormat()
     time_offset_s: float = 0.0
 
+    def __post_init__(self) -> None:
+        _check_spec(self, "FtLogSpec")
+
     def read(self) -> pd.DataFrame:
         """The log as :func:`rotrack.calibration.logs.read_ft_log` returns it (times shifted)."""
         off = check_number("FtLogSpec.time_offset_s", self.time_offset_s, unit="s")
@@ -325,6 +341,9 @@ class PressureLogSpec:
     value: str
     fmt: LogFormat = LogFormat()
     time_offset_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_spec(self, "PressureLogSpec")
 
     def read(self) -> pd.DataFrame:
         """The log as :func:`rotrack.calibration.logs.read_pressure_log` returns it (times shifted)."""

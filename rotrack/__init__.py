@@ -61,7 +61,9 @@ _API = {
     "learn_colour": "rotrack.calibration.colour_learn",
     "measure_stiffness": "rotrack.calibration.stiffness",
     "measure_friction": "rotrack.calibration.friction",
-    "read_finger_table": "rotrack.calibration.fingers",
+    "read_friction_table": "rotrack.calibration.frictiontable",
+    "friction_for": "rotrack.calibration.frictiontable",
+    "read_finger_table": "rotrack.calibration.fingertable",
 }
 _SUBMODULES = {"errors", "fileio", "model", "tracker", "calibration", "analysis"}
 

@@ -279,6 +279,15 @@ def test_bad_params():
     assert StiffnessParams(min_samples=12.0).min_samples == 12 and type(StiffnessParams(min_samples=12.0).min_samples) is int
 
 
+def test_log_specs_fail_at_construction_naming_the_field():
+    with pytest.raises(InputError, match=r"^TcpLogSpec\.unit = 'cm' is invalid: expected one of 'm', 'mm'$"):
+        TcpLogSpec("rtde.csv", unit="cm")
+    with pytest.raises(InputError, match=r"^TcpLogSpec\.time_offset_s = inf is invalid: expected a finite number \(s\)$"):
+        TcpLogSpec("rtde.csv", time_offset_s=float("inf"))
+    with pytest.raises(InputError, match=r"^TcpLogSpec\.fmt: expected a LogFormat, got str$"):
+        TcpLogSpec("rtde.csv", fmt="\t")
+
+
 def test_cluster_1d():
     lab = cluster_1d([0.4, 0.81, 0.0, np.nan, 0.79, 0.42], 0.05)
     assert lab.tolist() == [1, 2, 0, -1, 2, 1]
