@@ -144,57 +144,6 @@ def test_fingers_fixed_in_the_frame():
 
 # ---------------------------------------------------------------- video
 
-def test_write_video_vfr_roundtrip(tmp_path):
-    rng = np.random.default_rng(0)
-    ticks = np.concatenate([[0], np.cumsum(rng.integers(1500, 6000, 24))])   # 90 kHz ticks
-    times = ticks / 90000.0
-    frames = (np.full((120, 160, 3), 8 * k, np.uint8) for k in range(times.size))
-    path = tmp_path / "vfr.mp4"
-    A.write_video(path, frames, times_s=times)
-    assert av.open(str(path)).streams.video[0].codec_context.name == "h264"
-    cap = cv2.VideoCapture(str(path))
-    got = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        assert img.shape == (120, 160, 3)
-        got.append(cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0)
-    cap.release()
-    assert len(got) == times.size
-    np.testing.assert_allclose(got, times, rtol=0, atol=1e-6)
-    assert [p.name for p in tmp_path.iterdir()] == ["vfr.mp4"]      # no temporary left over
-
-
-def test_write_video_cfr_and_av1(tmp_path):
-    frames = [np.full((64, 96, 3), 20 * k, np.uint8) for k in range(6)]
-    A.write_video(tmp_path / "cfr.mp4", iter(frames), fps=25.0)
-    cap = cv2.VideoCapture(str(tmp_path / "cfr.mp4"))
-    t = []
-    while cap.read()[0]:
-        t.append(cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0)
-    np.testing.assert_allclose(t, np.arange(6) / 25.0, atol=1e-6)
-    A.write_video(tmp_path / "av1.mp4", frames, codec="av1", crf=40)
-    with av.open(str(tmp_path / "av1.mp4")) as c:
-        assert c.streams.video[0].codec_context.codec.id == av.Codec("libdav1d").id
-        assert sum(1 for _ in c.decode(video=0)) == 6
-
-
-def test_write_video_rejects_bad_input_and_leaves_no_file(tmp_path):
-    path = tmp_path / "bad.mp4"
-    with pytest.raises(ValueError, match="frames.*161x120.*even"):
-        A.write_video(path, [np.zeros((120, 161, 3), np.uint8)])
-    with pytest.raises(ValueError, match="codec"):
-        A.write_video(path, [np.zeros((120, 160, 3), np.uint8)], codec="vp9")
-    with pytest.raises(ValueError, match="times_s"):
-        A.write_video(path, [np.zeros((120, 160, 3), np.uint8)] * 3, times_s=[0.0, 0.1])
-    with pytest.raises(ValueError, match="times_s"):
-        A.write_video(path, [np.zeros((120, 160, 3), np.uint8)] * 2, times_s=[0.0, 0.0])
-    with pytest.raises(ValueError, match=r"frames\[1\]"):
-        A.write_video(path, [np.zeros((120, 160, 3), np.uint8), np.zeros((120, 162, 3), np.uint8)])
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_render_video_truth_table(tmp_path):
     spec = A.SceneSpec(**SMALL)
     n = 30

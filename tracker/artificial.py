@@ -14,8 +14,10 @@ lab and knows exactly where everything is:
   (fast spin and flight out of the frame, with motion blur), optical blur and
   sensor noise;
 
-and writes real H.264 / AV1 MP4 files (constant or variable frame rate) with
-a truth table of θ, the centre and every dot per frame.
+with a truth table of θ, the centre and every dot per frame.  Frames are
+rendered here; :func:`render_video` hands them to
+:func:`rotrack.tracker.video.write_video`, which encodes real H.264 / HEVC /
+AV1 MP4 files (constant or variable frame rate).
 
 Image coordinates, the sense of θ and units follow ``docs/conventions.md``
 (x right, y down, pixel centres at integers, θ counter-clockwise on screen
@@ -25,21 +27,19 @@ positive, degrees).  The generator itself is described in
 
 from __future__ import annotations
 
-import contextlib
-import datetime as _dt
 import functools
 import math
 import os
 from dataclasses import dataclass
-from fractions import Fraction
-from typing import Iterable, Iterator, Sequence
+from typing import Iterator, Sequence
 
 import cv2
 import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_path
+from rotrack.tracker.video import check_frame_times, write_video
+from rotrack.validate import check_number, show
 
 __all__ = [
     "SceneSpec",
@@ -47,7 +47,6 @@ __all__ = [
     "render_frame",
     "render_frames",
     "render_video",
-    "write_video",
     "smooth_step_theta",
     "flyout",
 ]
@@ -79,36 +78,14 @@ _MOTION_BLUR_THRESHOLD_PX = 1.5
 _NOISE_POOL_SLACK = 1 << 21
 _NOISE_POOL_SEED = 0x5EED_A871
 
-_H264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium",
-                 "slow", "slower", "veryslow", "placebo")
-#: x264 preset names mapped onto SVT-AV1 presets (0 slowest .. 13 fastest).
-_AV1_PRESET_FROM_X264 = {"ultrafast": 13, "superfast": 12, "veryfast": 10, "faster": 9,
-                         "fast": 8, "medium": 6, "slow": 5, "slower": 4, "veryslow": 2,
-                         "placebo": 0}
-_CODECS = {"h264": "libx264", "av1": "libsvtav1"}
-
 
 # --------------------------------------------------------------------------
 # parameters
 # --------------------------------------------------------------------------
 
-def _bad(name: str, value, expected: str) -> InputError:
-    return InputError(f"{name}: got {value!r}, expected {expected}")
-
-
-def _check_int(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        raise _bad(name, value, f"an integer in [{lo}, {hi}]")
-    return int(value)
-
-
-def _check_float(name: str, value, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _bad(name, value, f"a number in {'(' if lo_open else '['}{lo}, {hi}]")
-    v = float(value)
-    if not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
-        raise _bad(name, value, f"a finite number in {'(' if lo_open else '['}{lo}, {hi}]")
-    return v
+def _bad(name: str, value: str, expected: str) -> InputError:
+    """One line in :func:`rotrack.validate.check_number`'s words (``value`` already shown)."""
+    return InputError(f"{name} = {value} is invalid: expected {expected}")
 
 
 def _check_bgr(name: str, value) -> tuple[int, int, int]:
@@ -119,7 +96,7 @@ def _check_bgr(name: str, value) -> tuple[int, int, int]:
     if len(t) != 3 or not all(
         isinstance(c, (int, np.integer)) and not isinstance(c, bool) and 0 <= c <= 255 for c in t
     ):
-        raise _bad(name, value, "a (b, g, r) tuple of 3 integers in [0, 255]")
+        raise _bad(name, show(value), "a (b, g, r) tuple of 3 integers in [0, 255]")
     return tuple(int(c) for c in t)  # type: ignore[return-value]
 
 
@@ -179,41 +156,38 @@ class SceneSpec:
 
     def __post_init__(self) -> None:
         put = functools.partial(object.__setattr__, self)
-        put("width", _check_int("SceneSpec.width", self.width, 32, 8192))
-        put("height", _check_int("SceneSpec.height", self.height, 32, 8192))
-        put("object_radius_px", _check_float("SceneSpec.object_radius_px", self.object_radius_px,
-                                             0.0, 10000.0, lo_open=True))
-        put("marker_radius_px", _check_float("SceneSpec.marker_radius_px", self.marker_radius_px,
-                                             1.0, 1000.0))
+        put("width", check_number("SceneSpec.width", self.width, ge=32, le=8192, integer=True))
+        put("height", check_number("SceneSpec.height", self.height, ge=32, le=8192, integer=True))
+        put("object_radius_px", check_number("SceneSpec.object_radius_px", self.object_radius_px, gt=0.0, le=10000.0))
+        put("marker_radius_px", check_number("SceneSpec.marker_radius_px", self.marker_radius_px, ge=1.0, le=1000.0))
         r, rm = self.object_radius_px, self.marker_radius_px
         offs = self.marker_offsets_px
         try:
             offs_t = tuple(float(d) for d in offs)
         except (TypeError, ValueError):
-            raise _bad("SceneSpec.marker_offsets_px", offs, "a tuple of numbers") from None
+            raise _bad("SceneSpec.marker_offsets_px", show(offs), "a tuple of numbers") from None
         if not offs_t or offs_t[0] != 0.0 or not all(map(math.isfinite, offs_t)):
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        "a non-empty tuple of finite distances starting with 0.0 (the centre dot)")
         if any(b - a < 2 * rm for a, b in zip(offs_t, offs_t[1:])):
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        f"strictly increasing distances at least 2*marker_radius_px = {2 * rm:g} apart")
         if offs_t[-1] + rm > r:
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        f"dots on the disc: last offset + marker_radius_px <= object_radius_px = {r:g}")
         put("marker_offsets_px", offs_t)
-        put("stick_angle_deg", _check_float("SceneSpec.stick_angle_deg", self.stick_angle_deg,
-                                            -1e6, 1e6))
+        put("stick_angle_deg", check_number("SceneSpec.stick_angle_deg", self.stick_angle_deg, ge=-1e6, le=1e6))
         for name in ("marker_bgr", "body_bgr", "stick_bgr", "background_bgr"):
             put(name, _check_bgr(f"SceneSpec.{name}", getattr(self, name)))
         if self.fingers not in ("red", "blue", None):
-            raise _bad("SceneSpec.fingers", self.fingers, "'red', 'blue' or None")
+            raise _bad("SceneSpec.fingers", show(self.fingers), "'red', 'blue' or None")
         if not isinstance(self.distractors, (bool, np.bool_)):
-            raise _bad("SceneSpec.distractors", self.distractors, "True or False")
+            raise _bad("SceneSpec.distractors", show(self.distractors), "True or False")
         put("distractors", bool(self.distractors))
-        put("noise_sigma", _check_float("SceneSpec.noise_sigma", self.noise_sigma, 0.0, 100.0))
-        put("blur_sigma_px", _check_float("SceneSpec.blur_sigma_px", self.blur_sigma_px, 0.0, 50.0))
-        put("motion_blur_samples", _check_int("SceneSpec.motion_blur_samples",
-                                              self.motion_blur_samples, 1, 256))
+        put("noise_sigma", check_number("SceneSpec.noise_sigma", self.noise_sigma, ge=0.0, le=100.0))
+        put("blur_sigma_px", check_number("SceneSpec.blur_sigma_px", self.blur_sigma_px, ge=0.0, le=50.0))
+        put("motion_blur_samples", check_number("SceneSpec.motion_blur_samples", self.motion_blur_samples,
+                                                ge=1, le=256, integer=True))
 
     @property
     def n_markers(self) -> int:
@@ -251,15 +225,15 @@ def marker_positions(spec: SceneSpec, theta_deg, centre_xy) -> np.ndarray:
     c = np.asarray(centre_xy, dtype=float)
     d = np.asarray(spec.marker_offsets_px, dtype=float)
     if th.ndim > 1:
-        raise _bad("theta_deg", f"array of shape {th.shape}", "a number or a 1-D array (T,)")
+        raise _bad("theta_deg", f"an array of shape {th.shape}", "a number or a 1-D array (T,)")
     a = np.radians(spec.stick_angle_deg + th)
     u = np.stack([np.cos(a), -np.sin(a)], axis=-1)  # (2,) or (T, 2)
     if th.ndim == 0:
         if c.shape != (2,):
-            raise _bad("centre_xy", f"array of shape {c.shape}", "shape (2,) for a scalar theta_deg")
+            raise _bad("centre_xy", f"an array of shape {c.shape}", "shape (2,) for a scalar theta_deg")
         return c + d[:, None] * u
     if c.shape not in ((2,), (th.shape[0], 2)):
-        raise _bad("centre_xy", f"array of shape {c.shape}", f"shape (2,) or ({th.shape[0]}, 2)")
+        raise _bad("centre_xy", f"an array of shape {c.shape}", f"shape (2,) or ({th.shape[0]}, 2)")
     c = np.broadcast_to(c, (th.shape[0], 2))
     return c[:, None, :] + d[None, :, None] * u[:, None, :]
 
@@ -563,10 +537,10 @@ def _check_occluded(spec: SceneSpec, occluded) -> tuple[int, ...]:
     try:
         idx = tuple(occluded)
     except TypeError:
-        raise _bad("occluded", occluded, "a sequence of marker indices") from None
+        raise _bad("occluded", show(occluded), "a sequence of marker indices") from None
     for i in idx:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < spec.n_markers:
-            raise _bad("occluded", occluded, f"marker indices in [0, {spec.n_markers - 1}]")
+            raise _bad("occluded", show(occluded), f"marker indices in [0, {spec.n_markers - 1}]")
     return tuple(sorted(set(int(i) for i in idx)))
 
 
@@ -610,165 +584,18 @@ def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[in
     """
     th = np.atleast_1d(np.asarray(theta_deg, dtype=float))
     if th.ndim != 1 or th.size == 0 or not np.isfinite(th).all():
-        raise _bad("theta_deg", theta_deg, "a finite number or a 1-D array of sub-frame poses")
+        raise _bad("theta_deg", show(theta_deg), "a finite number or a 1-D array of sub-frame poses")
     c = np.asarray(centre_xy, dtype=float)
     if c.shape == (2,):
         c = np.broadcast_to(c, (th.size, 2))
     if c.shape != (th.size, 2) or not np.isfinite(c).all():
-        raise _bad("centre_xy", centre_xy, f"finite (x, y) px of shape (2,) or ({th.size}, 2)")
-    gap = _check_float("finger_gap_px", finger_gap_px, 0.0, 1e4)
+        raise _bad("centre_xy", show(centre_xy), f"finite (x, y) px of shape (2,) or ({th.size}, 2)")
+    gap = check_number("finger_gap_px", finger_gap_px, ge=0.0, le=1e4)
     grip = c[0] if grip_xy is None else np.asarray(grip_xy, dtype=float)
     if grip.shape != (2,) or not np.isfinite(grip).all():
-        raise _bad("grip_xy", grip_xy, "finite (x, y) px")
+        raise _bad("grip_xy", show(grip_xy), "finite (x, y) px")
     return _compose(spec, th, np.ascontiguousarray(c), _check_occluded(spec, occluded),
                     grip, gap, rng)
-
-
-# --------------------------------------------------------------------------
-# video
-# --------------------------------------------------------------------------
-
-def _check_times(times_s, n: int | None, name: str = "times_s") -> np.ndarray:
-    t = np.asarray(times_s, dtype=float)
-    if t.ndim != 1 or (n is not None and t.shape[0] != n):
-        raise _bad(name, f"array of shape {t.shape}", f"a 1-D array of {n if n is not None else 'T'} times, s")
-    if not np.isfinite(t).all() or (t.size and t[0] < 0):
-        raise _bad(name, "non-finite or negative times", "finite times >= 0 s")
-    if t.size > 1 and not (np.diff(t) > 0).all():
-        i = int(np.argmin(np.diff(t) > 0))
-        raise _bad(name, f"t[{i}] = {t[i]!r}, t[{i + 1}] = {t[i + 1]!r}", "strictly increasing times")
-    return t
-
-
-def _rate(fps: float) -> Fraction:
-    return Fraction(fps).limit_denominator(100000)
-
-
-@contextlib.contextmanager
-def _quiet_svt() -> Iterator[None]:
-    """SVT-AV1 logs its configuration to stderr unless SVT_LOG says otherwise."""
-    if "SVT_LOG" in os.environ:
-        yield
-        return
-    os.environ["SVT_LOG"] = "1"   # errors only
-    try:
-        yield
-    finally:
-        os.environ.pop("SVT_LOG", None)
-
-
-def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: float = 30.0,
-                times_s=None, codec: str = "h264", crf: int = 24,
-                preset: str | int = "veryfast", creation_time=None) -> None:
-    """Encode BGR frames to an MP4 file (H.264 or AV1, yuv420p), streaming.
-
-    Frames are consumed one at a time (memory stays flat).  The file appears
-    at ``path`` only when complete (written beside it, then renamed).
-
-    Parameters
-    ----------
-    path : path-like
-        Output ``.mp4``; its folder must exist.
-    frames : iterable of ndarray, shape (H, W, 3), uint8
-        BGR images, all the same size; H and W even (yuv420p).
-    fps : float
-        Nominal frame rate, frames/s.  Without ``times_s`` frame k is shown
-        at k / fps (constant frame rate, time base 1/fps).
-    times_s : array_like, shape (T,), optional
-        Presentation time of every frame, s (variable frame rate): written as
-        pts = round(t * 90000) in a 1/90000 s time base, so times are exact to
-        1/90000 s.  Strictly increasing after rounding, >= 0; T must equal the
-        number of frames.  Readers such as OpenCV report times relative to the
-        first frame, so start at 0 to read back the same numbers.
-    codec : {"h264", "av1"}
-        libx264 or libsvtav1.
-    crf : int
-        Constant rate factor: 0..51 for H.264, 0..63 for AV1 (lower = better).
-    preset : str or int
-        x264 preset name.  For AV1 an SVT-AV1 preset 0..13, or an x264 name
-        mapped onto one (``"veryfast"`` -> 10).
-    creation_time : datetime, optional
-        Written as the container's ``creation_time`` tag (UTC, ISO 8601), as
-        cameras do; naive datetimes are taken as UTC.
-
-    Raises
-    ------
-    InputError (a ValueError)
-        Bad option, odd or inconsistent frame size, wrong dtype, or a frame
-        count different from ``len(times_s)``.
-    """
-    import av  # heavy import, only needed here
-
-    if codec not in _CODECS:
-        raise _bad("codec", codec, "'h264' or 'av1'")
-    fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
-    crf = _check_int("crf", crf, 0, 51 if codec == "h264" else 63)
-    if codec == "h264":
-        if preset not in _H264_PRESETS:
-            raise _bad("preset", preset, f"one of {', '.join(_H264_PRESETS)}")
-        preset_opt = str(preset)
-    elif isinstance(preset, str):
-        if preset not in _AV1_PRESET_FROM_X264:
-            raise _bad("preset", preset, f"0..13 or one of {', '.join(_AV1_PRESET_FROM_X264)}")
-        preset_opt = str(_AV1_PRESET_FROM_X264[preset])
-    else:
-        preset_opt = str(_check_int("preset", preset, 0, 13))
-    pts = None
-    if times_s is not None:
-        t = _check_times(times_s, None)
-        pts = np.rint(t * 90000.0).astype(np.int64)
-        if pts.size > 1 and not (np.diff(pts) > 0).all():
-            raise _bad("times_s", "times closer than 1/90000 s", "times distinct at 90 kHz")
-    rate = _rate(fps)
-    it = iter(frames)
-    first = next(it, None)
-    if first is None:
-        raise _bad("frames", "no frames", "at least one frame")
-
-    def check(img, k: int, shape) -> np.ndarray:
-        a = np.asarray(img)
-        if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
-            raise _bad(f"frames[{k}]", f"{a.dtype} array of shape {a.shape}", "uint8 BGR of shape (H, W, 3)")
-        if shape is not None and a.shape != shape:
-            raise _bad(f"frames[{k}]", f"shape {a.shape}", f"the size of frame 0, {shape}")
-        return np.ascontiguousarray(a)
-
-    first = check(first, 0, None)
-    hgt, wid = first.shape[:2]
-    if hgt % 2 or wid % 2:
-        raise _bad("frames", f"size {wid}x{hgt}", "even width and height (yuv420p)")
-    quiet = _quiet_svt() if codec == "av1" else contextlib.nullcontext()
-    with atomic_path(path) as tmp, quiet:
-        # faststart: the index (moov) goes first, as in most phone files, so a
-        # file cut short still opens and decodes up to the cut
-        with av.open(str(tmp), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
-            if creation_time is not None:
-                ct = creation_time if creation_time.tzinfo else creation_time.replace(tzinfo=_dt.timezone.utc)
-                container.metadata["creation_time"] = ct.astimezone(_dt.timezone.utc).strftime(
-                    "%Y-%m-%dT%H:%M:%S.%fZ")
-            stream = container.add_stream(_CODECS[codec], rate=rate)
-            stream.width, stream.height, stream.pix_fmt = wid, hgt, "yuv420p"
-            stream.options = {"crf": str(crf), "preset": preset_opt}
-            tb = Fraction(1, 90000) if pts is not None else 1 / rate
-            stream.time_base = tb
-            stream.codec_context.time_base = tb
-            k = 0
-            img = first
-            while img is not None:
-                if pts is not None and k >= pts.size:
-                    raise _bad("times_s", f"{pts.size} times", "one time per frame (more frames given)")
-                vf = av.VideoFrame.from_ndarray(img, format="bgr24")
-                vf.pts = int(pts[k]) if pts is not None else k
-                vf.time_base = tb
-                for packet in stream.encode(vf):
-                    container.mux(packet)
-                k += 1
-                nxt = next(it, None)
-                img = None if nxt is None else check(nxt, k, first.shape)
-            if pts is not None and k != pts.size:
-                raise _bad("times_s", f"{pts.size} times", f"one time per frame ({k} frames given)")
-            for packet in stream.encode(None):
-                container.mux(packet)
 
 
 # --------------------------------------------------------------------------
@@ -777,15 +604,15 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: f
 
 def _frame_times(n: int, fps: float, times_s) -> np.ndarray:
     if times_s is None:
-        fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
+        fps = check_number("fps", fps, gt=0.0, le=10000.0)
         return np.arange(n) / fps
-    return _check_times(times_s, n)
+    return check_frame_times(times_s, n)
 
 
 def _check_theta(theta_deg) -> np.ndarray:
     th = np.asarray(theta_deg, dtype=float)
     if th.ndim != 1 or th.size == 0 or not np.isfinite(th).all():
-        raise _bad("theta_deg", f"array of shape {th.shape}" if th.ndim != 1 or th.size == 0
+        raise _bad("theta_deg", f"an array of shape {th.shape}" if th.ndim != 1 or th.size == 0
                    else "non-finite values", "a finite 1-D array (T,), degrees")
     return th
 
@@ -795,7 +622,7 @@ def _check_centres(centre_xy, n: int, default) -> np.ndarray:
     if c.shape == (2,):
         c = np.broadcast_to(c, (n, 2))
     if c.shape != (n, 2) or not np.isfinite(c).all():
-        raise _bad("centre_xy", f"array of shape {c.shape}", f"finite px of shape (2,) or ({n}, 2)")
+        raise _bad("centre_xy", f"an array of shape {c.shape}", f"finite px of shape (2,) or ({n}, 2)")
     return np.array(c, dtype=float)
 
 
@@ -805,12 +632,12 @@ def _check_occlusions(spec: SceneSpec, occlusions, n: int) -> np.ndarray:
     try:
         items = [tuple(o) for o in occlusions]
     except TypeError:
-        raise _bad("occlusions", occlusions, "a sequence of (marker_index, first_frame, last_frame)") from None
+        raise _bad("occlusions", show(occlusions), "a sequence of (marker_index, first_frame, last_frame)") from None
     for o in items:
         ok = (len(o) == 3 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in o)
               and 0 <= o[0] < spec.n_markers and 0 <= o[1] <= o[2] < n)
         if not ok:
-            raise _bad("occlusions", o, f"(marker_index in [0, {spec.n_markers - 1}], first_frame, "
+            raise _bad("occlusions", show(o), f"(marker_index in [0, {spec.n_markers - 1}], first_frame, "
                                         f"last_frame) with 0 <= first <= last < {n}")
         mask[o[1]:o[2] + 1, o[0]] = True
     return mask
@@ -833,16 +660,16 @@ class _Scene:
     def __init__(self, spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px,
                  release_frame=None):
         if not isinstance(spec, SceneSpec):
-            raise _bad("spec", type(spec).__name__, "a SceneSpec")
+            raise _bad("spec", f"a {type(spec).__name__}", "a SceneSpec")
         self.spec = spec
         self.theta = _check_theta(theta_deg)
         n = self.theta.size
-        self.fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
+        self.fps = check_number("fps", fps, gt=0.0, le=10000.0)
         self.times = _frame_times(n, self.fps, times_s)
         self.centres = _check_centres(centre_xy, n, ((spec.width - 1) / 2, (spec.height - 1) / 2))
         self.occ = _check_occlusions(spec, occlusions, n)
         self.seed = seed
-        self.gap = _check_float("finger_gap_px", finger_gap_px, 0.0, 1e4)
+        self.gap = check_number("finger_gap_px", finger_gap_px, ge=0.0, le=1e4)
         self.grip = self.centres[0].copy()
         self.markers = marker_positions(spec, self.theta, self.centres)   # (T, N, 2)
         # Motion blur where the fastest dot moves > threshold to a neighbouring frame.
@@ -852,7 +679,8 @@ class _Scene:
             step[1:] = d
             step[:-1] = np.maximum(step[:-1], d)
         self.blurred = (step > _MOTION_BLUR_THRESHOLD_PX) & (spec.motion_blur_samples > 1)
-        self.release = None if release_frame is None else _check_int("release_frame", release_frame, 0, n - 1)
+        self.release = (None if release_frame is None
+                        else check_number("release_frame", release_frame, ge=0, le=n - 1, integer=True))
 
     def visibility(self) -> np.ndarray:
         spec, pos = self.spec, self.markers
@@ -1022,16 +850,16 @@ def smooth_step_theta(n_frames: int, *, steps: Sequence[tuple[float, float]], fp
     ndarray, shape (T,), float64
         θ per frame, degrees.
     """
-    n = _check_int("n_frames", n_frames, 1, 10**8)
+    n = check_number("n_frames", n_frames, ge=1, le=10**8, integer=True)
     t = _frame_times(n, fps, times_s)
-    tau = _check_float("tau_s", tau_s, 0.0, 1e6, lo_open=True)
+    tau = check_number("tau_s", tau_s, gt=0.0, le=1e6)
     try:
         st = [(float(a), float(b)) for a, b in steps]
     except (TypeError, ValueError):
-        raise _bad("steps", steps, "a sequence of (t_s, theta_deg) pairs") from None
+        raise _bad("steps", show(steps), "a sequence of (t_s, theta_deg) pairs") from None
     if any(not (math.isfinite(a) and math.isfinite(b)) for a, b in st) or any(
             b[0] < a[0] for a, b in zip(st, st[1:])):
-        raise _bad("steps", steps, "finite (t_s, theta_deg) pairs with non-decreasing t_s")
+        raise _bad("steps", show(steps), "finite (t_s, theta_deg) pairs with non-decreasing t_s")
     theta = np.zeros(n)
     prev = 0.0
     for tj, thj in st:
@@ -1083,11 +911,11 @@ def flyout(theta_deg, centre_xy, *, start_frame: int, fps: float = 30.0, times_s
     th = _check_theta(theta_deg).copy()
     n = th.size
     c = _check_centres(centre_xy, n, None)
-    k0 = _check_int("start_frame", start_frame, 0, n - 1)
+    k0 = check_number("start_frame", start_frame, ge=0, le=n - 1, integer=True)
     t = _frame_times(n, fps, times_s)
-    v = _check_float("speed_px_per_s", speed_px_per_s, 0.0, 1e9)
-    d = math.radians(_check_float("direction_deg", direction_deg, -1e6, 1e6))
-    w = _check_float("spin_deg_per_s", spin_deg_per_s, -1e9, 1e9)
+    v = check_number("speed_px_per_s", speed_px_per_s, ge=0.0, le=1e9)
+    d = math.radians(check_number("direction_deg", direction_deg, ge=-1e6, le=1e6))
+    w = check_number("spin_deg_per_s", spin_deg_per_s, ge=-1e9, le=1e9)
     dt = t[k0:] - t[k0]
     th[k0:] = th[k0] + w * dt
     c[k0:] = c[k0] + (v * dt)[:, None] * np.array([math.cos(d), -math.sin(d)])

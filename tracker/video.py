@@ -320,3 +320,208 @@ class VideoReader:
                 f"{self.path}: decoding stopped after frame {self.frames_read - 1} "
                 f"(t = {max(last_t, 0):.3f} s){of}{why}; file truncated or damaged, the frames before were kept"
             )
+
+
+# ==========================================================================
+# Writing: BGR frames -> MP4 (H.264, HEVC or AV1 through PyAV)
+#
+# Appended below the reader (issue 11: video writing beside reading).  The
+# reader above does not use anything of this section.
+# ==========================================================================
+
+import contextlib  # noqa: E402
+import os  # noqa: E402
+from fractions import Fraction  # noqa: E402
+from typing import Iterable  # noqa: E402
+
+from rotrack.fileio import atomic_path  # noqa: E402
+from rotrack.validate import check_number, show  # noqa: E402
+
+__all__ += ["WRITE_CODECS", "X264_PRESETS", "check_frame_times", "write_video"]
+
+#: Codecs :func:`write_video` writes: rotrack's name -> FFmpeg encoder.
+WRITE_CODECS = {"h264": "libx264", "hevc": "libx265", "av1": "libsvtav1"}
+#: Preset names of x264 (and x265, which uses the same names), fastest first.
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium",
+                "slow", "slower", "veryslow", "placebo")
+#: x264 preset names mapped onto SVT-AV1 presets (0 slowest .. 13 fastest).
+_AV1_PRESET_FROM_X264 = {"ultrafast": 13, "superfast": 12, "veryfast": 10, "faster": 9,
+                         "fast": 8, "medium": 6, "slow": 5, "slower": 4, "veryslow": 2,
+                         "placebo": 0}
+_CRF_MAX = {"h264": 51, "hevc": 51, "av1": 63}
+#: Time base of variable-frame-rate files: 90 kHz, as MPEG-TS and most phones use.
+_VFR_CLOCK_HZ = 90000
+
+
+def _invalid(name: str, value: str, expected: str) -> InputError:
+    """The one-line message of :func:`rotrack.validate.check_number` for non-numeric checks."""
+    return InputError(f"{name} = {value} is invalid: expected {expected}")
+
+
+def check_frame_times(times_s, n: int | None = None, *, name: str = "times_s") -> np.ndarray:
+    """Frame presentation times as a float64 array, checked.
+
+    Parameters
+    ----------
+    times_s : array_like, shape (T,)
+        Times, s: finite, >= 0, strictly increasing.
+    n : int, optional
+        Required length T.
+    name : str
+        What the times are called in messages.
+
+    Returns
+    -------
+    ndarray, shape (T,), float64
+
+    Raises
+    ------
+    InputError
+        One line naming ``name``, what was received and what was expected.
+    """
+    t = np.asarray(times_s, dtype=float)
+    if t.ndim != 1 or (n is not None and t.shape[0] != n):
+        raise _invalid(name, f"an array of shape {t.shape}", f"a 1-D array of {n if n is not None else 'T'} times, s")
+    if not np.isfinite(t).all() or (t.size and t[0] < 0):
+        raise _invalid(name, "non-finite or negative times", "finite times >= 0 s")
+    if t.size > 1 and not (np.diff(t) > 0).all():
+        i = int(np.argmin(np.diff(t) > 0))
+        raise _invalid(name, f"t[{i}] = {show(t[i])}, t[{i + 1}] = {show(t[i + 1])}", "strictly increasing times")
+    return t
+
+
+@contextlib.contextmanager
+def _quiet_svt() -> Iterator[None]:
+    """SVT-AV1 logs its configuration to stderr unless SVT_LOG says otherwise."""
+    if "SVT_LOG" in os.environ:
+        yield
+        return
+    os.environ["SVT_LOG"] = "1"   # errors only
+    try:
+        yield
+    finally:
+        os.environ.pop("SVT_LOG", None)
+
+
+def _encoder_options(codec: str, crf, preset) -> dict[str, str]:
+    """PyAV stream options for ``codec`` (checked)."""
+    crf = check_number("crf", crf, ge=0, le=_CRF_MAX[codec], integer=True)
+    if codec in ("h264", "hevc"):
+        if preset not in X264_PRESETS:
+            raise _invalid("preset", show(preset), f"one of {', '.join(X264_PRESETS)}")
+        opts = {"crf": str(crf), "preset": str(preset)}
+        if codec == "hevc":
+            opts["x265-params"] = "log-level=error"   # x265 prints its settings otherwise
+        return opts
+    if isinstance(preset, str):
+        if preset not in _AV1_PRESET_FROM_X264:
+            raise _invalid("preset", show(preset), f"0..13 or one of {', '.join(_AV1_PRESET_FROM_X264)}")
+        return {"crf": str(crf), "preset": str(_AV1_PRESET_FROM_X264[preset])}
+    return {"crf": str(crf), "preset": str(check_number("preset", preset, ge=0, le=13, integer=True))}
+
+
+def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: float = 30.0,
+                times_s=None, codec: str = "h264", crf: int = 24,
+                preset: str | int = "veryfast", creation_time: _dt.datetime | None = None) -> None:
+    """Encode BGR frames to an MP4 file (H.264, HEVC or AV1, yuv420p), streaming.
+
+    Frames are consumed one at a time (memory stays flat).  The file appears
+    at ``path`` only when complete (written beside it, then renamed).  The
+    index (``moov``) is written at the front (``+faststart``), as in most
+    phone files, so a file cut short still opens and decodes up to the cut.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.mp4``; its folder must exist.
+    frames : iterable of ndarray, shape (H, W, 3), uint8
+        BGR images, all the same size; H and W even (yuv420p).
+    fps : float
+        Nominal frame rate, frames/s.  Without ``times_s`` frame k is shown
+        at k / fps (constant frame rate, time base 1/fps).
+    times_s : array_like, shape (T,), optional
+        Presentation time of every frame, s (variable frame rate): written as
+        pts = round(t * 90000) in a 1/90000 s time base, so times are exact to
+        1/90000 s.  Strictly increasing after rounding, >= 0; T must equal the
+        number of frames.  Readers report times relative to the first frame,
+        so start at 0 to read back the same numbers.
+    codec : {"h264", "hevc", "av1"}
+        libx264, libx265 or libsvtav1 (:data:`WRITE_CODECS`).
+    crf : int
+        Constant rate factor: 0..51 for H.264 and HEVC, 0..63 for AV1 (lower
+        = better).
+    preset : str or int
+        x264/x265 preset name (:data:`X264_PRESETS`).  For AV1 an SVT-AV1
+        preset 0..13, or an x264 name mapped onto one (``"veryfast"`` -> 10).
+    creation_time : datetime, optional
+        Written as the container's ``creation_time`` tag (UTC, ISO 8601), as
+        cameras do; naive datetimes are taken as UTC.  MP4 keeps whole
+        seconds only.
+
+    Raises
+    ------
+    InputError (a ValueError)
+        Bad option, odd or inconsistent frame size, wrong dtype, or a frame
+        count different from ``len(times_s)``.
+    """
+    import av  # heavy import, only needed here
+
+    if codec not in WRITE_CODECS:
+        raise _invalid("codec", show(codec), f"one of {', '.join(map(repr, WRITE_CODECS))}")
+    fps = check_number("fps", fps, gt=0, le=10000)
+    options = _encoder_options(codec, crf, preset)
+    pts = None
+    if times_s is not None:
+        pts = np.rint(check_frame_times(times_s) * _VFR_CLOCK_HZ).astype(np.int64)
+        if pts.size > 1 and not (np.diff(pts) > 0).all():
+            raise _invalid("times_s", "times closer than 1/90000 s", "times distinct at 90 kHz")
+    if creation_time is not None and not isinstance(creation_time, _dt.datetime):
+        raise _invalid("creation_time", show(creation_time), "a datetime")
+    rate = Fraction(fps).limit_denominator(100000)
+    it = iter(frames)
+    first = next(it, None)
+    if first is None:
+        raise _invalid("frames", "no frames", "at least one frame")
+
+    def check(img, k: int, shape) -> np.ndarray:
+        a = np.asarray(img)
+        if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
+            raise _invalid(f"frames[{k}]", f"a {a.dtype} array of shape {a.shape}", "uint8 BGR of shape (H, W, 3)")
+        if shape is not None and a.shape != shape:
+            raise _invalid(f"frames[{k}]", f"shape {a.shape}", f"the size of frame 0, {shape}")
+        return np.ascontiguousarray(a)
+
+    first = check(first, 0, None)
+    hgt, wid = first.shape[:2]
+    if hgt % 2 or wid % 2:
+        raise _invalid("frames", f"size {wid}x{hgt}", "even width and height (yuv420p)")
+    quiet = _quiet_svt() if codec == "av1" else contextlib.nullcontext()
+    with atomic_path(path) as tmp, quiet:
+        with av.open(str(tmp), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
+            if creation_time is not None:
+                ct = creation_time if creation_time.tzinfo else creation_time.replace(tzinfo=_dt.timezone.utc)
+                container.metadata["creation_time"] = ct.astimezone(_dt.timezone.utc).strftime(
+                    "%Y-%m-%dT%H:%M:%S.%fZ")
+            stream = container.add_stream(WRITE_CODECS[codec], rate=rate)
+            stream.width, stream.height, stream.pix_fmt = wid, hgt, "yuv420p"
+            stream.options = options
+            tb = Fraction(1, _VFR_CLOCK_HZ) if pts is not None else 1 / rate
+            stream.time_base = tb
+            stream.codec_context.time_base = tb
+            k = 0
+            img = first
+            while img is not None:
+                if pts is not None and k >= pts.size:
+                    raise _invalid("times_s", f"{pts.size} times", f"one time per frame (more than {pts.size} frames given)")
+                vf = av.VideoFrame.from_ndarray(img, format="bgr24")
+                vf.pts = int(pts[k]) if pts is not None else k
+                vf.time_base = tb
+                for packet in stream.encode(vf):
+                    container.mux(packet)
+                k += 1
+                nxt = next(it, None)
+                img = None if nxt is None else check(nxt, k, first.shape)
+            if pts is not None and k != pts.size:
+                raise _invalid("times_s", f"{pts.size} times", f"one time per frame ({k} frames given)")
+            for packet in stream.encode(None):
+                container.mux(packet)
