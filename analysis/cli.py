@@ -145,12 +145,20 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, simulate_experiment
+    from rotrack.validate import check_number
 
-    spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+    check_number("--seed", args.seed, ge=0, integer=True)
+    if args.vary:
+        spec = ExperimentSpec.random(args.seed, name=Path(args.out).name)
+        what = (f"varied experiment (seed {args.seed}: {spec.scene.width}x{spec.scene.height}, {spec.fps:g} fps, "
+                f"{spec.codec}, {spec.scene.n_markers} {spec.markers_colour} dots, sync {spec.sync})")
+    else:
+        spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+        what = "generated experiment"
     truth = simulate_experiment(args.out, spec)
     print(
-        f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
+        f"wrote a {what} to {args.out}: {truth.n_frames} frames, "
         f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
         f"(theta {truth.flipout_theta_deg if truth.flipout_theta_deg is None else round(truth.flipout_theta_deg, 2)} deg); "
         f"truth in {Path(args.out) / 'truth.json'}"
@@ -532,10 +540,15 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser(
         "simulate",
         help="write a generated experiment with known truth (video, logs, manifest)",
-        description="A generated experiment like the bundled sample (docs/simulate.md).",
+        description="A generated experiment like the bundled sample, or with --vary one drawn from the seed "
+        "(docs/simulate.md).",
     )
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
+    g.add_argument("--seed", type=int, default=0,
+                   help="random seed: the noise and frame jitter; with --vary also the whole experiment")
+    g.add_argument("--vary", action="store_true",
+                   help="draw the physics and the look from the seed (ExperimentSpec.random: stiffness, friction, "
+                   "staircase, dots, colours, features, fps, codec, resolution, clock offset, log formats)")
     g.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser(

@@ -263,3 +263,84 @@ def test_functions_reject_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="start_frame"):
         A.flyout(np.zeros(5), (160, 120), start_frame=5)
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- scene features
+
+def test_lookalikes_attached_turn_with_the_object_fixed_ones_stay(tmp_path):
+    spec = A.SceneSpec(**SMALL, noise_sigma=0.0, distractors=False, fingers=None,
+                       lookalikes=(A.LookAlike(45.0, 90.0 + 70.0),                      # beside the outer dot
+                                   A.LookAlike(100.0, -30.0, attached=False)))          # on the rig
+    c = np.array([159.5, 119.5])
+    for th in (0.0, 33.0):
+        img = A.render_frame(spec, th, c)
+        pos = A.lookalike_positions(spec, [th], [c], c)[0]
+        a = np.radians(160.0 + th)
+        np.testing.assert_allclose(pos[0], c + 45.0 * np.array([np.cos(a), -np.sin(a)]), atol=1e-9)
+        np.testing.assert_allclose(pos[1], c + 100.0 * np.array([np.cos(np.radians(-30)), np.sin(np.radians(30))]),
+                                   atol=1e-9)
+        for xy in pos:                       # a dot-sized red blob where the truth says
+            np.testing.assert_allclose(red_centroid(img, xy, 7), xy, atol=0.05)
+            assert red_weight(img)[int(round(xy[1])), int(round(xy[0]))] > 150
+
+
+def test_lookalike_shown_while_a_dot_is_hidden_and_truth_says_so(tmp_path):
+    fps, n = 30.0, 30
+    spec = A.SceneSpec(**SMALL, noise_sigma=0.0,
+                       lookalikes=(A.LookAlike(45.0, 90.0 + 50.0, shown_s=(10 / fps, 19 / fps)),))
+    truth, frames = A.render_frames(np.zeros(n), spec=spec, fps=fps, occlusions=[(2, 10, 19)])
+    frames = list(frames)
+    assert truth["l0_visible"].tolist() == [10 <= k <= 19 for k in range(n)]
+    assert truth["m2_visible"].tolist() == [not (10 <= k <= 19) for k in range(n)]
+    xy = truth.loc[0, ["l0_x_px", "l0_y_px"]].to_numpy(float)
+    x, y = int(round(xy[0])), int(round(xy[1]))
+    assert red_weight(frames[5])[y, x] < 5          # not yet there
+    assert red_weight(frames[15])[y, x] > 150       # shown while the outer dot is covered
+    assert red_weight(frames[25])[y, x] < 5
+
+
+def test_fixed_lookalike_behind_the_disc_is_covered():
+    spec = A.SceneSpec(**SMALL, noise_sigma=0.0, lookalikes=(A.LookAlike(30.0, 0.0, attached=False),))
+    truth, frames = A.render_frames(np.zeros(3), spec=spec)
+    assert not truth["l0_visible"].any()
+    img = next(frames)
+    x, y = truth.loc[0, ["l0_x_px", "l0_y_px"]].round().astype(int)
+    np.testing.assert_array_equal(img[y, x], spec.body_bgr)
+
+
+@pytest.mark.parametrize("kind", A.TEXTURES)
+def test_textured_background_is_static_seeded_and_keeps_its_mean(kind):
+    tex = A.Texture(kind, contrast=50.0, scale_px=20.0, seed=4)
+    spec = A.SceneSpec(**SMALL, noise_sigma=0.0, fingers=None, distractors=False, texture=tex,
+                       background_bgr=(70, 90, 140))
+    a = A.render_frame(spec, 0.0, (159.5, 119.5)).astype(float)
+    b = A.render_frame(spec, 40.0, (159.5, 119.5)).astype(float)
+    outside = np.hypot(*np.mgrid[:240, :320][::-1] - np.array([159.5, 119.5])[:, None, None]) > 65
+    assert np.array_equal(a[outside], b[outside])                   # static behind the object
+    grey = a[outside].mean(axis=1)
+    assert grey.std() > 8.0                                         # really textured
+    if kind == "random":
+        np.testing.assert_allclose(a[outside].mean(axis=0), (70, 90, 140), atol=8.0)
+    other = A.render_frame(A.SceneSpec(**{**spec.__dict__, "texture": A.Texture(kind, 50.0, 20.0, seed=5)}),
+                           0.0, (159.5, 119.5)).astype(float)
+    assert np.abs(other[outside] - a[outside]).mean() > 3.0         # the seed matters
+
+
+def test_distractor_colour():
+    spec = A.SceneSpec(**SMALL, noise_sigma=0.0, fingers=None, distractor_bgr=(200, 90, 20))
+    img = A.render_frame(spec, 0.0, (159.5, 119.5))
+    tape_centre = (round(0.14 * 320), round(0.86 * 240))
+    np.testing.assert_array_equal(img[tape_centre[1], tape_centre[0]], (200, 90, 20))
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: A.LookAlike(-1.0, 0.0), "LookAlike.distance_px = -1.0 is invalid: expected a finite number >= 0"),
+    (lambda: A.LookAlike(5.0, 0.0, shown_s=(2.0, 1.0)), "LookAlike.shown_s = (2.0, 1.0) is invalid"),
+    (lambda: A.Texture("tiles"), "Texture.kind = 'tiles' is invalid: expected one of 'brick', 'random'"),
+    (lambda: A.SceneSpec(lookalikes=(3,)), "SceneSpec.lookalikes = (3) is invalid: expected a tuple of LookAlike"),
+    (lambda: A.SceneSpec(texture="brick"), "SceneSpec.texture = 'brick' is invalid: expected a Texture or None"),
+])
+def test_feature_specs_reject_bad_values(make, message):
+    with pytest.raises(ValueError) as exc:
+        make()
+    assert str(exc.value).startswith(message)

@@ -43,6 +43,10 @@ from rotrack.validate import check_number, show
 
 __all__ = [
     "SceneSpec",
+    "LookAlike",
+    "Texture",
+    "TEXTURES",
+    "lookalike_positions",
     "marker_positions",
     "render_frame",
     "render_frames",
@@ -101,6 +105,113 @@ def _check_bgr(name: str, value) -> tuple[int, int, int]:
 
 
 @dataclass(frozen=True)
+class LookAlike:
+    """A blob that looks like a marker dot but is not one (a scene feature).
+
+    Same size and colour as the dots unless told otherwise.  Placed like a
+    dot: ``distance_px`` from a centre in direction ``angle_deg``
+    (counter-clockwise from +x on screen, at θ = 0).
+
+    Parameters
+    ----------
+    distance_px : float
+        Distance from the disc centre (``attached``) or from the grip centre
+        (the disc centre of frame 0, where the fingers are), px, >= 0.
+    angle_deg : float
+        Direction at θ = 0, degrees CCW on screen.  An attached look-alike
+        turns with the object (direction ``angle_deg + θ``); a fixed one stays.
+        The stick points at ``SceneSpec.stick_angle_deg``: a look-alike at a
+        dot's distance and another angle is the classic confusion.
+    attached : bool
+        True: printed on the object (turns and drifts with it, hidden by
+        nothing).  False: fixed in the frame (a sticker on the rig), drawn
+        behind the object, which covers it when it passes over it.
+    radius_px : float, optional
+        Blob radius, px; default the marker radius.
+    bgr : (b, g, r), optional
+        Colour; default the marker colour.
+    shown_s : (float, float), optional
+        Shown only for frame times ``first <= t <= last`` (s, relative to
+        frame 0); default always.  E.g. while a dot is occluded: a look-alike
+        appearing when the real dot is hidden.
+    """
+
+    distance_px: float
+    angle_deg: float
+    attached: bool = True
+    radius_px: float | None = None
+    bgr: tuple[int, int, int] | None = None
+    shown_s: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        put = functools.partial(object.__setattr__, self)
+        put("distance_px", check_number("LookAlike.distance_px", self.distance_px, ge=0.0, le=1e5))
+        put("angle_deg", check_number("LookAlike.angle_deg", self.angle_deg, ge=-1e6, le=1e6))
+        if not isinstance(self.attached, (bool, np.bool_)):
+            raise _bad("LookAlike.attached", show(self.attached), "True or False")
+        put("attached", bool(self.attached))
+        if self.radius_px is not None:
+            put("radius_px", check_number("LookAlike.radius_px", self.radius_px, ge=1.0, le=1000.0))
+        if self.bgr is not None:
+            put("bgr", _check_bgr("LookAlike.bgr", self.bgr))
+        if self.shown_s is not None:
+            try:
+                a, b = (float(v) for v in self.shown_s)
+            except (TypeError, ValueError):
+                raise _bad("LookAlike.shown_s", show(self.shown_s), "(first_s, last_s)") from None
+            if not (math.isfinite(a) and math.isfinite(b) and a <= b):
+                raise _bad("LookAlike.shown_s", show(self.shown_s), "finite (first_s, last_s) with first <= last")
+            put("shown_s", (a, b))
+
+    def shown(self, time_s: float) -> bool:
+        """Whether the look-alike is in the frame shown at ``time_s`` (s, relative to frame 0)."""
+        return self.shown_s is None or self.shown_s[0] <= time_s <= self.shown_s[1]
+
+
+#: Kinds of :class:`Texture`.
+TEXTURES = ("brick", "random")
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A textured static background (a scene feature), in place of the flat colour.
+
+    Its mean colour is ``SceneSpec.background_bgr``.
+
+    Parameters
+    ----------
+    kind : {"brick", "random"}
+        ``"brick"``: a running-bond brick wall -- rows ``scale_px`` high of
+        bricks ``2.2 * scale_px`` long, every other row shifted by half a
+        brick, each brick its own shade (uniform within ``± contrast / 2``
+        grey levels), light mortar joints ``0.12 * scale_px`` wide.
+        ``"random"``: smooth random blotches about ``scale_px`` across
+        (Gaussian noise on a grid of ``scale_px`` cells, bicubically
+        upsampled), amplitude ``contrast`` grey levels (peak to peak about
+        2 contrast), slightly different per channel.
+    contrast : float
+        Grey levels, 0..255.
+    scale_px : float
+        Brick height / blotch size, px (>= 2).
+    seed : int
+        Seed of the shades (the texture is static: the same in every frame).
+    """
+
+    kind: str = "brick"
+    contrast: float = 40.0
+    scale_px: float = 40.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.kind not in TEXTURES:
+            raise _bad("Texture.kind", show(self.kind), f"one of {', '.join(map(repr, TEXTURES))}")
+        put = functools.partial(object.__setattr__, self)
+        put("contrast", check_number("Texture.contrast", self.contrast, ge=0.0, le=255.0))
+        put("scale_px", check_number("Texture.scale_px", self.scale_px, ge=2.0, le=1e4))
+        put("seed", check_number("Texture.seed", self.seed, ge=0, integer=True))
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """What the synthetic camera sees (everything except the motion).
 
@@ -128,6 +239,14 @@ class SceneSpec:
         Colour of the two pneumatic fingers gripping the disc, or no fingers.
     distractors : bool
         Draw a red tape strip (lower left) and a red cable (lower right).
+    distractor_bgr : (b, g, r), optional
+        Colour of the tape and cable (the cable's highlight is lighter);
+        default the red of the lab's tape, (40, 45, 205) and (35, 35, 185).
+    lookalikes : tuple of LookAlike
+        Blobs that look like dots (see :class:`LookAlike`).
+    texture : Texture, optional
+        A textured background (brick wall, random blotches) of mean colour
+        ``background_bgr``; default flat.
     noise_sigma : float
         Standard deviation of Gaussian sensor noise, grey levels, per channel
         and pixel (added after blur, then clipped to 0..255).
@@ -153,6 +272,9 @@ class SceneSpec:
     noise_sigma: float = 5.0
     blur_sigma_px: float = 0.0
     motion_blur_samples: int = 8
+    distractor_bgr: tuple[int, int, int] | None = None
+    lookalikes: tuple[LookAlike, ...] = ()
+    texture: Texture | None = None
 
     def __post_init__(self) -> None:
         put = functools.partial(object.__setattr__, self)
@@ -188,6 +310,17 @@ class SceneSpec:
         put("blur_sigma_px", check_number("SceneSpec.blur_sigma_px", self.blur_sigma_px, ge=0.0, le=50.0))
         put("motion_blur_samples", check_number("SceneSpec.motion_blur_samples", self.motion_blur_samples,
                                                 ge=1, le=256, integer=True))
+        if self.distractor_bgr is not None:
+            put("distractor_bgr", _check_bgr("SceneSpec.distractor_bgr", self.distractor_bgr))
+        try:
+            looks = tuple(self.lookalikes)
+        except TypeError:
+            looks = (self.lookalikes,)
+        if not all(isinstance(la, LookAlike) for la in looks):
+            raise _bad("SceneSpec.lookalikes", show(self.lookalikes), "a tuple of LookAlike")
+        put("lookalikes", looks)
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise _bad("SceneSpec.texture", show(self.texture), "a Texture or None")
 
     @property
     def n_markers(self) -> int:
@@ -381,7 +514,51 @@ def _finger_shapes(spec: SceneSpec, grip_xy, gap: float) -> list[tuple[str, np.n
     return shapes + mirrored
 
 
-def _draw_distractors(img: np.ndarray) -> None:
+def _distractor_colours(spec: SceneSpec) -> tuple[tuple, tuple, tuple]:
+    """(tape, cable, cable highlight) BGR."""
+    if spec.distractor_bgr is None:
+        return _TAPE_BGR, _CABLE_BGR, _CABLE_HIGHLIGHT_BGR
+    c = np.asarray(spec.distractor_bgr, float)
+    dark = tuple(int(v) for v in np.clip(0.88 * c, 0, 255))
+    light = tuple(int(v) for v in np.clip(c + 0.35 * (255 - c), 0, 255))
+    return tuple(int(v) for v in c), dark, light
+
+
+def _draw_texture(img: np.ndarray, spec: SceneSpec) -> None:
+    """Fill ``img`` with ``spec.texture`` around the mean colour ``spec.background_bgr``."""
+    tex = spec.texture
+    h, w = img.shape[:2]
+    rng = np.random.default_rng(tex.seed)
+    base = np.asarray(spec.background_bgr, np.float32)
+    if tex.kind == "brick":
+        bh = tex.scale_px
+        bl = 2.2 * bh
+        joint = max(1.0, 0.12 * bh)
+        mortar = np.clip(base + 0.5 * (255 - base) * 0.6, 0, 255)
+        out = np.empty((h, w, 3), np.float32)
+        out[:] = mortar
+        for row in range(int(math.ceil(h / bh)) + 1):
+            y0 = row * bh
+            shift = 0.5 * bl if row % 2 else 0.0
+            for col in range(-1, int(math.ceil(w / bl)) + 1):
+                x0 = col * bl + shift
+                shade = rng.uniform(-0.5, 0.5) * tex.contrast + rng.uniform(-0.08, 0.08, 3) * tex.contrast
+                pts = [(x0 + joint / 2, y0 + joint / 2), (x0 + bl - joint / 2, y0 + joint / 2),
+                       (x0 + bl - joint / 2, y0 + bh - joint / 2), (x0 + joint / 2, y0 + bh - joint / 2)]
+                colour = tuple(float(v) for v in np.clip(base + shade, 0, 255))
+                cv2.fillConvexPoly(out, _fix(pts), colour, cv2.LINE_AA, _SHIFT)
+        img[:] = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    else:  # "random": smooth blotches
+        gh, gw = int(math.ceil(h / tex.scale_px)) + 3, int(math.ceil(w / tex.scale_px)) + 3
+        common = rng.standard_normal((gh, gw, 1)).astype(np.float32)
+        own = rng.standard_normal((gh, gw, 3)).astype(np.float32)
+        grid = 0.9 * common + 0.2 * own
+        big = cv2.resize(grid, (int(gw * tex.scale_px), int(gh * tex.scale_px)), interpolation=cv2.INTER_CUBIC)
+        img[:] = np.clip(base + 0.5 * tex.contrast * big[:h, :w] + 0.5, 0, 255).astype(np.uint8)
+
+
+def _draw_distractors(img: np.ndarray, spec: SceneSpec) -> None:
+    tape, cable, highlight = _distractor_colours(spec)
     h, w = img.shape[:2]
     # Red tape strip, lower left, tilted 12° counter-clockwise on screen.
     c = np.array([0.14 * w, 0.86 * h])
@@ -389,14 +566,14 @@ def _draw_distractors(img: np.ndarray) -> None:
     u, n = np.array([math.cos(a), -math.sin(a)]), np.array([math.sin(a), math.cos(a)])
     hl, hw = 0.10 * w, max(3.0, 0.02 * h)
     _fill_convex(img, [c - hl * u - hw * n, c + hl * u - hw * n, c + hl * u + hw * n,
-                       c - hl * u + hw * n], _TAPE_BGR)
+                       c - hl * u + hw * n], tape)
     # Red cable, lower right: a thick wavy polyline with a highlight.
     s = np.linspace(0.0, 1.0, 80)
     pts = np.stack([w * (0.60 + 0.45 * s),
                     h * (1.03 - 0.30 * s) + 0.05 * h * np.sin(2 * math.pi * 1.3 * s)], axis=1)
     thick = max(5, round(0.022 * h))
-    _polyline(img, pts, _CABLE_BGR, thick)
-    _polyline(img, pts - [0, 0.22 * thick], _CABLE_HIGHLIGHT_BGR, max(1, thick // 4))
+    _polyline(img, pts, cable, thick)
+    _polyline(img, pts - [0, 0.22 * thick], highlight, max(1, thick // 4))
 
 
 def _blur_ksize(spec: SceneSpec) -> int:
@@ -415,9 +592,12 @@ def _blur(img_f32: np.ndarray, spec: SceneSpec) -> np.ndarray:
 def _base_images(spec: SceneSpec, grip_fixed: tuple[int, int], gap: float) -> tuple[np.ndarray, np.ndarray]:
     """(sharp, blurred) static background with fingers and distractors, read-only."""
     sharp = np.empty((spec.height, spec.width, 3), np.uint8)
-    sharp[:] = spec.background_bgr
+    if spec.texture is None:
+        sharp[:] = spec.background_bgr
+    else:
+        _draw_texture(sharp, spec)
     if spec.distractors:
-        _draw_distractors(sharp)
+        _draw_distractors(sharp, spec)
     grip = np.asarray(grip_fixed, float) / _ONE
     for kind, pts, bgr in _finger_shapes(spec, grip, gap):
         (_fill_poly if kind == "poly" else _fill_convex)(sharp, pts, bgr)
@@ -464,9 +644,50 @@ def _occluder_bgr(spec: SceneSpec) -> tuple[int, int, int]:
     return _OCCLUDER_GREY if spec.fingers is None else _FINGER_BGR[spec.fingers][0]
 
 
+def lookalike_positions(spec: SceneSpec, theta_deg, centre_xy, grip_xy) -> np.ndarray:
+    """Centres of ``spec.lookalikes`` for given poses.
+
+    An attached look-alike j is at ``centre + d_j (cos a, -sin a)``,
+    ``a = radians(angle_deg_j + θ)``; a fixed one at ``grip + d_j (cos a_j,
+    -sin a_j)`` whatever the pose.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+    theta_deg : array_like, shape (T,)
+        θ, degrees.
+    centre_xy : array_like, shape (T, 2)
+        Disc centre per pose, px.
+    grip_xy : array_like, shape (2,)
+        Where the fingers grip (the disc centre of frame 0), px.
+
+    Returns
+    -------
+    ndarray, shape (T, L, 2), float64
+        (x, y) px; L = ``len(spec.lookalikes)``.
+    """
+    th = np.atleast_1d(np.asarray(theta_deg, dtype=float))
+    c = np.broadcast_to(np.asarray(centre_xy, dtype=float), (th.size, 2))
+    g = np.asarray(grip_xy, dtype=float)
+    out = np.empty((th.size, len(spec.lookalikes), 2))
+    for j, la in enumerate(spec.lookalikes):
+        a = np.radians(la.angle_deg + (th if la.attached else 0.0))
+        u = np.stack([np.cos(a), -np.sin(a)], axis=-1) * la.distance_px
+        out[:, j] = (c if la.attached else g) + u
+    return out
+
+
+def _look_style(spec: SceneSpec, la: LookAlike) -> tuple[float, tuple[int, int, int]]:
+    return (spec.marker_radius_px if la.radius_px is None else la.radius_px,
+            spec.marker_bgr if la.bgr is None else la.bgr)
+
+
 def _draw_object(img: np.ndarray, spec: SceneSpec, theta: float, centre: np.ndarray,
-                 markers: np.ndarray, occluders: list, offset: np.ndarray) -> None:
-    """Draw disc, stick, dots and occluders into ``img`` whose pixel (0, 0) is ``offset``."""
+                 markers: np.ndarray, occluders: list, offset: np.ndarray, looks=()) -> None:
+    """Draw disc, stick, dots, attached look-alikes and occluders into ``img`` whose pixel (0, 0) is ``offset``.
+
+    ``looks``: (j, (x, y)) of the attached look-alikes shown in this pose.
+    """
     c = centre - offset
     r = spec.object_radius_px
     _fill_convex(img, _circle_pts(c, r), spec.body_bgr)
@@ -481,22 +702,67 @@ def _draw_object(img: np.ndarray, spec: SceneSpec, theta: float, centre: np.ndar
     _fill_convex(img, [c + hw * nrm, end + hw * nrm, end - hw * nrm, c - hw * nrm], spec.stick_bgr)
     for x, y in markers - offset:
         _blend_disc(img, x, y, spec.marker_radius_px, spec.marker_bgr)
+    _draw_looks(img, spec, looks, offset)
     if occluders:
         bgr = _occluder_bgr(spec)
         for p0, p1, rad in occluders:
             _fill_convex(img, _capsule_pts(p0 - offset, p1 - offset, rad), bgr)
 
 
+def _draw_looks(img: np.ndarray, spec: SceneSpec, looks, offset: np.ndarray) -> None:
+    for j, xy in looks:
+        rad, bgr = _look_style(spec, spec.lookalikes[j])
+        _blend_disc(img, xy[0] - offset[0], xy[1] - offset[1], rad, bgr)
+
+
+def _render_region(out: np.ndarray, sharp: np.ndarray, spec: SceneSpec, lo, hi, draw, m: int) -> None:
+    """Redraw the box ``lo..hi`` (px) of ``out``: ``draw(tmp, j, offset)`` for each of m sub-poses over
+    the sharp background, averaged (motion blur), then optical blur."""
+    h, w = spec.height, spec.width
+    x0, y0 = max(0, math.floor(lo[0])), max(0, math.floor(lo[1]))
+    x1, y1 = min(w, math.ceil(hi[0]) + 1), min(h, math.ceil(hi[1]) + 1)
+    if not (x0 < x1 and y0 < y1):
+        return
+    kr = _blur_ksize(spec) // 2
+    if m == 1 and kr == 0:
+        np.copyto(out[y0:y1, x0:x1], sharp[y0:y1, x0:x1])
+        draw(out[y0:y1, x0:x1], 0, np.array([x0, y0], float))
+        return
+    px0, py0 = max(0, x0 - kr), max(0, y0 - kr)
+    px1, py1 = min(w, x1 + kr), min(h, y1 + kr)
+    off = np.array([px0, py0], float)
+    acc = np.zeros((py1 - py0, px1 - px0, 3), np.float32)
+    tmp = np.empty(acc.shape, np.uint8)
+    for j in range(m):
+        np.copyto(tmp, sharp[py0:py1, px0:px1])
+        draw(tmp, j, off)
+        acc += tmp
+    if m > 1:
+        acc *= np.float32(1.0 / m)
+    if kr:
+        acc = _blur(acc, spec)
+    inner = acc[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
+    out[y0:y1, x0:x1] = np.clip(inner + 0.5, 0, 255).astype(np.uint8)
+
+
 def _compose(spec: SceneSpec, thetas: np.ndarray, centres: np.ndarray, occluded: tuple[int, ...],
-             grip_xy: np.ndarray, gap: float, rng: np.random.Generator | None) -> np.ndarray:
-    """Render one frame from M sub-frame poses (M = 1: no motion blur)."""
+             grip_xy: np.ndarray, gap: float, rng: np.random.Generator | None,
+             shown: tuple[int, ...] = ()) -> np.ndarray:
+    """Render one frame from M sub-frame poses (M = 1: no motion blur); ``shown``: look-alikes in it."""
     grip_fixed = (int(round(grip_xy[0] * _ONE)), int(round(grip_xy[1] * _ONE)))
     sharp, blurred = _base_images(spec, grip_fixed, float(gap))
-    h, w = spec.height, spec.width
     out = blurred.copy()
     m = len(thetas)
     pos = marker_positions(spec, thetas, centres)                    # (M, N, 2)
     occs = [[_occluder(spec, pos[j, i], grip_xy[0]) for i in occluded] for j in range(m)]
+    lpos = lookalike_positions(spec, thetas, centres, grip_xy)       # (M, L, 2)
+    fixed = [(j, lpos[0, j]) for j in shown if not spec.lookalikes[j].attached]
+    attached = [j for j in shown if spec.lookalikes[j].attached]
+    # Fixed look-alikes first, each in its own small box (the object may cover them below).
+    for j, xy in fixed:
+        rad = _look_style(spec, spec.lookalikes[j])[0] + 2.0
+        _render_region(out, sharp, spec, xy - rad, xy + rad,
+                       lambda img, _k, off, one=((j, xy),): _draw_looks(img, spec, one, off), 1)
     # Region touched by the object in any sub-pose.
     r = spec.object_radius_px + 2.0
     lo = (centres - r).min(axis=0)
@@ -505,29 +771,17 @@ def _compose(spec: SceneSpec, thetas: np.ndarray, centres: np.ndarray, occluded:
         for p0, p1, rad in row:
             lo = np.minimum(lo, np.minimum(p0, p1) - rad - 2.0)
             hi = np.maximum(hi, np.maximum(p0, p1) + rad + 2.0)
-    x0, y0 = max(0, math.floor(lo[0])), max(0, math.floor(lo[1]))
-    x1, y1 = min(w, math.ceil(hi[0]) + 1), min(h, math.ceil(hi[1]) + 1)
-    if x0 < x1 and y0 < y1:
-        kr = _blur_ksize(spec) // 2
-        if m == 1 and kr == 0:
-            _draw_object(out[y0:y1, x0:x1], spec, float(thetas[0]), centres[0], pos[0], occs[0],
-                         np.array([x0, y0], float))
-        else:
-            px0, py0 = max(0, x0 - kr), max(0, y0 - kr)
-            px1, py1 = min(w, x1 + kr), min(h, y1 + kr)
-            off = np.array([px0, py0], float)
-            acc = np.zeros((py1 - py0, px1 - px0, 3), np.float32)
-            tmp = np.empty(acc.shape, np.uint8)
-            for j in range(m):
-                np.copyto(tmp, sharp[py0:py1, px0:px1])
-                _draw_object(tmp, spec, float(thetas[j]), centres[j], pos[j], occs[j], off)
-                acc += tmp
-            if m > 1:
-                acc *= np.float32(1.0 / m)
-            if kr:
-                acc = _blur(acc, spec)
-            inner = acc[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
-            out[y0:y1, x0:x1] = np.clip(inner + 0.5, 0, 255).astype(np.uint8)
+    for j in attached:   # a look-alike may sit beyond the disc's rim
+        rad = _look_style(spec, spec.lookalikes[j])[0] + 2.0
+        lo = np.minimum(lo, lpos[:, j].min(axis=0) - rad)
+        hi = np.maximum(hi, lpos[:, j].max(axis=0) + rad)
+
+    def draw(img, k, off):
+        _draw_looks(img, spec, fixed, off)
+        _draw_object(img, spec, float(thetas[k]), centres[k], pos[k], occs[k], off,
+                     [(j, lpos[k, j]) for j in attached])
+
+    _render_region(out, sharp, spec, lo, hi, draw, m)
     if spec.noise_sigma > 0:
         out = _add_noise(out, spec.noise_sigma, np.random.default_rng(rng))
     return out
@@ -546,7 +800,7 @@ def _check_occluded(spec: SceneSpec, occluded) -> tuple[int, ...]:
 
 def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[int] = (),
                  rng: np.random.Generator | int | None = None, finger_gap_px: float = 0.0,
-                 grip_xy=None) -> np.ndarray:
+                 grip_xy=None, time_s: float = 0.0) -> np.ndarray:
     """Render one frame of the scene.
 
     The static part (background, distractors, fingers) is drawn once per
@@ -576,6 +830,9 @@ def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[in
     grip_xy : array_like, shape (2,), optional
         Disc centre the fingers are placed around (they are fixed in the
         frame).  Default: the (first) ``centre_xy``.
+    time_s : float
+        The frame's time, s: which look-alikes are shown
+        (:attr:`LookAlike.shown_s`).
 
     Returns
     -------
@@ -594,8 +851,10 @@ def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[in
     grip = c[0] if grip_xy is None else np.asarray(grip_xy, dtype=float)
     if grip.shape != (2,) or not np.isfinite(grip).all():
         raise _bad("grip_xy", show(grip_xy), "finite (x, y) px")
+    t = check_number("time_s", time_s)
+    shown = tuple(j for j, la in enumerate(spec.lookalikes) if la.shown(t))
     return _compose(spec, th, np.ascontiguousarray(c), _check_occluded(spec, occluded),
-                    grip, gap, rng)
+                    grip, gap, rng, shown)
 
 
 # --------------------------------------------------------------------------
@@ -681,6 +940,10 @@ class _Scene:
         self.blurred = (step > _MOTION_BLUR_THRESHOLD_PX) & (spec.motion_blur_samples > 1)
         self.release = (None if release_frame is None
                         else check_number("release_frame", release_frame, ge=0, le=n - 1, integer=True))
+        rel = self.times - self.times[0]
+        self.shown = np.array([[la.shown(t) for la in spec.lookalikes] for t in rel], bool).reshape(
+            n, len(spec.lookalikes))                                      # (T, L)
+        self.looks = lookalike_positions(spec, self.theta, self.centres, self.grip)   # (T, L, 2)
 
     def visibility(self) -> np.ndarray:
         spec, pos = self.spec, self.markers
@@ -710,6 +973,14 @@ class _Scene:
             cols[f"m{i}_visible"] = vis[:, i]
         cx, cy = self.centres[:, 0], self.centres[:, 1]
         cols["in_frame"] = (cx >= -0.5) & (cx < spec.width - 0.5) & (cy >= -0.5) & (cy < spec.height - 0.5)
+        for j, la in enumerate(spec.lookalikes):
+            rad = _look_style(spec, la)[0]
+            x, y = self.looks[:, j, 0], self.looks[:, j, 1]
+            vis = (self.shown[:, j] & (x >= rad - 0.5) & (x <= spec.width - 0.5 - rad)
+                   & (y >= rad - 0.5) & (y <= spec.height - 0.5 - rad))
+            if not la.attached:   # behind the object: hidden where the disc overlaps it
+                vis &= np.hypot(x - cx, y - cy) >= spec.object_radius_px + rad
+            cols[f"l{j}_x_px"], cols[f"l{j}_y_px"], cols[f"l{j}_visible"] = x, y, vis
         return pd.DataFrame(cols)
 
     def frames(self) -> Iterator[np.ndarray]:
@@ -728,7 +999,8 @@ class _Scene:
                 th, c = _interp_pose(tq, self.times, self.theta, self.centres)
             else:
                 th, c = self.theta[k:k + 1], self.centres[k:k + 1]
-            yield _compose(spec, th, np.ascontiguousarray(c), occluded, self.grip, self.gap, rng)
+            shown = tuple(int(j) for j in np.flatnonzero(self.shown[k]))
+            yield _compose(spec, th, np.ascontiguousarray(c), occluded, self.grip, self.gap, rng, shown)
 
 
 def render_frames(theta_deg, *, spec: SceneSpec = SceneSpec(), times_s=None, fps: float = 30.0,
@@ -803,7 +1075,11 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
           the frame time) and ``m{i}_visible`` (bool: not hidden by an
           occluder and the whole dot inside the frame, i.e. its centre at
           least ``marker_radius_px`` from the border);
-        - ``in_frame`` (bool): the disc centre is inside the frame.
+        - ``in_frame`` (bool): the disc centre is inside the frame;
+        - for each look-alike j (``spec.lookalikes``): ``l{j}_x_px``,
+          ``l{j}_y_px`` (centre, px) and ``l{j}_visible`` (shown at the
+          frame time, wholly inside the frame and, if fixed, not overlapped
+          by the disc).
 
     Notes
     -----
