@@ -991,6 +991,7 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
                                                            sim["theta_deg"]))) - theta0,
             "model_rest_deg": float(mdl.rest_angle_deg(p, f_k)),
             "in_video": bool(a >= spec.video_start_s),
+            "settled_in_video": bool(0.5 * (a + b) >= spec.video_start_s and b <= t_log[-1]),
         })
 
     def fp_at(tl: float) -> float:

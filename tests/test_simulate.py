@@ -181,7 +181,7 @@ def test_sample_spec_still_makes_the_bundled_sample(tmp_path):
     for key, value in old.items():      # the shipped truth.json predates the newer keys
         if key == "plateaus":
             for a, b in zip(value, new[key]):
-                assert a.keys() == b.keys()
+                assert a.keys() <= b.keys()
                 for k in a:
                     assert a[k] == pytest.approx(b[k], abs=1e-9), (k, a, b)
         else:
