@@ -347,7 +347,7 @@ def render_overlay(
     """
     import cv2
 
-    from rotrack.tracker.artificial import write_video  # the project's H.264 writer (PyAV)
+    from rotrack.tracker.video import write_video  # the project's H.264 writer (PyAV)
     from rotrack.tracker.video import VideoReader, probe
 
     video = Path(video)

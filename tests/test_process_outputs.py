@@ -15,7 +15,7 @@ from rotrack.analysis.cli import main  # noqa: E402
 from rotrack.analysis.outputs import read_table, read_theta_table  # noqa: E402
 from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment  # noqa: E402
 from rotrack.tracker import artificial as A  # noqa: E402
-from rotrack.tracker.video import VideoReader, probe  # noqa: E402
+from rotrack.tracker.video import VideoReader, probe, write_video  # noqa: E402
 
 SCENE = A.SceneSpec(width=480, height=360, object_radius_px=90.0, marker_offsets_px=(0.0, 38.0, 70.0),
                     marker_radius_px=5.0)
@@ -68,7 +68,7 @@ def test_process_av1_video_embeds_it_by_reference(experiment, tmp_path):
     shutil.copytree(experiment, d)
     src = experiment / "video.mp4"
     times = np.array([f.time_s for f in VideoReader(src)])
-    A.write_video(d / "video.mp4", (f.bgr().copy() for f in VideoReader(src)), fps=probe(src).fps_nominal,
+    write_video(d / "video.mp4", (f.bgr().copy() for f in VideoReader(src)), fps=probe(src).fps_nominal,
                   times_s=times, codec="av1")
     assert probe(d / "video.mp4").codec in ("av1", "libdav1d")  # the decoder's name until probe() says av1
     assert main(["process", str(d), "--out", str(d / "res"), "-q"]) == 0
