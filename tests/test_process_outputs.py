@@ -88,3 +88,21 @@ def test_process_av1_video_embeds_it_by_reference(experiment, tmp_path):
     np.testing.assert_allclose(np.sort(vt) / 1e9, times, atol=2e-5)
     theta = pd.read_csv(d / "res" / "theta.csv")
     assert (theta["status"] == "tracked").mean() > 0.8
+
+
+def test_no_pattern_error_points_at_the_manifest_keys(experiment, tmp_path, capsys):
+    """`process` has no --colour/--roi/--dots: its error names the manifest's [markers] keys."""
+    import shutil
+
+    d = tmp_path / "blue"
+    shutil.copytree(experiment, d)
+    toml = d / "experiment.toml"
+    text = toml.read_text()
+    text = text.replace('colour = "red"', 'colour = "blue"') if 'colour = "red"' in text else \
+        text.replace("[markers]", '[markers]\ncolour = "blue"')
+    toml.write_text(text)
+    code = main(["process", str(d), "--out", str(d / "res"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "[markers] colour, roi and dots" in err and str(toml) in err and "--colour" not in err
+    assert not (d / "res").exists() or not any((d / "res").iterdir())
