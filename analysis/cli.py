@@ -28,20 +28,11 @@ def _roi(text: str) -> tuple[int, int, int, int]:
     return vals  # type: ignore[return-value]
 
 
-def _progress_bar(enabled: bool, desc: str):
-    """A tqdm-backed progress callback, or None when not on a terminal."""
-    if not enabled:
-        return None, lambda: None
-    from tqdm import tqdm
+def _progress_bar(enabled: bool, desc: str, unit: str = "frame"):
+    """A tqdm progress callback and its close (``rotrack.progress``), or (None, no-op) when not enabled."""
+    from rotrack.progress import progress_callback
 
-    bar = tqdm(desc=desc, unit="frame", leave=False, dynamic_ncols=True, file=sys.stderr)
-
-    def update(done: int, total: int | None) -> None:
-        if total and bar.total != total:
-            bar.total = total
-        bar.update(done - bar.n)
-
-    return update, bar.close
+    return progress_callback(bool(enabled), desc, unit=unit)
 
 
 def cmd_track(args: argparse.Namespace) -> int:
@@ -72,11 +63,11 @@ def cmd_track(args: argparse.Namespace) -> int:
             df, summary = track_video(video, params, progress=progress)
     finally:
         close()
-    from rotrack.analysis.outputs import write_theta_csv
+    from rotrack.analysis.outputs import table_path, write_theta_table
     from rotrack.tracker.series import write_track_json
 
     out.mkdir(parents=True, exist_ok=True)
-    path = write_theta_csv(df, out / "theta.csv")
+    path = write_theta_table(df, table_path(out, "theta", args.format))
     facts = write_track_json(summary, out / "track.json")
     print(summary.text())
     print(f"wrote {path}, {facts}")
@@ -100,10 +91,22 @@ def cmd_process(args: argparse.Namespace) -> int:
             progress=progress,
             recording=not args.no_recording,
             say=lambda s: print(s, file=sys.stderr),
+            table_format=args.format,
         )
     finally:
         close()
     print(res.text())
+    if args.overlay:
+        from rotrack.analysis.overlay import load_result, render_overlay
+
+        theta, synced, events = load_result(res.out_dir)
+        progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "overlay")
+        try:
+            ov = render_overlay(res.experiment.video, theta, res.out_dir / "overlay.mp4", synced=synced, events=events,
+                                progress=progress)
+        finally:
+            close()
+        print(ov.text())
     if res.track.truncated:
         print(f"rotrack: warning: {res.track.truncated}", file=sys.stderr)
         return EXIT_TRUNCATED
@@ -152,12 +155,20 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, simulate_experiment
+    from rotrack.validate import check_number
 
-    spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+    check_number("--seed", args.seed, ge=0, integer=True)
+    if args.vary:
+        spec = ExperimentSpec.random(args.seed, name=Path(args.out).name)
+        what = (f"varied experiment (seed {args.seed}: {spec.scene.width}x{spec.scene.height}, {spec.fps:g} fps, "
+                f"{spec.codec}, {spec.scene.n_markers} {spec.markers_colour} dots, sync {spec.sync})")
+    else:
+        spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+        what = "generated experiment"
     truth = simulate_experiment(args.out, spec)
     print(
-        f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
+        f"wrote a {what} to {args.out}: {truth.n_frames} frames, "
         f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
         f"(theta {truth.flipout_theta_deg if truth.flipout_theta_deg is None else round(truth.flipout_theta_deg, 2)} deg); "
         f"truth in {Path(args.out) / 'truth.json'}"
@@ -287,11 +298,15 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
 def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_stiffness
-    from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+    from rotrack.calibration.fingertable import write_finger_table
+    from rotrack.calibration.stiffness import analyse_stiffness, read_stiffness_runs
 
     spec = load_calibration_spec(args.spec)
     runs = read_stiffness_runs(spec.runs) if spec.runs else None
-    table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    result = analyse_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    for note in result.warnings:
+        print(f"rotrack: warning: {note}", file=sys.stderr)
+    table = result.table
     png = Path(args.png) if args.png else Path(args.out).with_suffix(".png")
     plot_stiffness(table, png)
     written = [str(args.out), str(png)]
@@ -374,7 +389,7 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
 def cmd_batch(args: argparse.Namespace) -> int:
     from rotrack.analysis.campaign import run_campaign
 
-    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments")
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments", "experiment")
     try:
         report, summary = run_campaign(
             args.root,
@@ -398,10 +413,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_compare_trk(args: argparse.Namespace) -> int:
-    from rotrack.analysis.trk import format_stats, run_compare
+    from rotrack.analysis.trk_compare import format_stats, run_compare
     from rotrack.fileio import atomic_open
 
-    per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
+    if args.theta and (args.roi or args.colour is not None):
+        raise InputError("--theta: compares an existing theta table; --colour/--roi only apply when rotrack tracks the video")
+    per_frame, stats = run_compare(args.trk, args.tracks, theta=args.theta, colour=args.colour or "red", roi=args.roi,
+                                   far_px=args.far_px)
     print(format_stats(stats))
     if args.out:
         out = Path(args.out)
@@ -416,10 +434,10 @@ def cmd_compare_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_export_trk(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import read_theta_csv
-    from rotrack.analysis.trk import write_tracker_txt, write_trk
+    from rotrack.analysis.outputs import read_theta_table
+    from rotrack.analysis.trk_export import write_tracker_txt, write_trk
 
-    theta = read_theta_csv(args.theta)
+    theta = read_theta_table(args.theta)
     out = Path(args.out)
     written = [write_trk(out.with_suffix(".trk"), theta, video_path=args.video)]
     written.append(write_tracker_txt(out.with_suffix(".txt"), theta, video_path=args.video))
@@ -427,14 +445,100 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_import_trk(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import table_path
+    from rotrack.analysis.trk_import import import_trk
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path, summary = import_trk(args.trk, args.tracks, table_path(out, "theta", args.format), times=args.times)
+    print(summary.text())
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def cmd_overlay(args: argparse.Namespace) -> int:
+    from rotrack.analysis.overlay import OverlayParams, load_result, parse_frame_range, render_overlay
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise InputError(f"--out: got {out}, expected an .mp4 file")
+    if not out.parent.is_dir():
+        raise InputError(f"--out: {out.parent} is not an existing folder")
+    theta, synced, events = load_result(args.result)
+    params = OverlayParams(scale=args.scale, frames=parse_frame_range(args.frames) if args.frames else None)
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, out.name)
+    try:
+        summary = render_overlay(args.video, theta, out, synced=synced, events=events, params=params,
+                                 progress=progress)
+    finally:
+        close()
+    print(summary.text())
+    return EXIT_OK
+
+
+def cmd_preview(args: argparse.Namespace) -> int:
+    from rotrack.analysis.preview import preview
+    from rotrack.tracker.colour import parse_colour
+    from rotrack.tracker.track import TrackParams
+
+    params = TrackParams(colour=parse_colour(args.colour), roi=args.roi, n_dots=args.dots)
+    res = preview(args.video, args.out, frame=args.frame, params=params)
+    print(res.text())
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+_PULL_KEYS = ("runs", "log", "time", "fz", "sep", "skip", "sign")
+_PULL_SEPS = {"tab": "\t", "\\t": "\t", ";": ";", ",": ",", "space": "whitespace", "whitespace": "whitespace"}
+
+
+def _pull_source(text: str):
+    """``--pull PULLSPEC`` -> a pull CSV path or a :class:`rotrack.calibration.pull.PullSession`.
+
+    ``PULLSPEC`` is a pull summary CSV, or
+    ``runs=RUNS.csv[,log=FT.csv][,time=COL][,fz=COL][,sep=S][,skip=N][,sign=-1]``
+    (docs/optimize.md).  Paths must not contain commas.
+    """
+    from rotrack.calibration.logs import LogFormat
+    from rotrack.calibration.pull import PullParams, PullSession
+    from rotrack.calibration.sessions import FtLogSpec
+
+    if not text.strip():
+        raise InputError("--pull: empty; expected a pull table CSV or runs=RUNS.csv,log=FT.csv,time=COL")
+    if "=" not in text:
+        return Path(text)
+    kv: dict[str, str] = {}
+    for part in text.split(","):
+        if "=" not in part:
+            raise InputError(f"--pull: {part!r} is not key=value (keys: {', '.join(_PULL_KEYS)})")
+        k, v = part.split("=", 1)
+        if k.strip() not in _PULL_KEYS:
+            raise InputError(f"--pull: unknown key {k.strip()!r} (keys: {', '.join(_PULL_KEYS)})")
+        kv[k.strip()] = v.strip()
+    if "runs" not in kv:
+        raise InputError("--pull: runs=RUNS.csv is required")
+    sep = kv.get("sep")
+    if sep is not None and sep not in _PULL_SEPS:
+        raise InputError(f"--pull: sep={sep!r}, expected tab, ';', space or whitespace")
+    try:
+        skip, sign = int(kv.get("skip", "0")), int(kv.get("sign", "1"))
+    except ValueError:
+        raise InputError("--pull: skip and sign must be integers") from None
+    ft = FtLogSpec(path=kv.get("log", ""), time=kv.get("time", "time_s"),
+                   channels={"fz": kv["fz"]} if "fz" in kv else None, normal="fz",
+                   fmt=LogFormat(sep=_PULL_SEPS[sep] if sep else None, skip_rows=skip))
+    return PullSession(runs=kv["runs"], ft_log=ft, params=PullParams(sign=sign))
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
     from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
-    from rotrack.calibration.pull import load_pull_spec
+    from rotrack.calibration.pull import load_pull
 
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
-        pull = load_pull_spec(args.pull)
+        pull = load_pull(_pull_source(args.pull))
         cmp = compare_with_pull(rec, pull)
         if args.png:
             plot_pull(pull, args.png, recommendation=rec)
@@ -498,6 +602,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
         "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
     )
+    t.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="theta table as DIR/theta.csv (default) or DIR/theta.parquet (docs/theta-csv.md)")
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
 
@@ -524,6 +630,10 @@ def build_parser() -> argparse.ArgumentParser:
             help="output folder (default: results/ beside the manifest; demo: results/sample)",
         )
         q.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+        q.add_argument("--overlay", action="store_true",
+                       help="also write DIR/overlay.mp4: the track burnt into the video (docs/overlay.md)")
+        q.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                       help="theta and synced tables as .csv (default) or .parquet")
         q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
         q.set_defaults(func=cmd_process if name == "process" else cmd_demo)
 
@@ -542,10 +652,15 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser(
         "simulate",
         help="write a generated experiment with known truth (video, logs, manifest)",
-        description="A generated experiment like the bundled sample (docs/simulate.md).",
+        description="A generated experiment like the bundled sample, or with --vary one drawn from the seed "
+        "(docs/simulate.md).",
     )
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
+    g.add_argument("--seed", type=int, default=0,
+                   help="random seed: the noise and frame jitter; with --vary also the whole experiment")
+    g.add_argument("--vary", action="store_true",
+                   help="draw the physics and the look from the seed (ExperimentSpec.random: stiffness, friction, "
+                   "staircase, dots, colours, features, fps, codec, resolution, clock offset, log formats)")
     g.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser(
@@ -572,9 +687,15 @@ def build_parser() -> argparse.ArgumentParser:
         ".trk's video with rotrack and report the per-frame difference, RMSE and the frames only one side has.",
     )
     ct.add_argument("trk", metavar="FILE.trk")
-    ct.add_argument("--tracks", required=True, metavar="A,B", help="the two PointMass tracks (direction A to B)")
-    ct.add_argument("--colour", "--color", default="red", metavar="PRESET", help="rotrack's marker colour (as for track)")
+    ct.add_argument("--tracks", required=True, metavar="A,B", help="two different PointMass tracks (direction A to B)")
+    ct.add_argument("--theta", metavar="THETA_TABLE",
+                    help="compare this theta.csv/.parquet (any rotrack tracker, e.g. a --seed run) instead of tracking")
+    ct.add_argument("--colour", "--color", default=None, metavar="PRESET",
+                    help="rotrack's marker colour when it tracks the video (as for track; default red)")
     ct.add_argument("--roi", metavar="X,Y,W,H|clicks", help="rotrack's search region, or 'clicks' (around the clicks)")
+    ct.add_argument("--far-px", type=float, metavar="PX",
+                    help="warn when rotrack's pattern centre is farther than this from the clicks' centre "
+                         "(default: the larger of 30 px and the clicked tracks' distance)")
     ct.add_argument("--out", metavar="DIR", help="also write DIR/compare.csv")
     ct.set_defaults(func=cmd_compare_trk)
 
@@ -584,10 +705,57 @@ def build_parser() -> argparse.ArgumentParser:
         description="From a theta.csv: OUT.trk (one PointMass per dot, Tracker opens it) and OUT.txt (Tracker's "
         "TAB-delimited layout). docs/tracker-interop.md.",
     )
-    ex.add_argument("theta", metavar="THETA_CSV")
+    ex.add_argument("theta", metavar="THETA_TABLE", help="theta.csv or theta.parquet")
     ex.add_argument("--video", required=True, help="the video the theta.csv was tracked from")
     ex.add_argument("--out", required=True, metavar="OUT", help="output name (.trk and .txt are added)")
     ex.set_defaults(func=cmd_export_trk)
+
+    im = sub.add_parser(
+        "import-trk",
+        help="turn tracks clicked or fixed in Tracker into a theta.csv",
+        description="Read the PointMass tracks A,B[,C...] of a Tracker .trk (e.g. m0,m1,m2 after export-trk and "
+        "fixing frames in Tracker) and write DIR/theta.csv with rotrack's columns: frames where at least two of the "
+        "tracks are clicked are 'tracked' (theta from the rigid fit to the first frame where all are clicked), the "
+        "others 'lost'; marker m{i} = the i-th track. docs/tracker-interop.md.",
+    )
+    im.add_argument("trk", metavar="FILE.trk")
+    im.add_argument("--tracks", required=True, metavar="A,B[,C...]", help="two or more different PointMass tracks")
+    im.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    im.add_argument("--times", choices=("auto", "video", "tracker"), default="auto",
+                    help="time_s from the video's timestamps (auto: when the video is readable) or Tracker's clip times")
+    im.add_argument("--format", choices=("csv", "parquet"), default="csv", help="DIR/theta.csv (default) or .parquet")
+    im.set_defaults(func=cmd_import_trk)
+
+    ov = sub.add_parser(
+        "overlay",
+        help="burn the track into the video: markers, stick, theta, status, pressure, events",
+        description="Draw a result's track onto its video and write an H.264 MP4 with the same frames and "
+        "timestamps as the source (variable frame rates too); lost and interpolated frames get a coloured border "
+        "and label. RESULT is a result folder (theta.csv, and synced.csv / events.json when present) or a theta "
+        "table. docs/overlay.md.",
+    )
+    ov.add_argument("result", metavar="RESULT_DIR|THETA_TABLE")
+    ov.add_argument("--video", required=True, help="the video the result was tracked from")
+    ov.add_argument("--out", required=True, metavar="FILE.mp4", help="the overlay video to write")
+    ov.add_argument("--scale", type=float, default=1.0, help="output size / source size (default 1)")
+    ov.add_argument("--frames", metavar="A:B", help="only frames A <= frame < B ('A:' to the end)")
+    ov.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    ov.set_defaults(func=cmd_overlay)
+
+    pv = sub.add_parser(
+        "preview",
+        help="one frame with a pixel grid, the candidate blobs and the pattern the tracker picks (PNG)",
+        description="Draw frame N with a pixel grid, every blob of the marker colour that passes the tracker's "
+        "gate (numbered, with its radius), the pattern the dot tracker picks on that frame, and the exact "
+        "--roi / --at / --seed text to copy (also printed). docs/preview.md.",
+    )
+    pv.add_argument("video", help="the video")
+    pv.add_argument("--frame", type=int, default=0, metavar="N", help="frame to show (default 0)")
+    pv.add_argument("--colour", "--color", default="red", metavar="PRESET", help="marker colour (as for track)")
+    pv.add_argument("--roi", type=_roi, metavar="X,Y,W,H", help="search only this region (as for track)")
+    pv.add_argument("--dots", type=int, metavar="N", help="number of dots in the pattern (as for track)")
+    pv.add_argument("--out", required=True, metavar="FILE.png", help="the PNG to write")
+    pv.set_defaults(func=cmd_preview)
 
     op = sub.add_parser(
         "optimize",
