@@ -1,21 +1,25 @@
 """The tracker's honesty: no wrong angle marked `tracked` (issue 8).
 
-Generated scenes with the ambiguities built in (look-alike blobs of the dots'
-own size and colour at the stick dot's distance; a look-alike appearing while
-the real dot is hidden; a lone spike), damaged placeholders, estimated frame
-times, the uncertainty column, the summary's facts, and the real carom clip.
+Generated scenes with the ambiguities built in: look-alikes of the dots' own
+size and colour at the stick dot's distance but another angle, printed on the
+object (``artificial.LookAlike``) or in front of it (``foreground.ForegroundBlob``:
+the dots pass over it), a look-alike appearing while the real dot is hidden,
+a lone spike; damaged placeholders, estimated frame times, the uncertainty
+column, the summary's facts, and the real carom clip.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from rotrack.errors import InputError
 from rotrack.tracker import artificial as A
-from rotrack.tracker.lookalikes import LookAlike, add_lookalikes, lookalike_positions
+from rotrack.tracker.foreground import ForegroundBlob, add_foreground, foreground_positions
+from rotrack.tracker.video import write_video
 from rotrack.tracker.track import PatternTracker, TrackParams, track_video
 from rotrack.tracker.video import Frame
 from tests.conftest import SMALL, ramp, realdata
@@ -27,10 +31,10 @@ N = 150
 STEPS = A.smooth_step_theta(N, steps=[(0.5, 15.0), (1.5, 35.0), (2.5, 60.0), (3.5, 70.0)], fps=30.0, tau_s=0.25)
 
 
-def lookalike_scene(tmp_path, name, spec, theta, lookalikes, occlusions=(), seed=1):
+def lookalike_scene(tmp_path, name, spec, theta, blobs=(), occlusions=(), seed=1):
     truth, frames = A.render_frames(theta, spec=spec, fps=30.0, occlusions=occlusions, seed=seed)
     path = tmp_path / f"{name}.mp4"
-    A.write_video(path, add_lookalikes(frames, truth, spec, lookalikes, seed=seed), fps=30.0)
+    write_video(path, add_foreground(frames, truth, spec, blobs, seed=seed), fps=30.0)
     return path, truth
 
 
@@ -38,14 +42,14 @@ def judge(df, truth):
     """(frames tracked more than 2° off, coverage: tracked share of the frames with every dot visible)."""
     err = np.abs(df["theta_deg"] - truth["theta_deg"]).to_numpy()
     tracked = (df["status"] == "tracked").to_numpy()
-    visible = truth[[c for c in truth.columns if c.endswith("_visible")]].all(axis=1).to_numpy()
+    visible = truth[[c for c in truth.columns if c.startswith("m") and c.endswith("_visible")]].all(axis=1).to_numpy()
     bad = np.flatnonzero(tracked & (err > 2.0))
     return bad, tracked[visible].mean()
 
 
-def test_lookalike_positions_follow_the_pattern_geometry():
+def test_foreground_blobs_follow_the_pattern_geometry():
     truth, _ = A.render_frames(np.zeros(1), spec=TWO, fps=30.0)
-    pos = lookalike_positions(truth, TWO, [LookAlike(90.0), LookAlike(180.0)])
+    pos = foreground_positions(truth, TWO, [ForegroundBlob(90.0), ForegroundBlob(180.0)])
     c = truth[["m0_x_px", "m0_y_px"]].to_numpy()[0]
     stick = truth[["m1_x_px", "m1_y_px"]].to_numpy()[0]  # straight up at θ = 0
     np.testing.assert_allclose(np.hypot(*(pos - c).T), 80.0, atol=1e-9)  # the stick dot's distance
@@ -53,24 +57,40 @@ def test_lookalike_positions_follow_the_pattern_geometry():
     np.testing.assert_allclose(pos[1], 2 * c - stick, atol=1e-9)  # opposite the stick
 
 
+def printed(spec, angle_deg, dot=-1, shown_s=None):
+    """``spec`` with a look-alike printed on the object at dot ``dot``'s distance, ``angle_deg`` from the stick."""
+    la = A.LookAlike(spec.marker_offsets_px[dot], spec.stick_angle_deg + angle_deg, attached=True, shown_s=shown_s)
+    return replace(spec, lookalikes=(la,))
+
+
+HIDE = (60, 71)  # frames the stick dot is hidden (> max_gap_frames)
+HIDE_S = (HIDE[0] / 30.0, HIDE[1] / 30.0)
+SWEEP = A.smooth_step_theta(N, steps=[(0.5, 10.0), (2.0, 50.0)], fps=30.0, tau_s=0.25)
+
+
 @pytest.mark.parametrize(
-    "name,spec,theta,lookalikes,occlusions",
+    "name,spec,theta,blobs,occlusions",
     [
-        # 3 dots; look-alikes at the outer and middle dots' distances; the stick sweeps over the first
-        ("sweep3", SMALL, STEPS, [LookAlike(35.0), LookAlike(-40.0, dot=1)], ()),
-        # 2 dots; a look-alike 40° off appears while the stick dot is hidden for 12 frames (> max_gap)
-        ("hidden", TWO, 0.3 * STEPS, [LookAlike(40.0, frames=(60, N - 1))], [(1, 60, 71)]),
-        # 2 dots; the 180° flip: a look-alike opposite the stick while it is hidden for 4 frames
-        ("flip", TWO, 0.3 * STEPS, [LookAlike(180.0, frames=(58, 65))], [(1, 60, 63)]),
-        # 2 dots; the stick sweeps past a look-alike that stays
-        ("sweep2", TWO, A.smooth_step_theta(N, steps=[(0.5, 10.0), (2.0, 50.0)], fps=30.0, tau_s=0.25),
-         [LookAlike(30.0, frames=(15, N - 1))], ()),
-        # 2 dots; the flip look-alike stays while the stick dot is hidden for 16 frames
-        ("flip-long", TWO, 0.3 * STEPS, [LookAlike(180.0, frames=(50, N - 1))], [(1, 60, 75)]),
+        # 3 dots; blobs in front at the outer and middle dots' distances; the stick sweeps over the first
+        ("sweep3", SMALL, STEPS, [ForegroundBlob(35.0), ForegroundBlob(-40.0, dot=1)], ()),
+        # 2 dots; a blob 40° off appears in front while the stick dot is hidden for 12 frames
+        ("hidden", TWO, 0.3 * STEPS, [ForegroundBlob(40.0, frames=(HIDE[0], N - 1))], [(1, *HIDE)]),
+        # 2 dots; the 180° flip: a blob opposite the stick while it is hidden for 4 frames
+        ("flip", TWO, 0.3 * STEPS, [ForegroundBlob(180.0, frames=(58, 65))], [(1, 60, 63)]),
+        # 2 dots; the stick sweeps past a blob that stays
+        ("sweep2", TWO, SWEEP, [ForegroundBlob(30.0, frames=(15, N - 1))], ()),
+        # 2 dots; the flip blob stays while the stick dot is hidden for 16 frames
+        ("flip-long", TWO, 0.3 * STEPS, [ForegroundBlob(180.0, frames=(50, N - 1))], [(1, 60, 75)]),
+        # printed on the object: 2 dots and a look-alike at the stick dot's distance, 90° round, always there
+        ("printed", printed(TWO, 90.0), STEPS, (), ()),
+        # printed, and shown only while the real stick dot is hidden: (centre, look-alike) is the pattern 40° on
+        ("printed-hidden", printed(TWO, 40.0, shown_s=HIDE_S), 0.3 * STEPS, (), [(1, *HIDE)]),
+        # printed at the outer dot's distance of a 3-dot pattern, 60° back
+        ("printed3", printed(SMALL, -60.0), STEPS, (), ()),
     ],
 )
-def test_lookalikes_never_give_a_wrong_tracked_angle(tmp_path, name, spec, theta, lookalikes, occlusions):
-    path, truth = lookalike_scene(tmp_path, name, spec, theta, lookalikes, occlusions)
+def test_lookalikes_never_give_a_wrong_tracked_angle(tmp_path, name, spec, theta, blobs, occlusions):
+    path, truth = lookalike_scene(tmp_path, name, spec, theta, blobs, occlusions)
     df, summary = track_video(path)
     bad, coverage = judge(df, truth)
     assert bad.size == 0, f"{name}: tracked more than 2° off on frames {bad.tolist()}"

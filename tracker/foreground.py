@@ -1,11 +1,14 @@
-"""Look-alike blobs over generated scenes: the ambiguities the tracker must not fall for.
+"""Dot-like blobs in front of a generated scene: the ambiguities the tracker must not fall for.
 
-A small, separate scene feature for :mod:`rotrack.tracker.artificial`: blobs
-of the markers' own size and colour, drawn over the rendered frames at a
-fixed place in the image (a glint or a red spot on a finger in front of the
-object, a screw head), visible on chosen frames only.  Placed by the pattern's
-own geometry: at the distance of one of its dots from the centre dot, at
-another angle -- where a tracker that only checks the spacing would accept it.
+A small, separate scene feature beside :class:`rotrack.tracker.artificial.LookAlike`
+(which is part of the scene: printed on the object and turning with it, or
+fixed on the rig behind it).  A :class:`ForegroundBlob` has the markers' own
+size and colour and is drawn over the rendered frames, in front of
+everything, at a fixed place in the image (a red spot on a finger tip in
+front of the object, a glint), on chosen frames only.  It is placed by the
+pattern's own geometry: at the distance of one of its dots from the centre
+dot, at another angle -- where a tracker that only checks the spacing would
+accept it -- and the dots pass over it as the object turns.
 
 Image coordinates and angles follow docs/conventions.md (x right, y down;
 angles counter-clockwise on screen).
@@ -23,14 +26,14 @@ import numpy as np
 from rotrack.errors import InputError
 from rotrack.tracker.artificial import SceneSpec
 
-__all__ = ["LookAlike", "lookalike_positions", "add_lookalikes"]
+__all__ = ["ForegroundBlob", "foreground_positions", "add_foreground"]
 
 _SHIFT = 4  # cv2 drawing: 1/16 px
 
 
 @dataclass(frozen=True)
-class LookAlike:
-    """One look-alike blob.
+class ForegroundBlob:
+    """One dot-like blob in front of the scene.
 
     Parameters
     ----------
@@ -57,20 +60,20 @@ class LookAlike:
             raise InputError(f"frames: got {self.frames!r}, expected (first, last) with 0 <= first <= last")
 
 
-def lookalike_positions(truth, spec: SceneSpec, lookalikes: Sequence[LookAlike]) -> np.ndarray:
-    """Image positions of the look-alikes, px, shape (L, 2), from frame 0 of ``truth``.
+def foreground_positions(truth, spec: SceneSpec, blobs: Sequence[ForegroundBlob]) -> np.ndarray:
+    """Image positions of the blobs, px, shape (L, 2), from frame 0 of ``truth``.
 
     Parameters
     ----------
     truth : DataFrame
         The truth table of :func:`artificial.render_frames` (``m{i}_x_px``...).
     spec : SceneSpec
-    lookalikes : sequence of LookAlike
+    blobs : sequence of ForegroundBlob
     """
     n = spec.n_markers
-    out = np.zeros((len(lookalikes), 2))
+    out = np.zeros((len(blobs), 2))
     c = np.array([truth["m0_x_px"].iloc[0], truth["m0_y_px"].iloc[0]])
-    for k, la in enumerate(lookalikes):
+    for k, la in enumerate(blobs):
         i = la.dot % n
         if i == 0:
             raise InputError(f"dot: got {la.dot!r}, expected a stick dot (1..{n - 1}), not the centre dot")
@@ -82,9 +85,9 @@ def lookalike_positions(truth, spec: SceneSpec, lookalikes: Sequence[LookAlike])
     return out
 
 
-def add_lookalikes(frames: Iterable[np.ndarray], truth, spec: SceneSpec, lookalikes: Sequence[LookAlike], *,
+def add_foreground(frames: Iterable[np.ndarray], truth, spec: SceneSpec, blobs: Sequence[ForegroundBlob], *,
                    seed: int = 0) -> Iterator[np.ndarray]:
-    """The frames with the look-alikes drawn on (lazy; the input frames are not modified).
+    """The frames with the blobs drawn on (lazy; the input frames are not modified).
 
     Each blob is a disc of ``spec.marker_radius_px`` in ``spec.marker_bgr``,
     anti-aliased, with the scene's sensor noise (``spec.noise_sigma``) on its
@@ -97,7 +100,7 @@ def add_lookalikes(frames: Iterable[np.ndarray], truth, spec: SceneSpec, lookali
     truth : DataFrame
         Its truth table.
     spec : SceneSpec
-    lookalikes : sequence of LookAlike
+    blobs : sequence of ForegroundBlob
     seed : int
         Seed of the blobs' noise.
 
@@ -105,13 +108,13 @@ def add_lookalikes(frames: Iterable[np.ndarray], truth, spec: SceneSpec, lookali
     ------
     ndarray (H, W, 3) uint8
     """
-    pos = lookalike_positions(truth, spec, lookalikes)
+    pos = foreground_positions(truth, spec, blobs)
     rng = np.random.default_rng(seed)
     r = spec.marker_radius_px
     half = int(math.ceil(r + 2))
     for k, img in enumerate(frames):
         out = img
-        for la, (x, y) in zip(lookalikes, pos):
+        for la, (x, y) in zip(blobs, pos):
             if la.frames is not None and not la.frames[0] <= k <= la.frames[1]:
                 continue
             if out is img:
