@@ -1,29 +1,48 @@
-"""Tracker benchmarks: throughput against a bare decode loop, peak memory, accuracy.
+"""Tracker benchmarks: speed against the decoder, per-frame cost, start-up, batch scaling, accuracy.
 
-Run:  python benchmarks/bench_tracker.py [--quick] [--work DIR]
+Run:  python benchmarks/bench_tracker.py [--quick] [--work DIR] [--only PART[,PART...]]
 
-Prints three tables (and writes them as JSON to WORK/results.json):
+Parts (all by default), each printed as a table and written to
+``WORK/results.json``:
 
-1. throughput on a generated 1080p H.264 file: frames/s of a bare
-   ``cv2.VideoCapture`` read loop, of ``tracker.track.track_video`` and of the
-   ``rotrack track`` command (a subprocess, start-up included), and the
-   ratios; runs alternate and the median of 3 is reported;
-2. peak memory (max RSS of a ``rotrack track`` subprocess) on the same scene
-   at two lengths;
-3. θ error against the known θ(t) for several generated scenes (RMSE, max,
-   tracked fraction, on frames before any flip-out) and the real R1 footage
-   when ../shared/realdata is present.
+``speed``
+    For a generated 1080p60 H.264 file (20 s), a 4K30 H.265 file (10 s) and
+    the bundled 720p sample, in one run and alternating, several repeats,
+    medians: PyAV's threaded decode-only loop (the limit: ``thread_type =
+    "AUTO"``, iterate ``container.decode``, touch nothing), the bare
+    ``cv2.VideoCapture().read()`` loop, ``track_video`` in-process, and
+    ``python -m rotrack track`` as a whole process; ratios to the limit (and
+    of the process to the cv2 loop); peak RSS of the process.
+``perframe``
+    CPU time of ``PatternTracker.update`` per frame after decoding (thread
+    time, frames decoded beforehand), 1080p 3-dot pattern, best of 5 passes.
+``startup``
+    Wall time of ``python -m rotrack --help`` and of ``rotrack track`` up to
+    its first frame, each less a bare ``python -c pass`` (the interpreter's
+    own start).
+``batch``
+    4 generated experiments through ``run_batch`` with 1 and 2 workers,
+    decode threads shared (``cores // workers``) and not, best of 3.
+``accuracy``
+    θ against the known θ(t) on generated scenes (clean, blur, VFR, AV1,
+    1080p, look-alikes) and the real clips (R1, carom): RMSE, max error,
+    tracked / interpolated / lost shares.
+
+Figures measured on a loaded machine are relative: compare the ratios within
+one run, not the absolute rates across runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -34,10 +53,15 @@ sys.path.insert(0, str(ROOT))
 
 from rotrack.tracker import artificial as A  # noqa: E402
 from rotrack.tracker.colour import PRESETS  # noqa: E402
-from rotrack.tracker.track import TrackParams, track_video  # noqa: E402
+from rotrack.tracker.track import PatternTracker, TrackParams, track_video  # noqa: E402
+from rotrack.tracker.video import VideoReader, write_video  # noqa: E402
 
 SPEC_1080 = A.SceneSpec(width=1920, height=1080, object_radius_px=240.0, marker_offsets_px=(0.0, 105.0, 188.0),
                         marker_radius_px=10.5, fingers="red", noise_sigma=5.0)
+SPEC_4K = A.SceneSpec(width=3840, height=2160, object_radius_px=480.0, marker_offsets_px=(0.0, 210.0, 376.0),
+                      marker_radius_px=21.0, fingers="red", noise_sigma=5.0)
+SAMPLE = ROOT / "videos" / "sample" / "video.mp4"
+REAL = ROOT.parent / "shared" / "realdata"
 
 
 def lab_theta(n: int, fps: float) -> np.ndarray:
@@ -46,82 +70,208 @@ def lab_theta(n: int, fps: float) -> np.ndarray:
     return A.smooth_step_theta(n, steps=steps, fps=fps, tau_s=0.35)
 
 
-def bare_loop(path: Path) -> float:
+# ---------------------------------------------------------------------------- loops
+
+
+def pyav_decode(path: Path) -> float:
+    """Wall s of PyAV's threaded decode-only loop (the limit)."""
+    import av
+
+    t = time.perf_counter()
+    with av.open(str(path)) as c:
+        s = c.streams.video[0]
+        s.thread_type = "AUTO"
+        for _ in c.decode(s):
+            pass
+    return time.perf_counter() - t
+
+
+def cv2_loop(path: Path) -> float:
     t = time.perf_counter()
     cap = cv2.VideoCapture(str(path))
-    n = 0
-    while True:
-        ok, _ = cap.read()
-        if not ok:
-            break
-        n += 1
+    while cap.read()[0]:
+        pass
     cap.release()
-    return n / (time.perf_counter() - t)
+    return time.perf_counter() - t
 
 
 def in_process(path: Path) -> float:
     t = time.perf_counter()
-    df, _ = track_video(path)
-    return len(df) / (time.perf_counter() - t)
+    track_video(path)
+    return time.perf_counter() - t
 
 
-def cli(path: Path, out: Path) -> tuple[float, int, float]:
-    """(frames/s wall, peak RSS in MiB, wall s) of `rotrack track` in a subprocess."""
-    # peak RSS from /proc/self/status VmHWM (getrusage's ru_maxrss survives
-    # fork+exec on Linux and would report the benchmark's own size)
-    code = (
-        "import sys, time; from rotrack.analysis.cli import main; t=time.perf_counter(); "
-        f"rc=main(['track', {str(path)!r}, '--out', {str(out)!r}, '-q']); "
-        "print('WALL', time.perf_counter()-t); "
-        "hwm=[l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]; "
-        "print('RSS', hwm); sys.exit(rc)"
-    )
+def as_process(path: Path, out: Path) -> tuple[float, float]:
+    """(wall s, peak RSS MiB) of ``python -m rotrack track`` in a fresh interpreter."""
     t = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-c",
+         "import sys, runpy; sys.argv = ['rotrack', 'track', sys.argv[1], '--out', sys.argv[2], '-q'];"
+         "code = 0\ntry:\n    runpy.run_module('rotrack', run_name='__main__')\nexcept SystemExit as e:\n    code = e.code\n"
+         "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]\n"
+         "print('RSS', hwm, file=sys.stderr); sys.exit(code)", str(path), str(out)],
+        capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t
-    if r.returncode != 0:
+    if r.returncode not in (0, 3):
         raise RuntimeError(r.stderr)
-    rss = int(next(l for l in r.stdout.splitlines() if l.startswith("RSS")).split()[1]) / 1024
-    n = int(next(l for l in r.stdout.splitlines() if " frames, " in l).split(": ")[1].split()[0])
-    return n / wall, rss, wall
+    rss = int(next(l for l in r.stderr.splitlines() if l.startswith("RSS")).split()[1]) / 1024
+    return wall, rss
 
 
-def throughput(work: Path, n: int) -> dict:
-    path = work / "bench1080.mp4"
-    A.render_video(path, lab_theta(n, 30.0), spec=SPEC_1080, fps=30.0, crf=24, seed=1)
-    bare, track, cmd = [], [], []
-    for _ in range(3):
-        bare.append(bare_loop(path))
-        track.append(in_process(path))
-        cmd.append(cli(path, work / "out1080")[0])
-    b, t, c = statistics.median(bare), statistics.median(track), statistics.median(cmd)
+def make_files(work: Path, quick: bool) -> dict[str, Path]:
+    files = {}
+    n1080 = 300 if quick else 1200
+    p = work / f"bench1080p60_{n1080}.mp4"
+    if not p.exists():
+        A.render_video(p, lab_theta(n1080, 60.0), spec=SPEC_1080, fps=60.0, crf=24, seed=1)
+    files["1080p60 H.264"] = p
+    n4k = 60 if quick else 300
+    p = work / f"bench4k30_{n4k}.mp4"
+    if not p.exists():
+        _, frames = A.render_frames(lab_theta(n4k, 30.0), spec=SPEC_4K, fps=30.0, seed=3)
+        write_video(p, frames, fps=30.0, codec="hevc", crf=26, preset="ultrafast")
+    files["4K30 H.265"] = p
+    if SAMPLE.exists():
+        files["720p sample"] = SAMPLE
+    return files
+
+
+def speed(work: Path, quick: bool) -> dict:
+    files = make_files(work, quick)
+    reps = 2 if quick else 5
+    res = {}
+    for name, path in files.items():
+        n = sum(1 for _ in VideoReader(path))
+        runs = {"pyav": [], "cv2": [], "track_video": [], "process": []}
+        rss = []
+        for _ in range(reps):  # alternating, so a load spike hits every kind alike
+            runs["pyav"].append(pyav_decode(path))
+            runs["cv2"].append(cv2_loop(path))
+            runs["track_video"].append(in_process(path))
+            w, r = as_process(path, work / "out")
+            runs["process"].append(w)
+            rss.append(r)
+        med = {k: statistics.median(v) for k, v in runs.items()}
+        res[name] = {
+            "file": f"{path.name}, {n} frames, {path.stat().st_size / 1e6:.1f} MB",
+            "median_s": {k: round(v, 3) for k, v in med.items()},
+            "frames_per_s": {k: round(n / v, 1) for k, v in med.items()},
+            "track_video_vs_limit": round(med["pyav"] / med["track_video"], 3),
+            "process_vs_limit": round(med["pyav"] / med["process"], 3),
+            "process_vs_cv2": round(med["cv2"] / med["process"], 3),
+            "cv2_vs_limit": round(med["pyav"] / med["cv2"], 3),
+            "peak_rss_MiB": round(max(rss), 1),
+            "runs_s": {k: [round(x, 3) for x in v] for k, v in runs.items()},
+        }
+    return res
+
+
+def perframe(work: Path, quick: bool) -> dict:
+    path = make_files(work, quick)["1080p60 H.264"]
+    frames = []
+    for fr in VideoReader(path):
+        frames.append(fr)
+        if len(frames) >= 120:
+            break
+    cv2.setNumThreads(1)
+    best = []
+    for _ in range(5):
+        tr = PatternTracker(TrackParams(), (frames[0].width, frames[0].height), fps=60.0)
+        for fr in frames[:15]:  # find and confirm the pattern
+            tr.update(fr)
+        t = time.thread_time_ns()
+        for fr in frames[15:]:
+            tr.update(fr)
+        best.append((time.thread_time_ns() - t) / 1e3 / (len(frames) - 15))
+    ref = []
+    a = np.ones(3)
+    for _ in range(5):
+        t = time.thread_time_ns()
+        for _ in range(100_000):
+            np.add(a, a)
+        ref.append((time.thread_time_ns() - t) / 1e5)
+    return {"update_us_per_frame_best": round(min(best), 1), "update_us_per_frame_median": round(statistics.median(best), 1),
+            "reference_np_add_ns": round(min(ref), 1),
+            "frames": len(frames) - 15, "scene": "1080p, 3 dots r 10.5 px, red fingers"}
+
+
+def startup(work: Path, quick: bool) -> dict:
+    video = work / "startup.mp4"
+    if not video.exists():
+        A.render_video(video, np.zeros(3), spec=SPEC_1080, fps=30.0)
+    hook = ("import sys, time; t0 = time.perf_counter()\n"
+            "import rotrack.tracker.video as V\n"
+            "orig = V.VideoReader.__iter__\n"
+            "def first(self):\n    print('FIRST', time.perf_counter() - t0, file=sys.stderr); raise SystemExit(0)\n"
+            "V.VideoReader.__iter__ = first\n"
+            "from rotrack.analysis.cli import main\n"
+            f"main(['track', {str(video)!r}, '--out', {str(work / 'o')!r}, '-q'])\n")
+
+    def wall(cmd):
+        t = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, cwd=ROOT)
+        return time.perf_counter() - t
+
+    reps = 3 if quick else 7
+    bare = [wall([sys.executable, "-c", "pass"]) for _ in range(reps)]
+    helps = [wall([sys.executable, "-m", "rotrack", "--help"]) for _ in range(reps)]
+    first = []
+    for _ in range(reps):
+        r = subprocess.run([sys.executable, "-c", hook], capture_output=True, text=True, cwd=ROOT)
+        first.append(float(next(l for l in r.stderr.splitlines() if l.startswith("FIRST")).split()[1]))
+    b = min(bare)
+    return {"python_pass_s": round(b, 3), "help_s_minus_pass": round(min(helps) - b, 3),
+            "track_to_first_frame_s (after interpreter start)": round(min(first), 3)}
+
+
+def batch(work: Path, quick: bool) -> dict:
+    import rotrack.analysis.batch as B
+    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+
+    root = work / "campaign"
+    if not root.exists():
+        for i in range(4):
+            simulate_experiment(root / f"exp{i}", replace(SAMPLE_SPEC, name=f"exp{i}", seed=i))
+    B.run_batch(root, workers=1, force=True)  # warm-up
+    cores = os.cpu_count() or 1
+    res = {"cores": cores}
+    orig = B.decode_threads
+    for shared in (True, False):
+        B.decode_threads = orig if shared else (lambda n, cores=None: None)
+        for w in (1, 2):
+            walls = [B.run_batch(root, workers=w, force=True).wall_s for _ in range(2 if quick else 3)]
+            res[f"workers={w}, {'threads shared' if shared else 'FFmpeg default threads'}"] = round(min(walls), 2)
+    B.decode_threads = orig
+    for tag in ("threads shared", "FFmpeg default threads"):
+        res[f"speed-up 2 vs 1 ({tag})"] = round(res[f"workers=1, {tag}"] / res[f"workers=2, {tag}"], 2)
+    return res
+
+
+def _score(df, truth):
+    ok = (df["status"] == "tracked").to_numpy()
+    interp = (df["status"] == "interpolated").to_numpy()
+    err = (df["theta_deg"] - truth["theta_deg"]).to_numpy()
     return {
-        "file": f"1920x1080 H.264 CRF 24, {n} frames, {path.stat().st_size / 1e6:.1f} MB",
-        "bare_cv2_fps": round(b, 1),
-        "track_video_fps": round(t, 1),
-        "rotrack_track_cli_fps": round(c, 1),
-        "ratio_track_video": round(t / b, 3),
-        "ratio_cli": round(c / b, 3),
-        "runs": {"bare": [round(x, 1) for x in bare], "track": [round(x, 1) for x in track], "cli": [round(x, 1) for x in cmd]},
+        "frames": len(df),
+        "rmse_deg": round(float(np.sqrt(np.mean(err[ok] ** 2))), 4) if ok.any() else None,
+        "max_err_deg": round(float(np.max(np.abs(err[ok]))), 4) if ok.any() else None,
+        "tracked_over_2deg": int(np.sum(np.abs(err[ok]) > 2.0)),
+        "tracked_pct": round(100 * ok.mean(), 2),
+        "interpolated_pct": round(100 * interp.mean(), 2),
+        "lost_pct": round(100 * (1 - ok.mean() - interp.mean()), 2),
     }
 
 
-def memory(work: Path, lengths: tuple[int, int]) -> dict:
-    out = {}
-    for n in lengths:
-        path = work / f"mem{n}.mp4"
-        A.render_video(path, lab_theta(n, 30.0), spec=SPEC_1080, fps=30.0, crf=24, seed=2)
-        _, rss, _ = cli(path, work / f"outmem{n}")
-        out[f"{n}_frames_peak_rss_MiB"] = round(rss, 1)
-    return out
+def accuracy(work: Path, quick: bool) -> list[dict]:
+    from rotrack.tracker.foreground import ForegroundBlob, add_foreground
 
-
-def accuracy_cases(work: Path, n: int) -> list[dict]:
-    fps = 30.0
+    n, fps = (150, 30.0) if quick else (600, 30.0)
     th = lab_theta(n, fps)
     rng = np.random.default_rng(7)
     vfr = np.round(np.concatenate([[0.0], np.cumsum(rng.choice([1 / 30, 1 / 60, 1 / 25], n - 1))]) * 90000) / 90000
     drift = np.column_stack([640 + np.linspace(0, 25, n), 360 + 6 * np.sin(np.linspace(0, 3, n))])
+    two = A.SceneSpec(width=640, height=480, object_radius_px=120.0, marker_offsets_px=(0.0, 80.0),
+                      marker_radius_px=6.0)
     cases = [
         ("720p red fingers, noise 5, CRF 24 (issue target)", A.SceneSpec(fingers="red"), {}),
         ("720p blue fingers, noise 5, CRF 24", A.SceneSpec(fingers="blue"), {}),
@@ -131,81 +281,87 @@ def accuracy_cases(work: Path, n: int) -> list[dict]:
         ("720p red, blur 1.2 px, noise 8, CRF 28", A.SceneSpec(fingers="red", blur_sigma_px=1.2, noise_sigma=8.0), {"crf": 28}),
         ("720p red, AV1", A.SceneSpec(fingers="red"), {"codec": "av1"}),
         ("1080p red, noise 5, CRF 24", SPEC_1080, {}),
+        ("640x480 2 dots, printed look-alike 90 deg round", replace(two, lookalikes=(A.LookAlike(80.0, 180.0),)), {}),
+        ("640x480 2 dots, blob in front passed over", two, {"front": [ForegroundBlob(30.0)]}),
     ]
     rows = []
     for k, (name, spec, kw) in enumerate(cases):
-        path = work / f"acc{k}.mp4"
+        path = work / f"acc{k}_{n}.mp4"
         kw = dict(kw)
-        crf = kw.pop("crf", 24)
-        codec = kw.pop("codec", "h264")
-        theta = th
-        centre = kw.pop("centre_xy", None)
-        truth = A.render_video(path, theta, spec=spec, fps=fps, crf=crf, codec=codec, seed=10 + k,
-                               centre_xy=centre, **kw)
-        df, s = track_video(path)
-        ok = (df["status"] == "tracked").to_numpy()
-        err = (df["theta_deg"] - truth["theta_deg"]).to_numpy()
-        hidden = ~truth[[c for c in truth.columns if c.endswith("_visible")]].all(axis=1).to_numpy()
-        interp = (df["status"] == "interpolated").to_numpy()
-        rows.append({
-            "scene": name,
-            "frames": len(df),
-            "rmse_deg": round(float(np.sqrt(np.mean(err[ok] ** 2))), 4),
-            "max_err_deg": round(float(np.max(np.abs(err[ok]))), 4),
-            "tracked_pct": round(100 * ok.mean(), 2),
-            "tracked_or_hidden_interp_pct": round(100 * (ok | (interp & hidden)).mean(), 2),
-        })
+        crf, codec, front = kw.pop("crf", 24), kw.pop("codec", "h264"), kw.pop("front", ())
+        truth, frames = A.render_frames(th, spec=spec, fps=fps, seed=10 + k, **kw)
+        if not path.exists():
+            write_video(path, add_foreground(frames, truth, spec, front, seed=k), fps=fps,
+                        times_s=None if "times_s" not in kw else kw["times_s"] - kw["times_s"][0], crf=crf, codec=codec)
+        df, _ = track_video(path)
+        rows.append({"scene": name, **_score(df, truth)})
+    rows.extend(real_footage(work))
     return rows
 
 
-def real_footage() -> dict | None:
-    p = ROOT.parent / "shared" / "realdata" / "phystrack_pivot_disc" / "R1.MP4"
-    if not p.exists():
-        return None
-    df, s = track_video(p, TrackParams(colour=PRESETS["dark"]))
-    d = np.hypot(df["m0_x_px"] - df["m1_x_px"], df["m0_y_px"] - df["m1_y_px"]).dropna()
-    return {
-        "file": "../shared/realdata/phystrack_pivot_disc/R1.MP4 --colour dark",
-        "frames": s.n_frames,
-        "tracked": s.n_tracked,
-        "interpolated": s.n_interpolated,
-        "lost": s.n_lost,
-        "turns": round((df["theta_deg"].max() - df["theta_deg"].min()) / 360, 2),
-        "spacing_mean_px": round(float(d.mean()), 2),
-        "spacing_std_px": round(float(d.std()), 2),
-    }
+def real_footage(work: Path) -> list[dict]:
+    out = []
+    r1 = REAL / "phystrack_pivot_disc" / "R1.MP4"
+    if r1.exists():
+        df, s = track_video(r1, TrackParams(colour=PRESETS["dark"]))
+        d = np.hypot(df["m0_x_px"] - df["m1_x_px"], df["m0_y_px"] - df["m1_y_px"]).dropna()
+        th = df["theta_deg"].to_numpy()
+        out.append({"scene": "R1.MP4 --colour dark (real)", "frames": s.n_frames,
+                    "tracked_pct": round(100 * s.tracked_fraction, 2),
+                    "interpolated_pct": round(100 * s.n_interpolated / s.n_frames, 2),
+                    "lost_pct": round(100 * s.n_lost / s.n_frames, 2),
+                    "spacing_std_px": round(float(d.std()), 2),
+                    "turns": round((np.nanmax(th) - np.nanmin(th)) / 360, 2),
+                    "max_step_change_deg": round(float(np.nanmax(np.abs(np.diff(np.diff(th))))), 3)})
+    carom = REAL / "phystrack_carom_puck" / "Rotation.MP4"
+    if carom.exists():
+        from rotrack.analysis.cli import main
+        from rotrack.tracker.colour import parse_colour
+
+        cfile = work / "carom.json"
+        main(["calibrate", "colour", str(carom), "--at", "144,110", "--out", str(cfile)])
+        for roi in (None, (120, 90, 60, 50)):
+            row = {"scene": f"carom --colour learned{'' if roi is None else ' --roi 120,90,60,50 (piece A)'} (real)"}
+            try:
+                df, s = track_video(carom, TrackParams(colour=parse_colour(str(cfile)), roi=roi))
+            except Exception as exc:  # noqa: BLE001 - reported, not raised
+                row["result"] = str(exc).split(": ", 1)[-1]
+                out.append(row)
+                continue
+            pre = df[df["frame"] < 230]
+            shown = pre["status"].isin(["tracked", "interpolated"])
+            row.update({"frames": s.n_frames, "tracked_pct": round(100 * s.tracked_fraction, 2),
+                        "lost_pct": round(100 * s.n_lost / s.n_frames, 2),
+                        "before_230_tracked": int((pre["status"] == "tracked").sum()),
+                        "before_230_interpolated": int((pre["status"] == "interpolated").sum()),
+                        "before_230_max_abs_theta_deg": round(float(pre.loc[shown, "theta_deg"].abs().max()), 3)
+                        if shown.any() else None,
+                        "pattern_at_px": s.position_px, "warnings": list(s.warnings)})
+            out.append(row)
+    return out
+
+
+PARTS = {"speed": speed, "perframe": perframe, "startup": startup, "batch": batch, "accuracy": accuracy}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="shorter files (a smoke run)")
-    ap.add_argument("--work", type=Path, default=None, help="folder for the generated files (default: a temp dir)")
+    ap.add_argument("--quick", action="store_true", help="shorter files and fewer repeats (a smoke run)")
+    ap.add_argument("--work", type=Path, default=None, help="folder for the generated files (kept; default: a temp dir)")
+    ap.add_argument("--only", default=",".join(PARTS), help=f"comma-separated parts: {', '.join(PARTS)}")
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="rotrack-bench-"))
     work.mkdir(parents=True, exist_ok=True)
-    n_tp, n_acc, mem = (150, 150, (100, 200)) if args.quick else (600, 600, (300, 1200))
-    res = {}
-    res["throughput"] = throughput(work, n_tp)
-    print("\n== throughput (1080p, median of 3 alternating runs) ==")
-    for k, v in res["throughput"].items():
-        print(f"  {k}: {v}")
-    res["memory"] = memory(work, mem)
-    print("\n== peak memory of `rotrack track` (1080p) ==")
-    for k, v in res["memory"].items():
-        print(f"  {k}: {v}")
-    res["accuracy"] = accuracy_cases(work, n_acc)
-    print("\n== accuracy vs known theta(t) ==")
-    print(f"  {'scene':52s} {'frames':>6s} {'RMSE':>7s} {'max':>7s} {'tracked%':>9s} {'+hidden-interp%':>15s}")
-    for r in res["accuracy"]:
-        print(f"  {r['scene']:52s} {r['frames']:6d} {r['rmse_deg']:7.4f} {r['max_err_deg']:7.4f} {r['tracked_pct']:9.2f} "
-              f"{r['tracked_or_hidden_interp_pct']:15.2f}")
-    res["real_footage"] = real_footage()
-    if res["real_footage"]:
-        print("\n== real footage ==")
-        for k, v in res["real_footage"].items():
-            print(f"  {k}: {v}")
+    res = {"machine": f"{os.cpu_count()} cores; load average at start {os.getloadavg()[0]:.1f}"}
+    for part in args.only.split(","):
+        res[part] = PARTS[part](work, args.quick)
+        print(f"\n== {part} ==")
+        rows = res[part] if isinstance(res[part], list) else [res[part]]
+        for r in rows:
+            print(json.dumps(r))
+    res["load_average_at_end"] = round(os.getloadavg()[0], 1)
     (work / "results.json").write_text(json.dumps(res, indent=2))
-    print(f"\nresults: {work / 'results.json'}")
+    print(f"\nresults: {work / 'results.json'}  ({res['machine']}; load at end {res['load_average_at_end']})")
 
 
 if __name__ == "__main__":

@@ -207,7 +207,7 @@ def test_summary_says_where_the_pattern_was_and_warns_when_theta_barely_moves(tm
     pos = truth[["m0_x_px", "m1_x_px", "m2_x_px"]].to_numpy().mean(), truth[["m0_y_px", "m1_y_px", "m2_y_px"]].to_numpy().mean()
     assert s.position_px == pytest.approx(pos, abs=1.0)
     assert s.span_px == pytest.approx(92.0, abs=1.0) and s.moved_px < 1.0
-    assert s.marker_kind == "dots" and "dot radius" in s.text() and "span 92 px" in s.text()
+    assert s.marker_kind == "dots" and "dot radius" in s.text() and f"span {s.span_px:.0f} px" in s.text()
     assert any("theta changed by only" in w for w in s.warnings)
     d = s.to_dict()
     assert d["position_px"] == pytest.approx(list(pos), abs=1.0) and d["warnings"] == list(s.warnings)

@@ -415,27 +415,25 @@ def refine_centroids(
     half = int(np.ceil(radius + 3))
     side = 2 * half + 1
     xx, yy, d2, core, border, (ring_dy, ring_dx), reach, geo, coords, disc_coords = _geometry(half, radius)
-    out = np.full((m, 2), np.nan)
-    contrast = np.full(m, np.nan)
-    sigma = np.full(m, np.nan)
-    use = np.ones(m, bool)
-    ring = np.full(m, np.nan)
     if m == 0:
-        return Centroids(out, contrast, sigma, use, ring)
+        z = np.zeros(0)
+        return Centroids(np.zeros((0, 2)), z, z, np.zeros(0, bool), z)
     wins = np.empty((m, side, side, 3), np.uint8)
     ok = np.ones(m, bool)
-    cx = np.rint(xy[:, 0]).astype(np.intp)
-    cy = np.rint(xy[:, 1]).astype(np.intp)
-    for j, (ix, iy, w) in enumerate(zip(cx.tolist(), cy.tolist(), which.tolist())):
+    cxl = [math.floor(v + 0.5) for v in xy[:, 0].tolist()]
+    cyl = [math.floor(v + 0.5) for v in xy[:, 1].tolist()]
+    for j, (ix, iy, w) in enumerate(zip(cxl, cyl, which.tolist())):
         img = images[w]
         x0, y0 = ix - half, iy - half
         if x0 >= 0 and y0 >= 0 and x0 + side <= img.shape[1] and y0 + side <= img.shape[0]:
             wins[j] = img[y0:y0 + side, x0:x0 + side]
         else:
             ok[j] = False
+    cx, cy = np.array(cxl, np.intp), np.array(cyl, np.intp)
     if not ok.all():
         if not ok.any():
-            return Centroids(out, contrast, sigma, use, ring)
+            nan = np.full(m, np.nan)
+            return Centroids(np.full((m, 2), np.nan), nan, nan.copy(), np.ones(m, bool), nan.copy())
         idx = np.flatnonzero(ok)
         wins = wins[idx]
         luma = None if luma is None else luma[idx]
@@ -477,13 +475,18 @@ def refine_centroids(
         s = np.where(good, s, 1.0)
         ex, ey = mom[:, 1] / s, mom[:, 2] / s
     good &= np.abs(con) > 1e-6
+    sig = (noise / np.where(good, np.abs(con), 1.0)) * geo / s
     res = np.column_stack([cx[idx] + ex, cy[idx] + ey])
-    res[~good] = np.nan
-    out[idx] = res
-    contrast[idx] = np.where(good, con, np.nan)
-    sigma[idx] = np.where(good, (noise / np.where(good, np.abs(con), 1.0)) * geo / s, np.nan)
-    use[idx] = lu
-    ring[idx] = frac
+    if not good.all():
+        res[~good] = np.nan
+        con = np.where(good, con, np.nan)
+        sig = np.where(good, sig, np.nan)
+    if isinstance(idx, slice):
+        return Centroids(res, con, sig, lu, frac)
+    out = np.full((m, 2), np.nan)
+    contrast, sigma, ring = np.full(m, np.nan), np.full(m, np.nan), np.full(m, np.nan)
+    use = np.ones(m, bool)
+    out[idx], contrast[idx], sigma[idx], use[idx], ring[idx] = res, con, sig, lu, frac
     return Centroids(out, contrast, sigma, use, ring)
 
 

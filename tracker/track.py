@@ -300,10 +300,14 @@ def _procrustes(ref, cur, idx):
     :func:`tracker.pattern.rigid_fit`, without NumPy's per-call overhead.
     """
     k = len(idx)
-    rx = sum(ref[i][0] for i in idx) / k
-    ry = sum(ref[i][1] for i in idx) / k
-    ux = sum(cur[i][0] for i in idx) / k
-    uy = sum(cur[i][1] for i in idx) / k
+    rx = ry = ux = uy = 0.0
+    for i in idx:
+        r, c = ref[i], cur[i]
+        rx += r[0]
+        ry += r[1]
+        ux += c[0]
+        uy += c[1]
+    rx, ry, ux, uy = rx / k, ry / k, ux / k, uy / k
     acc = [(ref[i][0] - rx, ref[i][1] - ry) for i in idx]
     bcc = [(cur[i][0] - ux, cur[i][1] - uy) for i in idx]
     s_cos = s_sin = 0.0
@@ -511,11 +515,11 @@ class PatternTracker:
         s = 2 * half + 1
         n = len(pred)
         stack = np.empty((n, s, s, 3), np.uint8)
-        org = np.empty((n, 2), np.intp)
+        orgl = []
         inside = np.ones(n, bool)
-        for i in range(n):
-            ix, iy = int(round(pred[i, 0])) - half, int(round(pred[i, 1])) - half
-            org[i] = ix, iy
+        for i, (px, py) in enumerate(pred.tolist()):
+            ix, iy = math.floor(px + 0.5) - half, math.floor(py + 0.5) - half
+            orgl.append((ix, iy))
             cx0, cy0, cx1, cy1 = max(ix, x0b), max(iy, y0b), min(ix + s, x1b), min(iy + s, y1b)
             if cx1 - cx0 < 3 or cy1 - cy0 < 3:
                 stack[i] = 0
@@ -527,7 +531,7 @@ class PatternTracker:
             else:  # at the frame (or roi) edge: replicate the edge into the rest of the window
                 stack[i] = cv2.copyMakeBorder(np.ascontiguousarray(win), cy0 - iy, iy + s - cy1, cx0 - ix,
                                               ix + s - cx1, cv2.BORDER_REPLICATE)
-        return stack, org, inside
+        return stack, np.array(orgl, np.intp), inside
 
     def _measure(self, frame: Frame, th_p: float, cx_p: float, cy_p: float, tol_th: float, tol_c: float,
                  scale: float, anchor: np.ndarray) -> tuple[_Meas | None, str]:
@@ -606,28 +610,29 @@ class PatternTracker:
         c = refine_centroids(stack, dots, bxy, self.radius, p.colour, luma=self._luma_i[dots],
                              masks=(mask, mo) if p.colour.mode == "hsv" else None)
         cr = p.contrast_ratio
-        xy = np.full((n, 2), np.nan)
-        sigma = np.full(n, np.nan)
-        contrast = np.full(n, np.nan)
-        ring = np.full(n, np.nan)
-        radius = np.full(n, np.nan)
+        nan = math.nan
+        xyl = [[nan, nan] for _ in range(n)]
+        sigma, contrast, ring, radius = [nan] * n, [nan] * n, [nan] * n, [nan] * n
         k = 0
         cxy, con, sig, rng = c.xy.tolist(), c.contrast.tolist(), c.sigma_px.tolist(), c.ring.tolist()
+        orgl = org.tolist()
+        con_i, ring_i = self._con_i, self._ring_i
         for j, (i, r) in enumerate(zip(dots.tolist(), brad.tolist())):
-            q = con[j] / self._con_i[i]
+            q = con[j] / con_i[i]
             if not (1.0 / cr <= q <= cr):  # NaN fails too
                 reason = "appearance"
                 continue
             # crowded: more marker-like pixels on its ring than the dot has of its own -- a
             # look-alike touching it may pull it: left out
-            if rng[j] - self._ring_i[i] > 0.12:
+            if rng[j] - ring_i[i] > 0.12:
                 reason = "appearance"
                 continue
-            xy[i, 0], xy[i, 1] = cxy[j][0] + org[i, 0], cxy[j][1] + org[i, 1]
+            xyl[i] = [cxy[j][0] + orgl[i][0], cxy[j][1] + orgl[i][1]]
             sigma[i], contrast[i], ring[i], radius[i] = sig[j], con[j], rng[j], r
             k += 1
         if k < 2:
             return None, reason
+        xy = np.array(xyl)
         m, why = self._fit(xy, sigma, contrast, radius, th_p, ring)
         if m is not None:
             m.others = others
@@ -687,7 +692,9 @@ class PatternTracker:
             scale = self._plane_scale
         else:
             cur, scale = xyl, 1.0
-        sig = [0.0 if v != v else v * v for v in sigma.tolist()]
+        if isinstance(sigma, np.ndarray):
+            sigma = sigma.tolist()
+        sig = [0.0 if v != v else v * v for v in sigma]
         ref, rres = self._ref_pl, self._res_ref
         ns = self._ns
         while True:
@@ -1118,28 +1125,39 @@ class PatternTracker:
 
 
 class _Activity:
-    """Where the video changes: frame differences of a few sampled frames, at 1/16 scale (internal)."""
+    """Where the video changes: a grid of small patches compared between a few sampled frames (internal).
+
+    A 16 x 9 grid of 16 x 16 px patches (their mean luma) on ``SAMPLES + 1``
+    frames spread over the video: the patches whose luma changes from one
+    sample to the next beyond the typical (median) change mark where things
+    move.  Only patches are converted, so the cost does not grow with the
+    frame size (about 2 ms a sample).
+    """
 
     SAMPLES = 8
+    GRID = (16, 9)
+    PATCH = 16
 
     def __init__(self, n_expected: int | None, size: tuple[int, int]) -> None:
         n = n_expected or 300
         self.stride = max(1, n // self.SAMPLES)
-        self.size = (max(1, size[0] // 16), max(1, size[1] // 16))
-        self.scale = (size[0] / self.size[0], size[1] / self.size[1])
-        self.prev = None
-        self.acc = None
+        w, h = size
+        gx, gy = self.GRID
+        half = self.PATCH // 2
+        self.centres = [((i + 0.5) * w / gx, (j + 0.5) * h / gy) for j in range(gy) for i in range(gx)]
+        self.boxes = [(int(cx) - half, int(cy) - half, int(cx) + half, int(cy) + half) for cx, cy in self.centres]
+        self.prev: np.ndarray | None = None
+        self.acc: np.ndarray | None = None
         self.count = 0
 
     def see(self, frame: Frame) -> None:
         if frame.index % self.stride or frame.damaged or self.count > self.SAMPLES:
             return
-        small = cv2.resize(cv2.cvtColor(frame.bgr(), cv2.COLOR_BGR2GRAY), self.size, interpolation=cv2.INTER_AREA)
-        small = small.astype(np.float32)
+        luma = np.array([float(frame.bgr(b).mean()) for b in self.boxes])
         if self.prev is not None:
-            d = np.abs(small - self.prev)
+            d = np.abs(luma - self.prev)
             self.acc = d if self.acc is None else self.acc + d
-        self.prev = small
+        self.prev = luma
         self.count += 1
 
     def centre(self) -> tuple[float, float] | None:
@@ -1149,11 +1167,10 @@ class _Activity:
         a = self.acc - np.median(self.acc)
         a[a < 0] = 0
         s = float(a.sum())
-        if s <= 0 or float(a.max()) < 4.0 * (self.count - 1):
+        if s <= 0 or float(a.max()) < 2.0 * (self.count - 1):  # under 2 grey levels a sample: noise
             return None
-        yy, xx = np.mgrid[0:a.shape[0], 0:a.shape[1]]
-        return (float((a * (xx + 0.5)).sum() / s * self.scale[0] - 0.5),
-                float((a * (yy + 0.5)).sum() / s * self.scale[1] - 0.5))
+        c = np.asarray(self.centres)
+        return float((a * c[:, 0]).sum() / s), float((a * c[:, 1]).sum() / s)
 
 
 class _Watch:
