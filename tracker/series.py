@@ -374,7 +374,7 @@ def run_frames(tracker: _Updatable, reader, progress: Callable[[int, int | None]
 def _location(df, n_markers: int):
     """Centroid position (median), span and largest excursion of the markers over the tracked rows."""
     tracked = (df["status"] == "tracked").to_numpy()
-    if not n_markers or not tracked.any() or f"m0_x_px" not in df.columns:
+    if not n_markers or not tracked.any() or "m0_x_px" not in df.columns:
         return None, float("nan"), float("nan")
     xy = np.stack([df[[f"m{i}_x_px", f"m{i}_y_px"]].to_numpy(np.float64)[tracked] for i in range(n_markers)], axis=1)
     with np.errstate(invalid="ignore"):
@@ -471,7 +471,7 @@ def _warnings(s: TrackSummary, duration_s: float) -> tuple[str, ...]:
     return tuple(out)
 
 
-def write_track_json(summary: TrackSummary, path) -> "Path":
+def write_track_json(summary: TrackSummary, path):
     """Write ``summary`` as ``track.json`` (docs/track-json.md), atomically; returns the path."""
     import json
     from pathlib import Path

@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -883,7 +883,8 @@ class PatternTracker:
         self._lost(index, t, "unverified")
         self._lost_run += 1
         if len(cand.entries) >= cand.need:
-            self._commit(cand)
+            self._commit(cand)  # this frame and the candidate's earlier ones become tracked
+            return "tracked"
         return "lost"
 
     def _drop_candidate(self) -> None:
