@@ -1,47 +1,71 @@
 """Events in a synced experiment: rotation onset, flip-out, rest angles per pressure plateau.
 
 All functions are pure: they take the synced table (one row per video frame,
-see :func:`analysis.sync.build_synced` and ``docs/sync.md``) and/or a log, never
-modify their inputs and return plain dicts / new DataFrames whose numbers are
-Python floats or ``None`` (for NaN), ready for ``json.dump``.
+see :func:`analysis.sync.build_synced` and ``docs/sync.md``) and/or a log,
+never modify their inputs, and return frozen dataclasses (:class:`Onset`,
+:class:`Flipout`, :class:`RestAngle`) or a new DataFrame.  Every event has a
+``to_dict()`` whose numbers are Python floats or ``None`` (for NaN), ready
+for ``json.dump``; :mod:`analysis.results` writes them to ``events.json``.
 
 The criteria, thresholds and why they were chosen are in ``docs/events.md``;
-units and time bases follow ``docs/conventions.md`` (``time_s`` = video time,
-``log_time_s`` = the logs' clock).
+units, time bases and names follow ``docs/conventions.md`` (``time_s`` =
+video time, ``log_time_s`` = the logs' clock, ``normal_N`` = the normal
+force the F/T sensor read, ``preload_N`` = the preload f_p at θ = 0).
 
 The synced table's columns used here: ``frame``, ``time_s``, ``theta_deg``,
 ``status`` (``tracked`` / ``interpolated`` / ``lost``), and where present
-``log_time_s``, ``pressure_bar``, ``preload_N``.  A frame is *measured* when
+``log_time_s``, ``pressure_bar``, ``normal_N``.  A frame is *measured* when
 its status is ``tracked`` or ``interpolated`` and its θ is finite.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
 
+from rotrack.analysis.signals import (
+    MEASURED_STATUSES,
+    FrameArrays,
+    column,
+    finite_or_none,
+    frame_arrays,
+    log_force_drops,
+    marker_array,
+    require_columns,
+    robust_sigma,
+    rotation_centre_px,
+    runs,
+)
 from rotrack.errors import InputError
+from rotrack.validate import check_number
 
 __all__ = [
+    "MEASURED_STATUSES",
+    "FLIPOUT_METHODS",
+    "SLIP_TIME_SOURCES",
+    "Onset",
+    "Flipout",
+    "RestAngle",
     "FlipoutParams",
+    "VideoLoss",
+    "video_losses",
     "detect_onset",
     "detect_flipout",
     "find_plateaus",
     "rest_angles",
+    "with_preload",
 ]
-
-#: Statuses whose θ counts as measured.
-MEASURED_STATUSES = ("tracked", "interpolated")
 
 #: ``method`` values of :func:`detect_flipout`.
 FLIPOUT_METHODS = ("theta", "force", "theta+force")
 
-_MAD_TO_SIGMA = 1.4826
+#: ``slip_time_from`` values of :class:`Flipout`: where the slip time came from.
+SLIP_TIME_SOURCES = ("ft_log", "frame_force", "video_translation", "video_interval")
 
 
 # --------------------------------------------------------------------------
@@ -49,129 +73,183 @@ _MAD_TO_SIGMA = 1.4826
 # --------------------------------------------------------------------------
 
 
-def _num(name: str, value: Any, *, minimum: float | None = None, strict: bool = False,
-         maximum: float | None = None) -> float:
-    """``value`` as a finite float within bounds, else :class:`InputError`."""
-    ok = not isinstance(value, bool)
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        ok = False
-        x = math.nan
-    if ok and not math.isfinite(x):
-        ok = False
-    if ok and minimum is not None and (x < minimum or (strict and x == minimum)):
-        ok = False
-    if ok and maximum is not None and x > maximum:
-        ok = False
-    if not ok:
-        rng = []
-        if minimum is not None:
-            rng.append(f"{'>' if strict else '>='} {minimum:g}")
-        if maximum is not None:
-            rng.append(f"<= {maximum:g}")
-        expected = "a finite number" + (" " + " and ".join(rng) if rng else "")
-        raise InputError(f"{name} = {value!r} is invalid: expected {expected}")
-    return x
+def _opt(name: str, value: Any, **bounds) -> float:
+    return float(check_number(name, value, **bounds))
 
 
-def _json(x: Any) -> float | None:
-    """A float, or ``None`` for NaN / missing."""
-    if x is None:
-        return None
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+# --------------------------------------------------------------------------
+# the events
+# --------------------------------------------------------------------------
 
 
-def _require(df: pd.DataFrame, cols: tuple[str, ...], what: str) -> None:
-    if not isinstance(df, pd.DataFrame):
-        raise InputError(f"{what}: expected a pandas DataFrame, got {type(df).__name__}")
-    missing = [c for c in cols if c not in df.columns]
-    if missing:
-        have = ", ".join(map(str, df.columns[:12])) + (", ..." if len(df.columns) > 12 else "")
-        raise InputError(f"{what}: missing column {missing[0]!r} (the columns are: {have})")
+class _Event:
+    """``to_dict()`` and the preload pair for the event dataclasses."""
 
-
-def _col(df: pd.DataFrame, name: str) -> np.ndarray:
-    """A float column as an array, all-NaN when the column is absent."""
-    if name not in df.columns:
-        return np.full(len(df), np.nan)
-    return pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    def to_dict(self) -> dict:
+        """The fields as a JSON-ready dict (NaN -> None)."""
+        return {k: (finite_or_none(v) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
-class _Frames:
-    """The synced table's per-frame arrays."""
+class _FrameEvent(_Event):
+    """The values on one frame that every frame event carries (see :class:`Onset`)."""
 
-    frame: np.ndarray
-    t: np.ndarray
-    theta: np.ndarray
-    measured: np.ndarray
-    tracked: np.ndarray
-    log_t: np.ndarray
-    pressure: np.ndarray
-    preload: np.ndarray
+    frame: int
+    time_s: float
+    log_time_s: float | None
+    theta_deg: float | None
+    pressure_bar: float | None
+    normal_N: float | None
+
+
+@dataclass(frozen=True)
+class Onset(_FrameEvent):
+    """The rotation onset (:func:`detect_onset`): the first frame of the persistent ``|θ| >= threshold`` run.
+
+    Attributes
+    ----------
+    frame : int
+    time_s : float
+        Video time, s.
+    log_time_s : float or None
+        Log clock, s (None without a sync).
+    theta_deg : float or None
+        θ on the frame, degrees (signed).
+    pressure_bar : float or None
+    normal_N : float or None
+        The normal force the F/T sensor read on the frame, N (None without an F/T log).
+    preload_N : float or None
+        The preload f_p at θ = 0, N: filled by the model comparison
+        (:func:`with_preload`), None from the detector.
+    preload_source : str or None
+        Where ``preload_N`` came from (``docs/model.md``): ``"finger_table"``,
+        ``"ft_log+model_kn"``, or None.
+    """
+
+    preload_N: float | None = None
+    preload_source: str | None = None
+
+
+@dataclass(frozen=True)
+class Flipout(_FrameEvent):
+    """The grasp failure (:func:`detect_flipout`).
+
+    The ``frame`` fields describe the **last held frame**; the ``slip_*``
+    fields the moment the hold ended, between that frame and the next.
+
+    Attributes
+    ----------
+    frame, time_s, log_time_s, theta_deg, pressure_bar, normal_N :
+        The last held frame (``theta_deg``: θ on it, or the last measured θ
+        before it when it has none).
+    preload_N, preload_source :
+        As in :class:`Onset` (f_p at the flip-out, filled by the comparison).
+    method : str
+        ``"theta"``, ``"force"`` or ``"theta+force"`` (:data:`FLIPOUT_METHODS`).
+    slip_time_s : float
+        When the hold ended, video clock, s (sub-frame).
+    slip_log_time_s : float or None
+        The same on the log clock (None without a sync).
+    slip_time_uncertainty_s : float
+        Standard uncertainty of ``slip_time_s``, s.
+    slip_time_from : str
+        :data:`SLIP_TIME_SOURCES`: ``"ft_log"`` (the 125 Hz force drop),
+        ``"frame_force"`` (the per-frame force: middle of the frame interval),
+        ``"video_translation"`` (the centre's flight extrapolated back),
+        ``"video_interval"`` (middle of the interval after the last held frame).
+    theta_at_slip_deg : float or None
+        θ at ``slip_time_s``, from the last two held frames (linear, over
+        less than one frame interval); None when no measured frame is
+        within 1.5 frame intervals before the slip.
+    theta_at_slip_uncertainty_deg : float or None
+    first_lost_frame : int or None
+        First frame of the final loss.
+    n_wild_frames : int
+        Measured frames after the hold ended (the object leaving).
+    force_drop_frame : int or None
+        First frame after the force drop started.
+    note : str or None
+    """
+
+    method: str
+    slip_time_s: float
+    slip_log_time_s: float | None
+    slip_time_uncertainty_s: float
+    slip_time_from: str
+    theta_at_slip_deg: float | None
+    theta_at_slip_uncertainty_deg: float | None
+    first_lost_frame: int | None
+    n_wild_frames: int
+    force_drop_frame: int | None
+    note: str | None
+    preload_N: float | None = None
+    preload_source: str | None = None
 
     @property
-    def dt(self) -> float:
-        """Median frame interval, s (1/30 when there are fewer than 2 frames)."""
-        d = np.diff(self.t)
-        return float(np.median(d)) if d.size else 1.0 / 30.0
-
-    def event(self, i: int) -> dict:
-        """The standard fields of an event at row ``i``."""
-        return {
-            "frame": int(self.frame[i]),
-            "time_s": float(self.t[i]),
-            "log_time_s": _json(self.log_t[i]),
-            "theta_deg": _json(self.theta[i]),
-            "pressure_bar": _json(self.pressure[i]),
-            "preload_N": _json(self.preload[i]),
-        }
+    def angle_deg(self) -> float | None:
+        """The measured flip-out angle: θ at the slip when known, else θ on the last held frame."""
+        return self.theta_at_slip_deg if self.theta_at_slip_deg is not None else self.theta_deg
 
 
-def _frames(synced: pd.DataFrame, what: str = "synced table") -> _Frames:
-    _require(synced, ("frame", "time_s", "theta_deg", "status"), what)
-    t = _col(synced, "time_s")
-    if len(t) and (not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0)):
-        raise InputError(f"{what}: time_s must be finite and strictly increasing (one row per frame, in order)")
-    status = synced["status"].astype(str).to_numpy()
-    theta = _col(synced, "theta_deg")
-    measured = np.isin(status, MEASURED_STATUSES) & np.isfinite(theta)
-    tracked = (status == "tracked") & np.isfinite(theta)
-    frame = pd.to_numeric(synced["frame"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    if not np.all(np.isfinite(frame)):
-        raise InputError(f"{what}: column 'frame' has missing or non-numeric values")
-    return _Frames(
-        frame=frame.astype(np.int64),
-        t=t,
-        theta=theta,
-        measured=measured,
-        tracked=tracked,
-        log_t=_col(synced, "log_time_s"),
-        pressure=_col(synced, "pressure_bar"),
-        preload=_col(synced, "preload_N"),
-    )
+@dataclass(frozen=True)
+class RestAngle(_Event):
+    """The settled θ on one pressure plateau (:func:`rest_angles`).
+
+    Attributes
+    ----------
+    plateau : int
+        Row of the plateau table.
+    start_s, end_s, window_start_s : float
+        Plateau and settle window, log clock, s.
+    start_time_s, end_time_s : float
+        The plateau on the video clock, s.
+    pressure_bar : float or None
+        The plateau's level from the log.
+    normal_N : float or None
+        Median measured normal force over the window, N (None without F/T).
+    preload_N, preload_source :
+        As in :class:`Onset`.
+    theta_deg : float
+        Median θ over the tracked frames of the window (signed).
+    theta_spread_deg, theta_std_deg, theta_drift_deg : float
+        IQR, standard deviation, second-half minus first-half median.
+    settled : bool
+    n_frames : int
+        Tracked frames used.
+    """
+
+    plateau: int
+    start_s: float
+    end_s: float
+    start_time_s: float
+    end_time_s: float
+    window_start_s: float
+    pressure_bar: float | None
+    normal_N: float | None
+    theta_deg: float
+    theta_spread_deg: float
+    theta_std_deg: float
+    theta_drift_deg: float | None
+    settled: bool
+    n_frames: int
+    preload_N: float | None = None
+    preload_source: str | None = None
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive ``(first, last)`` index pairs of the True runs of ``mask``."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist()))
+def with_preload(event, preload_N: float | None, source: str | None):
+    """A copy of ``event`` with its preload f_p (N, at θ = 0) and where it came from."""
+    return replace(event, preload_N=finite_or_none(preload_N), preload_source=source if finite_or_none(preload_N) is not None else None)
 
 
-def _robust_sigma(x: np.ndarray) -> float:
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size < 5:
-        return 0.0
-    return float(_MAD_TO_SIGMA * np.median(np.abs(x - np.median(x))))
+def _event_fields(fr: FrameArrays, i: int) -> dict:
+    return {
+        "frame": int(fr.frame[i]),
+        "time_s": float(fr.t[i]),
+        "log_time_s": finite_or_none(fr.log_t[i]),
+        "theta_deg": finite_or_none(fr.theta[i]),
+        "pressure_bar": finite_or_none(fr.pressure[i]),
+        "normal_N": finite_or_none(fr.normal[i]),
+    }
 
 
 # --------------------------------------------------------------------------
@@ -179,7 +257,7 @@ def _robust_sigma(x: np.ndarray) -> float:
 # --------------------------------------------------------------------------
 
 
-def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: float = 0.25) -> dict | None:
+def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: float = 0.25) -> Onset | None:
     """The rotation onset: the first frame from which ``|θ| >= threshold_deg`` persists.
 
     A *run* is a sequence of measured frames (``tracked`` or ``interpolated``
@@ -202,7 +280,7 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
     ----------
     synced : pandas.DataFrame
         The synced table (columns ``frame, time_s, theta_deg, status``; also
-        ``log_time_s, pressure_bar, preload_N`` where present).  Not modified.
+        ``log_time_s, pressure_bar, normal_N`` where present).  Not modified.
     threshold_deg : float
         ``|θ|`` threshold, degrees, > 0 (the object may turn either way).
     hold_s : float
@@ -210,19 +288,18 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
 
     Returns
     -------
-    dict or None
-        ``{frame, time_s, log_time_s, theta_deg, pressure_bar, preload_N}`` of
-        the run's first frame (floats; ``None`` for values not available), or
-        ``None`` when θ never crosses the threshold persistently.
+    Onset or None
+        The run's first frame, or ``None`` when θ never crosses the
+        threshold persistently.
 
     Raises
     ------
     InputError
         Missing columns, non-increasing ``time_s``, bad options.
     """
-    thr = _num("threshold_deg", threshold_deg, minimum=0.0, strict=True)
-    hold = _num("hold_s", hold_s, minimum=0.0)
-    fr = _frames(synced)
+    thr = _opt("threshold_deg", threshold_deg, gt=0)
+    hold = _opt("hold_s", hold_s, ge=0)
+    fr = frame_arrays(synced)
     idx = np.flatnonzero(fr.measured)
     if idx.size == 0:
         return None
@@ -241,7 +318,7 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
         span = tm[j] - tm[k]
         truncated = j + 1 >= n or (tm[j + 1] - tm[j] - fr.dt) > hold + 1e-9
         if span >= hold - 1e-9 or (truncated and j > k):
-            return fr.event(int(idx[k]))
+            return Onset(**_event_fields(fr, int(idx[k])))
         k = j + 1
     return None
 
@@ -257,18 +334,16 @@ class FlipoutParams:
 
     Parameters
     ----------
-    jump_deg : float
-        A frame is *wild* (the object no longer held) when its θ deviates from
-        the straight-line extrapolation of the last two held frames by more
-        than ``max(jump_deg, noise_factor * sigma)``, degrees.  Default 1°.
     jump_px : float
-        The same for the marker positions (median over the markers of the
-        distance to their extrapolated positions), px.  Default 4 px.  Used
-        only when a marker table is given.
+        A measured frame is *wild* (the object leaving the grasp) when the
+        object's rotation centre (:func:`analysis.signals.rotation_centre_px`)
+        deviates from the straight-line extrapolation of the last two held
+        frames by more than ``max(jump_px, noise_factor * sigma)`` px, plus
+        the centre's own uncertainty times the rotation since the last held
+        frame.  Default 2 px.  A rotation alone, however fast, is never wild.
     noise_factor : float
         Multiplier of the robust noise ``sigma`` of those extrapolation
-        residuals, measured over the second before the search window.
-        Default 8.
+        residuals over the second before the search window.  Default 8.
     max_wild_s : float
         How far before the final loss wild frames are searched for, s.
         Default 0.25 s (7 frames at 30 fps).
@@ -283,12 +358,11 @@ class FlipoutParams:
     resume_change_deg : float
         See ``min_lost_s``.  Default 5°.
     require_motion : bool
-        With θ alone, require a wild frame (a visible jump) before the loss.
-        Default False: the tracker usually loses a flying object at once
-        (motion blur), so a long loss to the end of the video is evidence
-        enough.  Set True where the pattern may disappear for good for other
-        reasons (the object taken out by hand at the end) and there is no
-        F/T log.
+        From the video alone, require a wild frame (the centre seen moving
+        away) before the loss.  Default False: the tracker usually loses a
+        flying object at once (motion blur), so a long loss to the end of the
+        video is evidence enough.  Set True where the pattern may disappear
+        for good for other reasons and there is no F/T log.
     drop_fraction : float
         The normal force has dropped when it is below this fraction of its
         level before (median over ``level_window_s``) and stays there for
@@ -304,12 +378,11 @@ class FlipoutParams:
     min_force_N : float
         Drops from a level below this are ignored, N.  Default 0.2 N.
     agree_s : float
-        θ and force events within this time (s) are the same event.
+        Video and force events within this time (s) are the same event.
         Default 0.15 s.
     """
 
-    jump_deg: float = 1.0
-    jump_px: float = 4.0
+    jump_px: float = 2.0
     noise_factor: float = 8.0
     max_wild_s: float = 0.25
     min_lost_frames: int = 3
@@ -330,56 +403,54 @@ class FlipoutParams:
                 if not isinstance(v, bool):
                     raise InputError(f"require_motion = {v!r} is invalid: expected true or false")
             elif f.name == "min_lost_frames":
-                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                    raise InputError(f"min_lost_frames = {v!r} is invalid: expected an integer >= 1")
+                check_number(f.name, v, ge=1, integer=True)
             elif f.name in ("drop_fraction", "drop_start_fraction"):
-                _num(f.name, v, minimum=0.0, strict=True, maximum=1.0)
+                check_number(f.name, v, gt=0, le=1)
             elif f.name in ("min_force_N", "resume_change_deg", "noise_factor"):
-                _num(f.name, v, minimum=0.0)
+                check_number(f.name, v, ge=0)
             else:
-                _num(f.name, v, minimum=0.0, strict=True)
+                check_number(f.name, v, gt=0)
+
+    def drop_options(self) -> dict:
+        """The force-drop thresholds as keywords of :func:`analysis.signals.log_force_drops`."""
+        return {k: getattr(self, k) for k in ("drop_fraction", "drop_start_fraction", "level_window_s",
+                                              "drop_hold_s", "min_force_N")}
 
 
 @dataclass(frozen=True)
-class _ThetaLoss:
-    """A loss for good found from θ (internal, also used by :mod:`analysis.sync`)."""
+class VideoLoss:
+    """The pattern lost for good, as the video shows it (:func:`video_losses`).
 
-    last_held: int           # row index of the last held frame
-    first_lost: int          # row index of the loss run's first frame
-    wild: tuple[int, ...]    # measured rows judged wild, before the loss
-    motion: bool             # a wild frame was seen
-    threshold_deg: float
-    slip_time_s: float       # sub-frame estimate of when the hold ended (video time)
+    Attributes
+    ----------
+    last_held : int
+        Row of the last held frame.
+    first_lost : int
+        Row of the loss run's first frame.
+    wild : tuple of int
+        Measured rows after the hold ended (the centre seen moving away).
+    motion : bool
+        A wild frame was seen.
+    threshold_px : float
+        The translation threshold used (NaN without marker positions).
+    slip_time_s : float
+        When the hold ended, video clock, s: the centre's flight
+        extrapolated back (two or more wild frames), else the middle of the
+        interval after the last held frame.
+    slip_time_uncertainty_s : float
+        Standard uncertainty of ``slip_time_s``, s.
+    slip_time_from : str
+        ``"video_translation"`` or ``"video_interval"``.
+    """
 
-
-def _marker_array(markers: pd.DataFrame | None, fr: _Frames) -> np.ndarray | None:
-    """``(T, n, 2)`` marker positions aligned with the synced rows, or None."""
-    if markers is None:
-        return None
-    if not isinstance(markers, pd.DataFrame):
-        raise InputError(f"markers: expected a pandas DataFrame, got {type(markers).__name__}")
-    n = 0
-    while f"m{n}_x_px" in markers.columns and f"m{n}_y_px" in markers.columns:
-        n += 1
-    if n == 0:
-        return None
-    xy = np.stack(
-        [np.stack([_col(markers, f"m{i}_x_px"), _col(markers, f"m{i}_y_px")], axis=-1) for i in range(n)], axis=1
-    )
-    if "frame" in markers.columns:
-        mf = pd.to_numeric(markers["frame"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-        pos = pd.Series(np.arange(len(mf)), index=mf)
-        pos = pos[~pos.index.duplicated()]
-        take = pos.reindex(fr.frame.astype(np.float64)).to_numpy()
-        out = np.full((len(fr.frame), n, 2), np.nan)
-        ok = np.isfinite(take)
-        out[ok] = xy[take[ok].astype(np.int64)]
-        return out
-    if len(markers) != len(fr.frame):
-        raise InputError(
-            f"markers: {len(markers)} rows but the synced table has {len(fr.frame)}; give a 'frame' column to align them"
-        )
-    return xy
+    last_held: int
+    first_lost: int
+    wild: tuple[int, ...]
+    motion: bool
+    threshold_px: float
+    slip_time_s: float
+    slip_time_uncertainty_s: float
+    slip_time_from: str
 
 
 def _extrap(t, y, a: int, b: int, i: int):
@@ -387,75 +458,99 @@ def _extrap(t, y, a: int, b: int, i: int):
     return y[b] + (y[b] - y[a]) * ((t[i] - t[b]) / (t[b] - t[a]))
 
 
-def _marker_dev(xy: np.ndarray | None, t: np.ndarray, a: int, b: int, i: int) -> float:
-    if xy is None:
-        return math.nan
-    pred = _extrap(t, xy, a, b, i)
-    d = np.hypot(*(xy[i] - pred).T)
-    d = d[np.isfinite(d)]
-    return float(np.median(d)) if d.size else math.nan
+def _interval(fr: FrameArrays, k: int) -> tuple[float, float]:
+    """(middle, standard uncertainty) of the interval between row k and the next frame."""
+    if k + 1 < len(fr.t):
+        d = fr.t[k + 1] - fr.t[k]
+        return float(fr.t[k] + 0.5 * d), float(d / math.sqrt(12.0))
+    return float(fr.t[k]), float(fr.dt / math.sqrt(12.0))
 
 
-def _wild_scan(fr: _Frames, xy: np.ndarray | None, first_lost: int, prm: FlipoutParams) -> _ThetaLoss | None:
-    """Find where the hold ended before the loss starting at row ``first_lost``."""
-    t, th = fr.t, fr.theta
+def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: FlipoutParams) -> VideoLoss | None:
+    """Where the hold ended before the loss starting at row ``first_lost``.
+
+    The hold ends at the first frame whose rotation centre has moved away
+    from the held trend (translation); a rotation alone never ends it.
+    Without marker positions the last measured frame before the loss is the
+    last held one.
+    """
+    t = fr.t
     m_idx = np.flatnonzero(fr.measured[:first_lost])
     if m_idx.size == 0:
         return None
+
+    def bare(k: int, thr: float) -> VideoLoss:
+        mid, u = _interval(fr, k)
+        return VideoLoss(k, first_lost, (), False, thr, mid, u, "video_interval")
+
+    if xy is None:
+        return bare(int(m_idx[-1]), math.nan)
     t_lo = t[first_lost] - prm.max_wild_s
     before = m_idx[t[m_idx] < t_lo]
     window = m_idx[t[m_idx] >= t_lo]
-    if before.size < 2:  # too little history: treat the first two measured frames as held
-        if m_idx.size < 3:
-            return _ThetaLoss(int(m_idx[-1]), first_lost, (), False, prm.jump_deg,
-                              _mid(fr, int(m_idx[-1])))
-        before, window = m_idx[:2], m_idx[2:]
-    # noise of the extrapolation residuals over the second before the window
-    hist = before[t[before] >= t[before[-1]] - 1.0]
-    res_deg, res_px = [], []
-    for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:]):
-        res_deg.append(th[i] - _extrap(t, th, a, b, i))
-        res_px.append(_marker_dev(xy, t, a, b, i))
-    thr = max(prm.jump_deg, prm.noise_factor * _robust_sigma(np.asarray(res_deg)))
-    thr_px = max(prm.jump_px, prm.noise_factor * _robust_sigma(np.asarray(res_px)))
-    p2, p1 = int(before[-2]), int(before[-1])
+    rc = rotation_centre_px(fr.theta, xy, fr.tracked & (np.arange(len(t)) < (window[0] if window.size else first_lost)))
+    c = rc.xy_px
+    ok_c = np.isfinite(c).all(axis=1)
+    hist_all = before[ok_c[before]]
+    if hist_all.size < 2:
+        return bare(int(m_idx[-1]), math.nan)
+    # noise of the centre's extrapolation residuals over the second before the window
+    hist = hist_all[t[hist_all] >= t[hist_all[-1]] - 1.0]
+    res = [float(np.hypot(*(c[i] - _extrap(t, c, a, b, i)))) for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:])]
+    thr = max(prm.jump_px, prm.noise_factor * robust_sigma(np.asarray(res)))
+    sig_b = rc.sigma_px if math.isfinite(rc.sigma_px) else 0.0
+    p2, p1 = int(hist_all[-2]), int(hist_all[-1])
+    last_held = int(before[-1])
     first_wild = None
-    dev_wild = math.nan
+    devs: dict[int, np.ndarray] = {}
     for i in window.tolist():
-        dev = th[i] - _extrap(t, th, p2, p1, i)
-        dpx = _marker_dev(xy, t, p2, p1, i)
-        if abs(dev) > thr or (math.isfinite(dpx) and dpx > thr_px):
-            first_wild, dev_wild = i, dev
+        if not ok_c[i]:
+            last_held = i  # measured but no markers (interpolated): nothing says it left
+            continue
+        dev = c[i] - _extrap(t, c, p2, p1, i)
+        dth = math.radians(abs(fr.theta[i] - fr.theta[p1]))
+        if float(np.hypot(*dev)) > thr + 3.0 * dth * sig_b:
+            first_wild = i
+            devs[i] = dev
             break
         p2, p1 = p1, i
-    last_held = p1
+        last_held = i
     if first_wild is None:
-        return _ThetaLoss(last_held, first_lost, (), False, thr, _mid(fr, last_held))
+        return bare(last_held, thr)
     wild = tuple(int(i) for i in window[window >= first_wild])
-    # sub-frame: if the object spins steadily over the first two wild frames,
-    # extrapolate that spin back to where it leaves the held trend
-    t_slip = _mid(fr, last_held)
-    if len(wild) >= 2:
-        w, w2 = wild[0], wild[1]
-        rate_trend = (th[p1] - th[p2]) / (t[p1] - t[p2])
-        omega = (th[w2] - th[w]) / (t[w2] - t[w]) - rate_trend
-        if omega != 0 and math.copysign(1.0, omega) == math.copysign(1.0, dev_wild):
-            t_slip = float(np.clip(t[w] - dev_wild / omega, t[last_held], t[w]))
-    return _ThetaLoss(last_held, first_lost, wild, True, thr, t_slip)
+    mid, u = _interval(fr, last_held)
+    # sub-frame: with two wild frames, extrapolate the centre's flight back to where it left the trend
+    w_ok = [i for i in wild if ok_c[i]]
+    if len(w_ok) >= 2:
+        w1, w2 = w_ok[0], w_ok[1]
+        base = _extrap(t, c, p2, p1, w1)
+        d1 = float(np.hypot(*(c[w1] - base)))
+        trend = (c[p1] - c[p2]) / (t[p1] - t[p2])
+        v = float(np.hypot(*((c[w2] - c[w1]) / (t[w2] - t[w1]) - trend)))
+        if v > 0:
+            t_rel = t[w1] - d1 / v
+            if t_rel < t[last_held] - 0.25 * (t[last_held] - t[p2]) and last_held == p1 and p2 < p1:
+                # the "held" frame had already started to move: the release was before it
+                wild = (last_held, *wild)
+                last_held, p1 = p2, p2
+            t_slip = float(np.clip(t_rel, t[last_held], t[wild[0]]))
+            return VideoLoss(last_held, first_lost, wild, True, thr, t_slip,
+                             0.1 * float(t[wild[0]] - t[last_held]), "video_translation")
+    return VideoLoss(last_held, first_lost, wild, True, thr, mid, u, "video_interval")
 
 
-def _mid(fr: _Frames, k: int) -> float:
-    """Midpoint between row k's time and the next frame's (the hold ended in between)."""
-    if k + 1 < len(fr.t):
-        return 0.5 * (fr.t[k] + fr.t[k + 1])
-    return float(fr.t[k])
+def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> tuple[VideoLoss | None, VideoLoss | None]:
+    """``(first loss with a visible departure, first loss without one)`` from the video.
 
-
-def _theta_losses(fr: _Frames, xy: np.ndarray | None, prm: FlipoutParams) -> tuple[_ThetaLoss | None, _ThetaLoss | None]:
-    """``(first loss with a visible jump, first loss without one)`` from θ."""
+    A loss qualifies when it lasts to the end of the video (at least
+    ``min_lost_frames`` after a wild frame, ``min_lost_s`` without one) or
+    lasts ``min_lost_s`` and the pattern is then found again turned by at
+    least ``resume_change_deg``.  Used by :func:`detect_flipout` and by the
+    force-drop sync (:func:`analysis.sync.estimate_offset`).
+    """
     n = len(fr.t)
     motion = bare = None
-    for a, b in _runs(~fr.measured):
+    for a, b in runs(~fr.measured):
         if a == 0 or not fr.measured[:a].any():
             continue
         if b == n - 1:
@@ -470,7 +565,7 @@ def _theta_losses(fr: _Frames, xy: np.ndarray | None, prm: FlipoutParams) -> tup
             if abs(fr.theta[b + 1] - fr.theta[prev]) < prm.resume_change_deg:
                 continue
             long_enough = True
-        loss = _wild_scan(fr, xy, a, prm)
+        loss = _hold_end(fr, xy, a, prm)
         if loss is None:
             continue
         if loss.motion:
@@ -482,107 +577,147 @@ def _theta_losses(fr: _Frames, xy: np.ndarray | None, prm: FlipoutParams) -> tup
 
 
 @dataclass(frozen=True)
-class _ForceDrop:
-    start: int     # first row of the drop
-    level_N: float  # level before
+class _ForceEvent:
+    """A force drop as a flip-out candidate."""
+
+    start: int               # first row after the drop started
+    last_held: int           # the row before
+    slip_time_s: float       # video clock
+    slip_time_uncertainty_s: float
+    slip_time_from: str      # "ft_log" or "frame_force"
 
 
-def _force_drops(fr: _Frames, prm: FlipoutParams) -> list[_ForceDrop]:
-    """Sharp, lasting drops of the per-frame normal force."""
-    f = fr.preload
-    ok = np.isfinite(f)
+def _frame_force_drops(fr: FrameArrays, prm: FlipoutParams) -> list[int]:
+    """First rows after the onset of each sharp, lasting drop of the per-frame normal force.
+
+    The same detector as the raw log's (:func:`analysis.signals.log_force_drops`),
+    run on the frames' ``normal_N`` on the video clock.
+    """
+    ok = np.isfinite(fr.normal)
     if ok.sum() < 5:
         return []
-    s = pd.Series(np.where(ok, f, np.nan), index=pd.to_timedelta(fr.t, unit="s"))
-    level = (
-        s.rolling(pd.Timedelta(seconds=prm.level_window_s), closed="left", min_periods=3).median().to_numpy()
-    )
-    cand = ok & np.isfinite(level) & (level >= prm.min_force_N) & (f < prm.drop_fraction * np.nan_to_num(level))
-    out: list[_ForceDrop] = []
-    i_next = 0
-    for c in np.flatnonzero(cand).tolist():
-        if c < i_next:
+    drops = log_force_drops(pd.DataFrame({"log_time_s": fr.t[ok], "normal_N": fr.normal[ok]}), **prm.drop_options())
+    return [int(np.searchsorted(fr.t, d.t_s, side="right")) for d in drops]
+
+
+def _force_events(fr: FrameArrays, ft_log: pd.DataFrame | None, prm: FlipoutParams) -> list[_ForceEvent]:
+    """Force drops on the video clock: from the raw F/T log when given (sub-frame), else from the frames."""
+    vs = fr.video_start_s
+    out: list[_ForceEvent] = []
+    if ft_log is not None and vs is not None:
+        for d in log_force_drops(ft_log, **prm.drop_options()):
+            tv = d.t_s - vs
+            k = int(np.searchsorted(fr.t, tv, side="right")) - 1
+            if k < 0 or k + 1 >= len(fr.t):
+                continue  # outside the video
+            out.append(_ForceEvent(k + 1, k, float(tv), d.u_s, "ft_log"))
+        return out
+    for j in _frame_force_drops(fr, prm):
+        if j < 1:
             continue
-        lev = float(level[c])
-        sl = (fr.t >= fr.t[c]) & (fr.t <= fr.t[c] + prm.drop_hold_s) & ok
-        if not np.all(f[sl] < prm.drop_fraction * lev):
-            continue
-        j = c
-        while j - 1 >= 0 and ok[j - 1] and f[j - 1] < prm.drop_start_fraction * lev and fr.t[c] - fr.t[j - 1] <= 0.1:
-            j -= 1
-        out.append(_ForceDrop(j, lev))
-        # a further drop needs the force to come back first
-        back = np.flatnonzero(ok & (np.arange(len(f)) > c) & (f >= 0.5 * lev))
-        if back.size == 0:
-            break
-        i_next = int(back[0])
+        mid, u = _interval(fr, j - 1)
+        out.append(_ForceEvent(j, j - 1, mid, u, "frame_force"))
     return out
+
+
+def _theta_at(fr: FrameArrays, t_slip: float, u_t: float, k: int,
+              held_after: int | None = None) -> tuple[float | None, float | None]:
+    """θ at ``t_slip`` and its uncertainty, from the held frames around it.
+
+    Between row k and ``held_after`` (a later frame the video still shows
+    held): linear interpolation.  Otherwise linear extrapolation from the
+    last two measured frames up to row k (over at most 1.5 frame intervals),
+    its uncertainty from the timing and the curvature of θ.
+    """
+    if held_after is not None and held_after > k and fr.measured[k] and fr.measured[held_after] \
+            and fr.t[k] <= t_slip <= fr.t[held_after]:
+        t0, t1 = fr.t[k], fr.t[held_after]
+        w = (fr.theta[held_after] - fr.theta[k]) / (t1 - t0)
+        return float(fr.theta[k] + w * (t_slip - t0)), float(abs(w) * u_t)
+    m = np.flatnonzero(fr.measured[: k + 1])
+    if m.size == 0:
+        return None, None
+    b = int(m[-1])
+    tau = t_slip - fr.t[b]
+    if tau > 1.5 * fr.dt or tau < -0.5 * fr.dt:
+        return None, None
+    if m.size < 2 or fr.t[b] - fr.t[m[-2]] > 2.5 * fr.dt:
+        return float(fr.theta[b]), None
+    a = int(m[-2])
+    w = (fr.theta[b] - fr.theta[a]) / (fr.t[b] - fr.t[a])
+    linear = float(fr.theta[b] + w * tau)
+    if m.size < 3 or fr.t[a] - fr.t[m[-3]] > 2.5 * fr.dt:
+        return linear, float(abs(w) * u_t)
+    # the linear and the constant-acceleration (three held frames) extrapolations
+    # bracket a rotation that speeds up towards the slip: their mean, half their
+    # difference as the model's doubt (on simulated fast final steps the mean was
+    # within 0.41 deg where either alone was up to 0.9 deg off, docs/events.md)
+    ts, ys = fr.t[[int(m[-3]), a, b]] - fr.t[b], fr.theta[[int(m[-3]), a, b]]
+    c2, c1, c0 = np.polyfit(ts, ys, 2)
+    quad = float(c0 + c1 * tau + c2 * tau * tau)
+    rate = abs(c1 + c2 * tau) if tau > 0 else abs(w)
+    return 0.5 * (linear + quad), float(math.hypot(rate * u_t, 0.5 * (quad - linear)))
 
 
 def detect_flipout(
     synced: pd.DataFrame,
     *,
     markers: pd.DataFrame | None = None,
+    ft_log: pd.DataFrame | None = None,
     params: FlipoutParams = FlipoutParams(),
-) -> dict | None:
-    """The grasp failure: the last frame on which the object is still held.
+) -> Flipout | None:
+    """The grasp failure: the last frame on which the object is still held, and when the hold ended.
 
     Two signals, used where present (criteria in ``docs/events.md``):
 
-    **θ / markers.**  The pattern is *lost for good*: a run of lost frames
-    that lasts to the end of the video (at least ``min_lost_s``, or
+    **Video.**  The pattern is *lost for good*: a run of lost frames that
+    lasts to the end of the video (at least ``min_lost_s``, or
     ``min_lost_frames`` when a wild frame precedes it), or that lasts
     ``min_lost_s`` and after which θ resumes changed by at least
     ``resume_change_deg`` (the object found again lying elsewhere).  Short
-    occlusions (interpolated or lost frames then tracked again at the same
-    pose) never qualify.  In the
-    ``max_wild_s`` before the loss, each measured frame is compared with the
-    straight-line extrapolation of the last two held frames; the first frame
-    deviating by more than ``max(jump_deg, noise_factor * sigma)`` (or whose
-    markers deviate by more than ``max(jump_px, ...)``) is the first *wild*
-    frame -- the sudden jump in angular speed or translation of the object
-    leaving.  The frame before it is the last held one; with no wild frame it
-    is the last measured frame before the loss.
+    occlusions never qualify.  A held object turns about a fixed point, a
+    flying one moves: in the ``max_wild_s`` before the loss, the first
+    measured frame whose rotation centre leaves the held trend by more than
+    ``max(jump_px, noise_factor * sigma)`` is the first *wild* frame; the
+    frame before it is the last held one (with no wild frame, or without
+    marker positions, the last measured frame before the loss).  A fast
+    rotation alone never ends the hold.
 
-    **Normal force.**  ``preload_N`` falls below ``drop_fraction`` (0.2) of its
+    **Normal force.**  ``normal_N`` falls below ``drop_fraction`` (0.2) of its
     median over the previous ``level_window_s`` and stays there for
-    ``drop_hold_s``; the drop starts on the first frame below
-    ``drop_start_fraction`` (0.9) of that level and the last held frame is the
-    one before.
+    ``drop_hold_s``.  With the raw ``ft_log`` (125 Hz) the drop's onset is
+    timed between samples (:func:`analysis.signals.log_force_drops`) and
+    put on the video clock with the synced table's ``video_start``; without
+    it, the drop starts on the first frame below ``drop_start_fraction``.
+    The last held frame is the last one before the drop starts.
 
-    Decision: a θ loss after a jump is a flip-out (``"theta"``), confirmed
-    to ``"theta+force"`` when a force drop lies within ``agree_s``.  A θ loss
-    without a jump is ``"theta+force"`` with such a drop; it is ``"theta"``
-    alone only when there is no force signal around it (no F/T log) and
+    Decision: a video loss with a force drop within ``agree_s`` is
+    ``"theta+force"``, and then the force decides the frame and the slip
+    time (the direct measurement of contact).  A loss after a wild frame
+    without a drop is ``"theta"``; a loss without a wild frame is ``"theta"``
+    only when there is no force signal around it (no F/T log) and
     ``require_motion`` is False -- with a force signal but no drop the object
-    was still loaded, so the loss was an occlusion.  A force drop with
-    no θ loss is ``"force"`` unless the video contradicts it (the object
-    tracked on most frames just after the drop), then it is ignored.  The
-    frame comes from θ whenever θ decided.
+    was still loaded, so the loss was an occlusion.  A force drop with no
+    video loss is ``"force"`` unless the video contradicts it (the object
+    tracked on most frames just after the drop).
 
     Parameters
     ----------
     synced : pandas.DataFrame
         The synced table (``frame, time_s, theta_deg, status``; optional
-        ``log_time_s, pressure_bar, preload_N``).  Not modified.
+        ``log_time_s, pressure_bar, normal_N``).  Not modified.
     markers : pandas.DataFrame, optional
         The tracker's table with ``m{i}_x_px, m{i}_y_px`` (aligned on
-        ``frame`` when both have it, else row by row).  Adds the translation
-        test.
+        ``frame`` when both have it, else row by row): the translation test.
+    ft_log : pandas.DataFrame, optional
+        The raw F/T log (``log_time_s, normal_N``) for the sub-frame slip
+        time; needs ``log_time_s`` in ``synced``.
     params : FlipoutParams
-        Thresholds.
 
     Returns
     -------
-    dict or None
-        ``frame`` (last held frame), ``time_s``, ``log_time_s``, ``theta_deg``
-        (θ on that frame: the measured flip-out angle; the last measured θ
-        before it when that frame has none), ``pressure_bar``, ``preload_N``,
-        ``method`` (``"theta"``, ``"force"`` or ``"theta+force"``),
-        ``first_lost_frame`` (first frame of the final loss, or None),
-        ``n_wild_frames``, ``force_drop_frame`` (first frame of the force
-        drop, or None) and ``note`` (a remark such as a disagreement between
-        the signals, or None).  ``None`` when there is no flip-out.
+    Flipout or None
+        ``None`` when there is no flip-out.
 
     Raises
     ------
@@ -591,61 +726,76 @@ def detect_flipout(
     """
     if not isinstance(params, FlipoutParams):
         raise InputError(f"params: expected a FlipoutParams, got {type(params).__name__}")
-    fr = _frames(synced)
+    fr = frame_arrays(synced)
     if len(fr.t) < 3:
         return None
-    xy = _marker_array(markers, fr)
-    motion, bare = _theta_losses(fr, xy, params)
-    drops = _force_drops(fr, params)
+    xy = marker_array(markers, fr)
+    motion, bare = video_losses(fr, xy, params)
+    forces = _force_events(fr, ft_log, params)
+    vs = fr.video_start_s
 
-    def drop_near(k: int) -> _ForceDrop | None:
-        near = [d for d in drops if abs(fr.t[max(d.start - 1, 0)] - fr.t[k]) <= params.agree_s + 1e-9]
-        return min(near, key=lambda d: abs(fr.t[max(d.start - 1, 0)] - fr.t[k])) if near else None
+    def near(loss: VideoLoss) -> _ForceEvent | None:
+        c = [f for f in forces if abs(f.slip_time_s - loss.slip_time_s) <= params.agree_s + 1e-9]
+        return min(c, key=lambda f: abs(f.slip_time_s - loss.slip_time_s)) if c else None
 
-    def result(k: int, method: str, loss: _ThetaLoss | None, drop: _ForceDrop | None, note: str | None) -> dict:
-        out = fr.event(k)
-        if out["theta_deg"] is None:
+    def result(method: str, loss: VideoLoss | None, force: _ForceEvent | None, note: str | None) -> Flipout:
+        # the raw F/T log times the slip best; per-frame force only when the video saw no departure
+        use_force = force is not None and (force.slip_time_from == "ft_log" or loss is None or not loss.motion)
+        src = force if use_force else loss
+        k = src.last_held
+        ev = _event_fields(fr, k)
+        if ev["theta_deg"] is None:
             prev = np.flatnonzero(fr.measured[: k + 1])
             if prev.size:
-                out["theta_deg"] = float(fr.theta[prev[-1]])
-        out.update(
+                ev["theta_deg"] = float(fr.theta[prev[-1]])
+        after = None
+        if use_force and loss is not None and loss.last_held > k:
+            after = int(np.flatnonzero(fr.measured[k + 1 : loss.last_held + 1])[0]) + k + 1
+        th, u_th = _theta_at(fr, src.slip_time_s, src.slip_time_uncertainty_s, k, after)
+        n_wild = 0
+        if loss is not None:
+            n_wild = int(np.sum(fr.measured[k + 1 : loss.first_lost]))
+        return Flipout(
+            **ev,
             method=method,
+            slip_time_s=float(src.slip_time_s),
+            slip_log_time_s=None if vs is None else float(src.slip_time_s + vs),
+            slip_time_uncertainty_s=float(src.slip_time_uncertainty_s),
+            slip_time_from=src.slip_time_from,
+            theta_at_slip_deg=finite_or_none(th),
+            theta_at_slip_uncertainty_deg=finite_or_none(u_th),
             first_lost_frame=None if loss is None else int(fr.frame[loss.first_lost]),
-            n_wild_frames=0 if loss is None else len(loss.wild),
-            force_drop_frame=None if drop is None else int(fr.frame[drop.start]),
+            n_wild_frames=n_wild,
+            force_drop_frame=None if force is None else int(fr.frame[force.start]),
             note=note,
         )
-        return out
 
     if motion is not None:
-        d = drop_near(motion.last_held)
-        if d is not None:
-            return result(motion.last_held, "theta+force", motion, d, None)
+        f = near(motion)
+        if f is not None:
+            return result("theta+force", motion, f, None)
         note = None
-        if drops:
+        if forces:
             note = (
-                f"force drop at frame {int(fr.frame[drops[0].start])} does not match the theta event "
+                f"force drop at frame {int(fr.frame[forces[0].start])} does not match the video's flip-out "
                 f"(more than {params.agree_s:g} s apart); check the sync"
             )
-        return result(motion.last_held, "theta", motion, None, note)
+        return result("theta", motion, None, note)
     if bare is not None:
-        d = drop_near(bare.last_held)
-        if d is not None:
-            return result(bare.last_held, "theta+force", bare, d, "no visible jump before the loss")
-        # from θ alone only where there is no force to check it against
+        f = near(bare)
+        if f is not None:
+            return result("theta+force", bare, f, "no visible departure before the loss")
+        # from the video alone only where there is no force to check it against
         k0 = bare.last_held
         around = (fr.t >= fr.t[k0] - params.level_window_s) & (fr.t <= fr.t[k0] + params.level_window_s)
-        if not params.require_motion and not np.isfinite(fr.preload[around]).any():
-            return result(k0, "theta", bare, None, "no visible jump before the loss")
-    for d in drops:
-        k = d.start - 1
-        if k < 0:
-            continue
-        lo, hi = fr.t[k] + params.max_wild_s, fr.t[k] + params.max_wild_s + params.min_lost_s
+        if not params.require_motion and not np.isfinite(fr.normal[around]).any():
+            return result("theta", bare, None, "no visible departure before the loss")
+    for f in forces:
+        lo, hi = fr.t[f.last_held] + params.max_wild_s, fr.t[f.last_held] + params.max_wild_s + params.min_lost_s
         after = (fr.t > lo) & (fr.t <= hi)
         if after.any() and fr.tracked[after].mean() >= 0.5:
             continue  # the video shows the object still there: not a flip-out
-        return result(k, "force", None, d, None)
+        return result("force", None, f, None)
     return None
 
 
@@ -699,10 +849,10 @@ def find_plateaus(
     A log that records only changes (one sample per step) has no samples
     inside its plateaus: resample it (e.g. hold each value at 10 Hz) first.
     """
-    _require(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
-    min_d = _num("min_duration_s", min_duration_s, minimum=0.0, strict=True)
-    t = _col(pressure_log, "log_time_s")
-    p = _col(pressure_log, "pressure_bar")
+    require_columns(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
+    min_d = _opt("min_duration_s", min_duration_s, gt=0)
+    t = column(pressure_log, "log_time_s")
+    p = column(pressure_log, "pressure_bar")
     ok = np.isfinite(t) & np.isfinite(p)
     t, p = t[ok], p[ok]
     order = np.argsort(t, kind="stable")
@@ -713,10 +863,10 @@ def find_plateaus(
         out.attrs["tol_bar"] = None if tol_bar is None else float(tol_bar)
         return out
     if tol_bar is None:
-        sigma = _robust_sigma(np.diff(p)) / math.sqrt(2.0) if p.size > 5 else 0.0
+        sigma = robust_sigma(np.diff(p)) / math.sqrt(2.0) if p.size > 5 else 0.0
         tol = max(0.01, 5.0 * sigma)
     else:
-        tol = _num("tol_bar", tol_bar, minimum=0.0, strict=True)
+        tol = _opt("tol_bar", tol_bar, gt=0)
     size = min(5, p.size if p.size % 2 else p.size - 1)
     pf = median_filter(p, size=max(size, 1), mode="nearest") if size >= 3 else p
     rows = []
@@ -739,15 +889,16 @@ def find_plateaus(
     return out
 
 
+
 def rest_angles(
     synced: pd.DataFrame,
     plateaus: pd.DataFrame,
     *,
-    flipout: dict | None = None,
+    flipout: Flipout | None = None,
     settle_fraction: float = 0.5,
     min_tracked_fraction: float = 0.5,
     settled_tol_deg: float = 0.5,
-) -> list[dict]:
+) -> list[RestAngle]:
     """The settled θ on each pressure plateau before the flip-out.
 
     For each plateau ``[start_s, end_s]`` (log clock) the *settle window* is
@@ -758,8 +909,8 @@ def rest_angles(
 
     A plateau is left out when
 
-    - it ends after the flip-out (``flipout`` given: the plateau on which the
-      object flew out and all later ones), or
+    - it ends after the flip-out (``flipout`` given: its ``slip_time_s``;
+      the plateau on which the object flew out and all later ones), or
     - its settle window is not entirely inside the video, or
     - fewer than ``max(3, min_tracked_fraction * frames in the window)``
       frames of the window are tracked.
@@ -771,9 +922,8 @@ def rest_angles(
     plateaus : pandas.DataFrame
         From :func:`find_plateaus` (columns ``start_s``, ``end_s``,
         ``pressure_bar``).
-    flipout : dict, optional
-        From :func:`detect_flipout`; its ``time_s`` (video time of the last
-        held frame) is converted to the log clock.
+    flipout : Flipout, optional
+        From :func:`detect_flipout`.
     settle_fraction : float
         Fraction of each plateau (its end) over which θ is settled, in (0, 1].
     min_tracked_fraction : float
@@ -784,43 +934,33 @@ def rest_angles(
 
     Returns
     -------
-    list of dict
-        One dict per kept plateau, in time order: ``plateau`` (row of
-        ``plateaus``), ``start_s``, ``end_s`` (log clock), ``start_time_s``,
-        ``end_time_s`` (the same on the video clock), ``window_start_s`` (log
-        clock), ``pressure_bar`` (the plateau's level from the log),
-        ``preload_N`` (median of the synced ``preload_N`` over all frames of
-        the window, None without a F/T log), ``theta_deg`` (median),
-        ``theta_spread_deg`` (IQR, q75 - q25), ``theta_std_deg``,
-        ``theta_drift_deg`` (median of the window's second half minus median
-        of its first half: near 0 when settled), ``settled`` (bool, see
-        ``settled_tol_deg``), ``n_frames`` (tracked frames used).
+    list of RestAngle
+        One per kept plateau, in time order.  ``normal_N`` is the median of
+        the synced ``normal_N`` over all frames of the window (None without
+        an F/T log); ``preload_N`` is left to the model comparison.
 
     Raises
     ------
     InputError
         Missing columns, no ``log_time_s`` (no sync), bad options.
     """
-    sf = _num("settle_fraction", settle_fraction, minimum=0.0, strict=True, maximum=1.0)
-    mtf = _num("min_tracked_fraction", min_tracked_fraction, minimum=0.0, maximum=1.0)
-    stol = _num("settled_tol_deg", settled_tol_deg, minimum=0.0)
-    _require(plateaus, ("start_s", "end_s", "pressure_bar"), "plateaus")
-    fr = _frames(synced)
-    off = fr.log_t - fr.t
-    off = off[np.isfinite(off)]
-    if off.size == 0:
+    sf = _opt("settle_fraction", settle_fraction, gt=0, le=1)
+    mtf = _opt("min_tracked_fraction", min_tracked_fraction, ge=0, le=1)
+    stol = _opt("settled_tol_deg", settled_tol_deg, ge=0)
+    require_columns(plateaus, ("start_s", "end_s", "pressure_bar"), "plateaus")
+    fr = frame_arrays(synced)
+    video_start = fr.video_start_s
+    if video_start is None:
         if len(fr.t) == 0 or len(plateaus) == 0:
             return []
         raise InputError("synced table: log_time_s is missing or NaN (no sync); rest angles need the log clock")
-    video_start = float(np.median(off))
     lt = fr.t + video_start
     t_flip = None
     if flipout is not None:
-        tf = _json(flipout.get("time_s")) if isinstance(flipout, dict) else None
-        if tf is None:
-            raise InputError("flipout: expected the dict from detect_flipout with a 'time_s'")
-        t_flip = video_start + tf
-    out: list[dict] = []
+        if not isinstance(flipout, Flipout):
+            raise InputError(f"flipout: expected the Flipout from detect_flipout, got {type(flipout).__name__}")
+        t_flip = video_start + flipout.slip_time_s
+    out: list[RestAngle] = []
     for k, row in enumerate(plateaus.itertuples(index=False)):
         a, b = float(row.start_s), float(row.end_s)
         if not (math.isfinite(a) and math.isfinite(b)) or b < a:
@@ -841,24 +981,24 @@ def rest_angles(
         drift = (
             float(np.median(th[half]) - np.median(th[~half])) if half.any() and (~half).any() else math.nan
         )
-        f = fr.preload[win]
+        f = fr.normal[win]
         f = f[np.isfinite(f)]
         out.append(
-            {
-                "plateau": k,
-                "start_s": a,
-                "end_s": b,
-                "start_time_s": a - video_start,
-                "end_time_s": b - video_start,
-                "window_start_s": w0,
-                "pressure_bar": _json(row.pressure_bar),
-                "preload_N": _json(np.median(f)) if f.size else None,
-                "theta_deg": float(q50),
-                "theta_spread_deg": float(q75 - q25),
-                "theta_std_deg": float(np.std(th, ddof=1)) if th.size > 1 else 0.0,
-                "theta_drift_deg": _json(drift),
-                "settled": bool(math.isfinite(drift) and abs(drift) <= stol),
-                "n_frames": n,
-            }
+            RestAngle(
+                plateau=k,
+                start_s=a,
+                end_s=b,
+                start_time_s=a - video_start,
+                end_time_s=b - video_start,
+                window_start_s=w0,
+                pressure_bar=finite_or_none(row.pressure_bar),
+                normal_N=finite_or_none(np.median(f)) if f.size else None,
+                theta_deg=float(q50),
+                theta_spread_deg=float(q75 - q25),
+                theta_std_deg=float(np.std(th, ddof=1)) if th.size > 1 else 0.0,
+                theta_drift_deg=finite_or_none(drift),
+                settled=bool(math.isfinite(drift) and abs(drift) <= stol),
+                n_frames=n,
+            )
         )
     return out

@@ -30,18 +30,17 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.signal import fftconvolve, lfilter
 from scipy.special import erf
 
-from rotrack.analysis.events import (
-    FlipoutParams,
-    detect_onset,
-    _frames,
-    _marker_array,
-    _num,
-    _require,
-    _robust_sigma,
-    _theta_losses,
-    _ThetaLoss,
+from rotrack.analysis.events import FlipoutParams, VideoLoss, detect_onset, video_losses
+from rotrack.analysis.signals import (
+    LogDrop,
+    finite_series,
+    frame_arrays,
+    log_force_drops,
+    marker_array,
+    require_columns,
 )
 from rotrack.errors import InputError
+from rotrack.validate import check_number
 from rotrack.calibration.logs import overlap_check
 
 __all__ = [
@@ -80,7 +79,7 @@ class SyncEstimate:
         peak's lobe: 0 for two equal peaks).  Combined (agreeing):
         ``1 - (1 - c_a)(1 - c_b)``; disagreeing: the one returned, halved.
     uncertainty_s : float
-        Standard uncertainty of ``video_start_s``, s (``docs/sync.md``).
+        Standard uncertainty ``u`` of ``video_start_s``, s (``docs/sync.md``).
     details : str
         One line: the events / peak used.
     """
@@ -90,6 +89,20 @@ class SyncEstimate:
     confidence: float
     uncertainty_s: float
     details: str
+
+    #: Coverage factor of :attr:`half_width_s` (``docs/sync.md``: checked to
+    #: cover the real error on >= 95 % of many generated experiments).
+    COVERAGE_K = 2.0
+
+    @property
+    def half_width_s(self) -> float:
+        """The stated ``±``: ``COVERAGE_K * uncertainty_s``, s (the 95 % interval)."""
+        return self.COVERAGE_K * self.uncertainty_s
+
+    def text(self) -> str:
+        """One line for a person: value, ``± half_width_s`` (95 %), confidence, method."""
+        return (f"video_start = {self.video_start_s:.3f} s ± {self.half_width_s:.3f} s (95 %), "
+                f"confidence {self.confidence:.2f}, {self.method}")
 
 
 @dataclass(frozen=True)
@@ -163,21 +176,21 @@ class SyncParams:
                 raise InputError(f"search_s = {self.search_s!r} is invalid: expected (low, high) in s") from None
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise InputError(f"search_s = {self.search_s!r} is invalid: expected finite low <= high in s")
-        _num("min_overlap", self.min_overlap, minimum=0.0, strict=True, maximum=1.0)
-        _num("grid_s", self.grid_s, minimum=0.0, strict=True)
-        _num("smooth_s", self.smooth_s, minimum=0.0, strict=True)
-        _num("hump_window_s", self.hump_window_s, minimum=0.0, strict=True)
+        check_number("min_overlap", self.min_overlap, gt=0, le=1)
+        check_number("grid_s", self.grid_s, gt=0)
+        check_number("smooth_s", self.smooth_s, gt=0)
+        check_number("hump_window_s", self.hump_window_s, gt=0)
         try:
             taus = tuple(float(x) for x in self.response_s)
         except (TypeError, ValueError):
             taus = ()
         if not taus or not all(math.isfinite(x) and x >= 0 for x in taus):
             raise InputError(f"response_s = {self.response_s!r} is invalid: expected one or more lags >= 0 in s")
-        _num("min_rotation_deg", self.min_rotation_deg, minimum=0.0)
-        _num("pre_rotation_s", self.pre_rotation_s, minimum=0.0)
-        _num("min_corr", self.min_corr, minimum=0.0, maximum=1.0)
-        _num("max_peak_ratio", self.max_peak_ratio, minimum=0.0, strict=True, maximum=1.0)
-        _num("agree_frames", self.agree_frames, minimum=0.0)
+        check_number("min_rotation_deg", self.min_rotation_deg, ge=0)
+        check_number("pre_rotation_s", self.pre_rotation_s, ge=0)
+        check_number("min_corr", self.min_corr, ge=0, le=1)
+        check_number("max_peak_ratio", self.max_peak_ratio, gt=0, le=1)
+        check_number("agree_frames", self.agree_frames, ge=0)
         if not isinstance(self.flipout, FlipoutParams):
             raise InputError(f"flipout: expected a FlipoutParams, got {type(self.flipout).__name__}")
 
@@ -188,78 +201,6 @@ class SyncParams:
 
 
 @dataclass(frozen=True)
-class _LogDrop:
-    t_s: float        # drop onset, log clock
-    level_N: float
-    fall_s: float     # 90 % -> 10 % fall time
-    sample_s: float   # median sample interval of the log
-
-
-def _crossing(t: np.ndarray, f: np.ndarray, i0: int, level: float) -> float:
-    """First time at or after row i0 where f falls below ``level`` (linear between samples)."""
-    below = np.flatnonzero(f[i0:] < level)
-    if below.size == 0:
-        return math.nan
-    j = i0 + int(below[0])
-    if j == 0 or f[j - 1] == f[j]:
-        return float(t[j])
-    return float(t[j - 1] + (f[j - 1] - level) / (f[j - 1] - f[j]) * (t[j] - t[j - 1]))
-
-
-def _finite_series(log: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(log_time_s, col)`` as float arrays, non-finite rows dropped, sorted by time (stable)."""
-    t = pd.to_numeric(log["log_time_s"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    y = pd.to_numeric(log[col], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    ok = np.isfinite(t) & np.isfinite(y)
-    order = np.argsort(t[ok], kind="stable")
-    return t[ok][order], y[ok][order]
-
-
-def _log_force_drops(ft_log: pd.DataFrame, prm: FlipoutParams) -> list[_LogDrop]:
-    """Sharp, lasting drops of ``preload_N`` in a raw F/T log."""
-    _require(ft_log, ("log_time_s", "preload_N"), "F/T log")
-    t, f = _finite_series(ft_log, "preload_N")
-    if t.size < 10:
-        return []
-    keep = np.concatenate([[True], np.diff(t) > 0])
-    t, f = t[keep], f[keep]
-    h = float(np.median(np.diff(t)))
-    sigma = _robust_sigma(np.diff(f)) / math.sqrt(2.0)
-    s = pd.Series(f, index=pd.to_timedelta(t - t[0], unit="s"))
-    level = s.rolling(pd.Timedelta(seconds=prm.level_window_s), closed="left", min_periods=3).median().to_numpy()
-    floor = max(prm.min_force_N, 10.0 * sigma)
-    lev0 = np.nan_to_num(level)
-    cand = np.isfinite(level) & (level >= floor) & (f < prm.drop_fraction * lev0)
-    out: list[_LogDrop] = []
-    i_next = 0
-    for c in np.flatnonzero(cand).tolist():
-        if c < i_next:
-            continue
-        lev = float(level[c])
-        hold = (t >= t[c]) & (t <= t[c] + prm.drop_hold_s)
-        if not np.all(f[hold] < prm.drop_fraction * lev):
-            continue
-        # last sample still at the level (>= drop_start_fraction), at most 0.2 s back
-        m0 = c - 1
-        while m0 > 0 and f[m0] < prm.drop_start_fraction * lev and t[c] - t[m0] < 0.2:
-            m0 -= 1
-        seg = np.arange(m0, c)
-        slopes = np.diff(f[m0 : c + 1]) / np.diff(t[m0 : c + 1])
-        m = int(seg[int(np.argmin(slopes))])
-        slope = float(slopes[m - m0])
-        at = float(np.median(f[max(m0 - 2, 0) : m0 + 1]))  # the force just before the drop
-        t0 = t[m] + (at - f[m]) / slope if slope < 0 else t[m]
-        t0 = float(np.clip(t0, t[m0], t[c]))
-        fall = _crossing(t, f, m0, 0.1 * lev) - _crossing(t, f, m0, 0.9 * lev)
-        out.append(_LogDrop(t0, lev, float(fall) if math.isfinite(fall) else h, h))
-        back = np.flatnonzero((np.arange(f.size) > c) & (f >= 0.5 * lev))
-        if back.size == 0:
-            break
-        i_next = int(back[0])
-    return out
-
-
-@dataclass(frozen=True)
 class _Est:
     value: float
     u: float
@@ -267,21 +208,18 @@ class _Est:
     text: str
 
 
-def _force_estimate(loss: _ThetaLoss, drop: _LogDrop, dt_frame: float, t: np.ndarray) -> _Est:
+def _force_estimate(loss: VideoLoss, drop: LogDrop, dt_frame: float) -> _Est:
+    """``video_start = t_drop - t_slip``: the F/T drop (log clock) matched to the end of the hold in the video."""
     t_slip = loss.slip_time_s
-    k = loss.last_held
-    interval = (t[k + 1] - t[k]) if k + 1 < len(t) else dt_frame
-    u_v = interval / math.sqrt(12.0)
-    u_f = max(drop.sample_s, drop.fall_s) / math.sqrt(12.0)
-    u = math.hypot(u_v, u_f)
+    u = math.hypot(loss.slip_time_uncertainty_s, drop.u_s)
     conf = float(erf(dt_frame / (math.sqrt(2.0) * u)))
     if not loss.motion:
         conf *= 0.8
-    how = "spin extrapolated" if loss.motion and len(loss.wild) >= 2 else "mid-interval"
+    how = "centre's flight extrapolated" if loss.slip_time_from == "video_translation" else "mid-interval"
     text = (
         f"force drop at {drop.t_s:.4f} s (log clock; level {drop.level_N:.3g} N, fall {1e3 * drop.fall_s:.1f} ms) "
-        f"matched to the flip-out at {t_slip:.4f} s (video; {how}, "
-        f"{'jump seen' if loss.motion else 'no visible jump'})"
+        f"matched to the end of the hold at {t_slip:.4f} s (video; {how}, "
+        f"{'departure seen' if loss.motion else 'no visible departure'})"
     )
     return _Est(drop.t_s - t_slip, u, conf, text)
 
@@ -310,8 +248,8 @@ def _video_rate(fr, t_cut: float | None, h: float, sigma_s: float) -> tuple[np.n
 
 
 def _pressure_rate(pressure_log: pd.DataFrame, h: float, sigma_s: float) -> tuple[float, np.ndarray]:
-    _require(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
-    t, p = _finite_series(pressure_log, "pressure_bar")
+    require_columns(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
+    t, p = finite_series(pressure_log, "pressure_bar")
     if t.size < 2 or t[-1] <= t[0]:
         raise InputError(f"auto sync: cannot estimate video_start: the pressure log has fewer than 2 samples; {_HINT}")
     n = int(math.floor((t[-1] - t[0]) / h)) + 1
@@ -373,7 +311,7 @@ def _lag_scores(ev: np.ndarray, mv: np.ndarray, ep: np.ndarray) -> np.ndarray:
     return np.clip(r, -1.0, 1.0)
 
 
-def _correlation_estimate(fr, loss: _ThetaLoss | None, pressure_log: pd.DataFrame, prm: SyncParams) -> _Est:
+def _correlation_estimate(fr, loss: VideoLoss | None, pressure_log: pd.DataFrame, prm: SyncParams) -> _Est:
     h = prm.grid_s
     t_cut = None if loss is None else float(fr.t[loss.last_held])
     th = fr.theta[fr.measured & (fr.t <= (np.inf if t_cut is None else t_cut))]
@@ -391,7 +329,7 @@ def _correlation_estimate(fr, loss: _ThetaLoss | None, pressure_log: pd.DataFram
         threshold_deg=max(prm.min_rotation_deg, 1e-9), hold_s=0.25,
     )
     if rot is not None:
-        mv &= np.arange(v.size) * h >= rot["time_s"] - prm.pre_rotation_s
+        mv &= np.arange(v.size) * h >= rot.time_s - prm.pre_rotation_s
     t0, p = _pressure_rate(pressure_log, h, prm.smooth_s)
     if float(np.ptp(p)) == 0.0:
         raise InputError(f"auto sync: cannot estimate video_start: the pressure log is constant, it has no steps; {_HINT}")
@@ -525,7 +463,7 @@ def estimate_offset(
     pressure_log : pandas.DataFrame, optional
         ``log_time_s, pressure_bar``.
     ft_log : pandas.DataFrame, optional
-        ``log_time_s, ..., preload_N``.
+        ``log_time_s, ..., normal_N``.
     markers : pandas.DataFrame, optional
         Marker positions (default: from ``theta_df``).
     params : SyncParams
@@ -545,15 +483,15 @@ def estimate_offset(
         raise InputError(f"params: expected a SyncParams, got {type(params).__name__}")
     if pressure_log is None and ft_log is None:
         raise InputError(f"auto sync: cannot estimate video_start without a pressure or F/T log; {_HINT}")
-    fr = _frames(theta_df, "theta table")
+    fr = frame_arrays(theta_df, "theta table")
     if len(fr.t) < 3:
         raise InputError(f"auto sync: cannot estimate video_start: the video has fewer than 3 frames; {_HINT}")
-    xy = _marker_array(markers if markers is not None else theta_df, fr)
-    motion, bare = _theta_losses(fr, xy, params.flipout)
+    xy = marker_array(markers if markers is not None else theta_df, fr)
+    motion, bare = video_losses(fr, xy, params.flipout)
     loss = motion if motion is not None else bare
     dt_frame = fr.dt
 
-    drops: list[_LogDrop] = [] if ft_log is None else _log_force_drops(ft_log, params.flipout)
+    drops: list[LogDrop] = [] if ft_log is None else log_force_drops(ft_log, **params.flipout.drop_options())
 
     corr: _Est | None = None
     corr_err: InputError | None = None
@@ -571,7 +509,7 @@ def estimate_offset(
         elif not drops:
             force_err = "the F/T log shows no sharp drop of the normal force"
         else:
-            cands = [_force_estimate(loss, d, dt_frame, fr.t) for d in drops]
+            cands = [_force_estimate(loss, d, dt_frame) for d in drops]
             if len(cands) == 1:
                 force = cands[0]
             elif corr is not None:
@@ -655,7 +593,7 @@ def build_synced(
       ``ft_tolerance_samples`` (2) median sample periods (16 ms at 125 Hz);
       NaN when there is no sample that close (outside the log, or a gap).
       The columns ``fx_N ... tz_Nm`` the log has are carried over, and
-      ``preload_N``.
+      ``normal_N`` (the normal force the sensor read).
 
     Parameters
     ----------
@@ -667,7 +605,7 @@ def build_synced(
     pressure_log : pandas.DataFrame, optional
         ``log_time_s, pressure_bar``.
     ft_log : pandas.DataFrame, optional
-        ``log_time_s, [fx_N ... tz_Nm], preload_N``.
+        ``log_time_s, [fx_N ... tz_Nm], normal_N``.
     pressure_interp : {"linear", "previous"}
     ft_tolerance_samples : float
         F/T matching tolerance in sample periods, > 0.
@@ -676,7 +614,7 @@ def build_synced(
     -------
     pandas.DataFrame
         New frame, RangeIndex: ``frame, time_s, log_time_s, theta_deg,
-        status, pressure_bar, preload_N`` and the F/T channels present.
+        status, pressure_bar, normal_N`` and the F/T channels present.
         ``attrs["video_start_s"]`` holds ``video_start_s``.
 
     Raises
@@ -686,11 +624,11 @@ def build_synced(
         that does not overlap the video at all (the message gives both time
         ranges on the log clock).
     """
-    vs = _num("video_start_s", video_start_s)
+    vs = float(check_number("video_start_s", video_start_s))
     if pressure_interp not in ("linear", "previous"):
         raise InputError(f"pressure_interp = {pressure_interp!r} is invalid: expected 'linear' or 'previous'")
-    tol_n = _num("ft_tolerance_samples", ft_tolerance_samples, minimum=0.0, strict=True)
-    fr = _frames(theta_df, "theta table")
+    tol_n = float(check_number("ft_tolerance_samples", ft_tolerance_samples, gt=0))
+    fr = frame_arrays(theta_df, "theta table")
     t = fr.t
     lt = vs + t
     out = pd.DataFrame(
@@ -708,7 +646,7 @@ def build_synced(
 
     pressure = np.full(len(t), np.nan)
     if pressure_log is not None:
-        _require(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
+        require_columns(pressure_log, ("log_time_s", "pressure_bar"), "pressure log")
         overlap_check(pressure_log, t0, t1, name=_log_name(pressure_log, "pressure log"))
         pt = pd.to_numeric(pressure_log["log_time_s"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
         pv = pd.to_numeric(pressure_log["pressure_bar"], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
@@ -726,9 +664,9 @@ def build_synced(
     out["pressure_bar"] = pressure
 
     if ft_log is not None:
-        _require(ft_log, ("log_time_s", "preload_N"), "F/T log")
+        require_columns(ft_log, ("log_time_s", "normal_N"), "F/T log")
         overlap_check(ft_log, t0, t1, name=_log_name(ft_log, "F/T log"))
-        cols = [c for c in FT_COLUMNS if c in ft_log.columns] + ["preload_N"]
+        cols = [c for c in FT_COLUMNS if c in ft_log.columns] + ["normal_N"]
         right = pd.DataFrame({"log_time_s": pd.to_numeric(ft_log["log_time_s"], errors="coerce")})
         for c in cols:
             right[c] = pd.to_numeric(ft_log[c], errors="coerce").astype(np.float64)
@@ -743,11 +681,11 @@ def build_synced(
             left.iloc[order], right, on="log_time_s", direction="nearest",
             tolerance=tol_n * period if period > 0 else None,
         ).sort_values("_row")
-        out["preload_N"] = merged["preload_N"].to_numpy(dtype=np.float64, na_value=np.nan)
+        out["normal_N"] = merged["normal_N"].to_numpy(dtype=np.float64, na_value=np.nan)
         for c in cols[:-1]:
             out[c] = merged[c].to_numpy(dtype=np.float64, na_value=np.nan)
     else:
-        out["preload_N"] = np.nan
+        out["normal_N"] = np.nan
     out.attrs["video_start_s"] = vs
     return out
 

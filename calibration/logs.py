@@ -8,7 +8,7 @@ objects in the units of ``docs/conventions.md``:
 
 - :func:`read_table` -- the raw table (strings) with cleaned column names;
 - :func:`read_pressure_log` -- ``log_time_s``, ``pressure_bar``;
-- :func:`read_ft_log` -- ``log_time_s``, ``fx_N`` ... ``tz_Nm``, ``preload_N``;
+- :func:`read_ft_log` -- ``log_time_s``, ``fx_N`` ... ``tz_Nm``, ``normal_N``;
 - :func:`overlap_check` -- does a log cover the video's span?
 
 Every problem with a file is an :class:`~rotrack.errors.InputError` whose
@@ -622,8 +622,9 @@ def read_ft_log(
         (``"Fx [N]"``, ``"FX"``, ``"fx"`` -> ``fx``); a channel with no such
         column is left out.
     normal : str
-        The channel whose magnitude is the normal (preload) force f_p.  It
-        must be present.
+        The channel whose magnitude is the normal force the sensor reads
+        (``normal_N``; equal to the preload f_p only while θ = 0).  It must
+        be present.
     fmt : LogFormat
         File layout.
 
@@ -632,7 +633,7 @@ def read_ft_log(
     pandas.DataFrame
         New frame, RangeIndex, float64 columns ``log_time_s``, then those of
         ``fx_N fy_N fz_N tx_Nm ty_Nm tz_Nm`` that are present, then
-        ``preload_N = |normal|``; sorted by strictly increasing
+        ``normal_N = |normal|``; sorted by strictly increasing
         ``log_time_s``.  Empty/NaN cells are errors in the time and normal
         columns and NaN in the other channels.  ``attrs["source"] =
         str(path)``, ``attrs["channels"]`` = {channel: column used}.
@@ -693,7 +694,7 @@ def read_ft_log(
     for ch, out_name in FT_CHANNELS.items():
         if out_name in data:
             ordered[out_name] = data[out_name]
-    ordered["preload_N"] = np.abs(data[FT_CHANNELS[normal]])
+    ordered["normal_N"] = np.abs(data[FT_CHANNELS[normal]])
     out = pd.DataFrame(ordered)
     out.attrs["source"] = str(path)
     out.attrs["channels"] = dict(used)

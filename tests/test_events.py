@@ -9,6 +9,7 @@ shifted by a known ``video_start`` -- and returns the truth alongside.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ import pandas as pd
 import pytest
 
 from rotrack.analysis.events import FlipoutParams, detect_flipout, detect_onset, find_plateaus, rest_angles
-from rotrack.model import FingerParams, instability_preload, rest_angle_deg, simulate
+from rotrack.model import Dynamics, FingerParams, instability_preload, rest_angle_deg, simulate
 from rotrack.analysis.sync import build_synced
 from rotrack.errors import InputError
 
@@ -85,6 +86,7 @@ def simulate_experiment(
     ft_rate_hz: float = 125.0,
     pressure_rate_hz: float = 50.0,
     theta0_deg: float = 0.3,
+    dyn: Dynamics = Dynamics(),
 ) -> Sim:
     """Simulate one experiment (see the module docstring).
 
@@ -119,7 +121,7 @@ def simulate_experiment(
     if above.size:
         j = int(above[0])  # knot j is above, j-1 is not: f crosses f_i on the segment before
         t_u = tk[j - 1] + (f_i - fk[j - 1]) / (fk[j] - fk[j - 1]) * (tk[j] - tk[j - 1])
-        sim = simulate(FINGERS, (tk - t_u, fk), t_end_s=t_log_end - t_u, theta0_deg=sign * theta0_deg, sample_step_s=0.001)
+        sim = simulate(FINGERS, (tk - t_u, fk), t_end_s=t_log_end - t_u, theta0_deg=sign * theta0_deg, sample_step_s=0.001, dyn=dyn)
         ts = np.concatenate([[0.0, t_u], t_u + sim["time_s"].to_numpy()])
         ths = np.concatenate([[0.0, 0.0], sim["theta_deg"].to_numpy()])
         if math.isfinite(sim.attrs["slip_time_s"]):
@@ -189,7 +191,7 @@ def simulate_experiment(
             "tx_Nm": rng.normal(0.0, 1e-3, tf.size),
             "ty_Nm": rng.normal(0.0, 1e-3, tf.size),
             "tz_Nm": rng.normal(0.0, 1e-3, tf.size),
-            "preload_N": np.abs(fy),
+            "normal_N": np.abs(fy),
         }
     )
     tp = np.arange(0.0077, t_log_end, 1.0 / pressure_rate_hz)
@@ -289,7 +291,7 @@ def test_simulation_is_what_the_events_assume(slip, hold, low):
     assert abs(df["theta_deg"].iloc[k + 1] - df["theta_deg"].iloc[k]) > 1.0
     # the slip happens at the model's slip angle, the 6 N step; the rest angles are the model's
     assert abs(abs(t["slip_theta_deg"]) - abs(t["flip_theta_deg"])) < 1.0
-    assert slip.ft_log["preload_N"][slip.ft_log["log_time_s"] > t["slip_time_s"] + 0.03].max() < 0.2
+    assert slip.ft_log["normal_N"][slip.ft_log["log_time_s"] > t["slip_time_s"] + 0.03].max() < 0.2
     assert hold.truth["flip_frame"] is None and hold.truth["onset_frame"] is not None
     assert low.truth["onset_frame"] is None
     assert np.nanmax(np.abs(low.theta_df["theta_deg"])) < 0.5
@@ -303,12 +305,12 @@ def test_onset_frame(name, request):
     sim = request.getfixturevalue(name)
     on = detect_onset(sim.synced())
     assert on is not None
-    assert abs(on["frame"] - sim.truth["onset_frame"]) <= 1
-    assert abs(on["theta_deg"]) >= 5.0
-    assert on["log_time_s"] == pytest.approx(on["time_s"] + sim.truth["video_start_s"])
+    assert abs(on.frame - sim.truth["onset_frame"]) <= 1
+    assert abs(on.theta_deg) >= 5.0
+    assert on.log_time_s == pytest.approx(on.time_s + sim.truth["video_start_s"])
     # the preload at the onset is above the instability preload k_t r (the model's f_p^i)
-    assert on["preload_N"] > instability_preload(FINGERS)
-    json.dumps(on)
+    assert on.normal_N > instability_preload(FINGERS)
+    json.dumps(on.to_dict())
 
 
 def test_no_onset_without_enough_preload(low):
@@ -323,19 +325,19 @@ def test_onset_persistence_ignores_single_noisy_frames(hold):
     theta[k0 // 2 + 40 : k0 // 2 + 44] = -7.0  # and a 4-frame (0.13 s) excursion
     df["theta_deg"] = theta
     on = detect_onset(synced_of(hold, df))
-    assert abs(on["frame"] - k0) <= 1
+    assert abs(on.frame - k0) <= 1
     # with no persistence the single frame wins
-    assert detect_onset(synced_of(hold, df), hold_s=0.0)["frame"] == k0 // 2
+    assert detect_onset(synced_of(hold, df), hold_s=0.0).frame == k0 // 2
 
 
 def test_onset_bridges_short_losses_but_lost_frames_do_not_count(hold):
     k0 = hold.truth["onset_frame"]
     # frames just after the onset lost (3 frames < hold_s): the run continues across them
     df = with_gaps(hold.theta_df, lost=[(k0 + 2, k0 + 5)])
-    assert abs(detect_onset(synced_of(hold, df))["frame"] - k0) <= 1
+    assert abs(detect_onset(synced_of(hold, df)).frame - k0) <= 1
     # the interpolated frames count as measured
     df = with_gaps(hold.theta_df, interpolated=[(k0 + 1, k0 + 6)])
-    assert abs(detect_onset(synced_of(hold, df))["frame"] - k0) <= 1
+    assert abs(detect_onset(synced_of(hold, df)).frame - k0) <= 1
 
 
 def test_onset_run_cut_by_the_end_of_the_data():
@@ -345,7 +347,7 @@ def test_onset_run_cut_by_the_end_of_the_data():
     status = np.where(np.isfinite(theta), "tracked", "lost")
     df = pd.DataFrame({"frame": np.arange(n), "time_s": np.arange(n) / 30.0, "theta_deg": theta, "status": status})
     on = detect_onset(df)
-    assert on["frame"] == 41 and on["log_time_s"] is None and on["preload_N"] is None
+    assert on.frame == 41 and on.log_time_s is None and on.normal_N is None
     # a single frame before the end is not
     theta2 = np.r_[np.zeros(43), [14.0], np.full(n - 44, np.nan)]
     df2 = df.assign(theta_deg=theta2, status=np.where(np.isfinite(theta2), "tracked", "lost"))
@@ -370,41 +372,131 @@ def test_onset_rejects_bad_options(slip):
 def test_flipout_frame_and_angle(name, signals, request):
     sim = request.getfixturevalue(name)
     syn = sim.synced()
+    ft = sim.ft_log
     if signals == "theta":
-        syn = syn.assign(preload_N=np.nan)
-    fo = detect_flipout(syn, markers=sim.theta_df)
+        syn, ft = syn.assign(normal_N=np.nan), None
+    fo = detect_flipout(syn, markers=sim.theta_df, ft_log=ft)
     if signals == "theta" and name == "slip_neg":
         # no wild frame: the long loss to the end is enough, unless a visible jump is required
         assert detect_flipout(syn, markers=sim.theta_df, params=FlipoutParams(require_motion=True)) is None
-        assert fo["note"] == "no visible jump before the loss"
+        assert fo.note == "no visible departure before the loss"
     assert fo is not None
-    assert fo["method"] == signals
-    assert abs(fo["frame"] - sim.truth["flip_frame"]) <= 1
-    assert abs(fo["theta_deg"] - sim.truth["flip_theta_deg"]) <= 1.0
-    assert abs(abs(fo["theta_deg"]) - abs(sim.truth["slip_theta_deg"])) <= 1.0
-    assert fo["first_lost_frame"] == sim.truth["flip_frame"] + 1 + (2 if name == "slip" else 0)
-    json.dumps(fo)
+    assert fo.method == signals
+    assert abs(fo.frame - sim.truth["flip_frame"]) <= 1
+    assert abs(fo.theta_deg - sim.truth["flip_theta_deg"]) <= 1.0
+    assert abs(abs(fo.angle_deg) - abs(sim.truth["slip_theta_deg"])) <= 1.0
+    assert fo.first_lost_frame == sim.truth["flip_frame"] + 1 + (2 if name == "slip" else 0)
+    # the slip time: from the 125 Hz force drop with an F/T log (sub-frame), else from the video
+    err = fo.slip_log_time_s - sim.truth["slip_time_s"]
+    if signals == "theta+force":
+        assert fo.slip_time_from == "ft_log" and abs(err) < 0.002
+    else:
+        assert fo.slip_time_from.startswith("video") and abs(err) <= 2 * fo.slip_time_uncertainty_s + 1e-3
+    assert fo.slip_time_s == pytest.approx(fo.slip_log_time_s - sim.truth["video_start_s"])
+    json.dumps(fo.to_dict())
 
 
 def test_flipout_over_many_slip_phases():
     """Frame exact to +-1 and angle within 1 deg whatever the phase of the frames against the slip."""
     for k, vs in enumerate(np.linspace(2.0, 2.0 + 1.0 / 30.0, 5, endpoint=False)):
         sim = simulate_experiment(SLIP_LEVELS, DURATIONS, seed=10 + k, video_start_s=float(vs), n_wild=1 + k % 3)
-        fo = detect_flipout(sim.synced(), markers=sim.theta_df)
-        assert abs(fo["frame"] - sim.truth["flip_frame"]) <= 1
-        assert abs(fo["theta_deg"] - sim.truth["flip_theta_deg"]) <= 1.0
+        for ft in (sim.ft_log, None):
+            syn = sim.synced() if ft is not None else sim.synced().assign(normal_N=np.nan)
+            fo = detect_flipout(syn, markers=sim.theta_df, ft_log=ft)
+            assert abs(fo.frame - sim.truth["flip_frame"]) <= 1
+            assert abs(fo.theta_deg - sim.truth["flip_theta_deg"]) <= 1.0
+            assert abs(abs(fo.angle_deg) - abs(sim.truth["slip_theta_deg"])) <= 1.0
+
+
+#: A fast final step (issue 9): from the 24 deg rest at 5.7 N the last step (8 N) turns the object
+#: >= 2 deg/frame for >= 2 frames before it slips at ~34 deg (inertia 300 kg mm^2, 80 ms valve ramp).
+FAST_LEVELS = SLIP_LEVELS[:-1] + (4.0,)
+#: (seed, video_start_s, wild frames measured after the slip, turning direction)
+FAST_SCENES = [(21, 2.11, 0, 1.0), (24, 1.37, 1, -1.0), (25, 0.83, 2, 1.0), (26, 5.2, 0, -1.0), (28, 3.3, 3, -1.0)]
+
+
+def fast_scene(seed, vs, n_wild, sign) -> Sim:
+    return simulate_experiment(FAST_LEVELS, DURATIONS, seed=seed, video_start_s=vs, n_wild=n_wild, sign=sign,
+                               ramp_s=0.08, dyn=Dynamics(300.0, 1.0))
+
+
+@pytest.fixture(scope="module", params=FAST_SCENES, ids=lambda p: f"seed{p[0]}-wild{p[2]}")
+def fast(request) -> Sim:
+    sim = fast_scene(*request.param)
+    k = sim.truth["flip_frame"]
+    rates = np.abs(np.diff(sim.theta_df["theta_deg"].to_numpy()[k - 2 : k + 1]))
+    assert (rates >= 2.0).all(), f"the scene's last step is not fast: {rates} deg/frame"
+    return sim
+
+
+def test_fast_final_step_flipout_with_ft_log(fast):
+    """The F/T drop decides: last held frame, the sub-frame slip time and θ at the slip."""
+    t = fast.truth
+    fo = detect_flipout(fast.synced(), markers=fast.theta_df, ft_log=fast.ft_log)
+    assert fo.method == "theta+force" and fo.slip_time_from == "ft_log"
+    assert abs(fo.frame - t["flip_frame"]) <= 1
+    assert abs(fo.slip_log_time_s - t["slip_time_s"]) <= 0.002
+    assert abs(fo.theta_at_slip_deg - t["slip_theta_deg"]) <= 1.0
+    assert abs(fo.theta_at_slip_deg - t["slip_theta_deg"]) <= 2 * fo.theta_at_slip_uncertainty_deg + 0.1
+    # the last-held-frame values beside it: θ there is several degrees short of the slip
+    assert fo.theta_deg == pytest.approx(fast.theta_df["theta_deg"].iloc[fo.frame])
+    assert abs(fo.theta_deg) < abs(fo.theta_at_slip_deg)
+    on = detect_onset(fast.synced())
+    assert abs(on.frame - t["onset_frame"]) <= 1
+
+
+def test_fast_final_step_flipout_from_the_video_alone(fast):
+    """Without F/T: the centre's translation ends the hold, not the fast rotation."""
+    t = fast.truth
+    syn = fast.synced().assign(normal_N=np.nan)
+    fo = detect_flipout(syn, markers=fast.theta_df)
+    assert fo.method == "theta"
+    assert abs(fo.frame - t["flip_frame"]) <= 1
+    err = fo.theta_at_slip_deg - t["slip_theta_deg"]
+    if fo.n_wild_frames >= 2:  # the departure seen: the flight extrapolated back times the slip
+        assert fo.slip_time_from == "video_translation"
+        assert abs(err) <= 1.0
+    else:  # only "between the last held and the next frame": within the stated (95 %) uncertainty
+        assert fo.slip_time_from == "video_interval"
+        assert abs(err) <= 2 * fo.theta_at_slip_uncertainty_deg
+    assert abs(fo.slip_log_time_s - t["slip_time_s"]) <= 2 * fo.slip_time_uncertainty_s + 1e-3
+
+
+def test_a_held_rotation_at_any_speed_does_not_end_the_hold(hold):
+    """8 deg/frame while held, then the pattern hidden for good: the hold lasts to the last measured frame."""
+    df = hold.theta_df.copy()
+    n = len(df)
+    k0 = n - 40
+    theta = df["theta_deg"].to_numpy().copy()
+    theta[k0:] += 8.0 * np.minimum(np.arange(n - k0), 5)  # 40 deg in 5 frames, about the fixed centre
+    a = np.radians(90.0 + theta)
+    for i, off in enumerate(MARKER_OFFSETS_PX):
+        df[f"m{i}_x_px"] = CENTRE_PX[0] + off * np.cos(a)
+        df[f"m{i}_y_px"] = CENTRE_PX[1] - off * np.sin(a)
+    df["theta_deg"] = theta
+    df = with_gaps(df, lost=[(k0 + 6, n)])
+    syn = synced_of(hold, df, ft=False)
+    fo = detect_flipout(syn, markers=df)
+    assert fo.frame == k0 + 5 and fo.n_wild_frames == 0
+    assert fo.theta_deg == pytest.approx(theta[k0 + 5])
+    # the same rotation with the centre flying off from frame k0 + 3 on: that ends the hold
+    df2 = df.copy()
+    for i in range(len(MARKER_OFFSETS_PX)):
+        df2.loc[k0 + 3 :, f"m{i}_x_px"] += 60.0 * np.arange(1, n - k0 - 2)
+    fo = detect_flipout(synced_of(hold, df2, ft=False), markers=df2)
+    assert fo.frame == k0 + 2 and fo.n_wild_frames == 3
 
 
 def test_flipout_by_force_alone_when_the_tracker_lost_the_object_early(slip):
     k = slip.truth["flip_frame"]
     df = with_gaps(slip.theta_df, lost=[(k - 60, len(slip.theta_df))])  # lost 2 s before, never found again
     fo = detect_flipout(synced_of(slip, df))
-    assert fo["method"] == "force"
-    assert abs(fo["frame"] - k) <= 1
-    assert fo["theta_deg"] == pytest.approx(df["theta_deg"].iloc[k - 61])  # the last measured θ
+    assert fo.method == "force"
+    assert abs(fo.frame - k) <= 1
+    assert fo.theta_deg == pytest.approx(df["theta_deg"].iloc[k - 61])  # the last measured θ
     # without the F/T log the early loss is all there is
     fo = detect_flipout(synced_of(slip, df, ft=False))
-    assert fo["method"] == "theta" and fo["frame"] == k - 61
+    assert fo.method == "theta" and fo.frame == k - 61
 
 
 def test_a_loss_while_the_force_stays_up_is_not_a_flipout(hold):
@@ -413,7 +505,7 @@ def test_a_loss_while_the_force_stays_up_is_not_a_flipout(hold):
     df = with_gaps(hold.theta_df, lost=[(n - 45, n)])  # the last 1.5 s
     assert detect_flipout(synced_of(hold, df), markers=df) is None
     # from θ alone it looks like a flip-out (documented limit), unless a visible jump is required
-    assert detect_flipout(synced_of(hold, df, ft=False), markers=df)["method"] == "theta"
+    assert detect_flipout(synced_of(hold, df, ft=False), markers=df).method == "theta"
     assert detect_flipout(synced_of(hold, df, ft=False), markers=df, params=FlipoutParams(require_motion=True)) is None
     # a short loss at the end (0.3 s < min_lost_s) is nothing even from θ alone
     df = with_gaps(hold.theta_df, lost=[(n - 9, n)])
@@ -423,7 +515,7 @@ def test_a_loss_while_the_force_stays_up_is_not_a_flipout(hold):
 def test_no_flipout_when_the_object_settles_or_never_turns(hold, low):
     for sim in (hold, low):
         assert detect_flipout(sim.synced(), markers=sim.theta_df) is None
-        assert detect_flipout(sim.synced().assign(preload_N=np.nan)) is None
+        assert detect_flipout(sim.synced().assign(normal_N=np.nan)) is None
 
 
 def test_short_occlusions_are_not_a_flipout(hold, slip):
@@ -439,7 +531,7 @@ def test_short_occlusions_are_not_a_flipout(hold, slip):
     k = slip.truth["flip_frame"]
     df = with_gaps(slip.theta_df, interpolated=[(150, 154), (k - 30, k - 26)], lost=[(200, 212)])
     fo = detect_flipout(synced_of(slip, df), markers=df)
-    assert abs(fo["frame"] - k) <= 1
+    assert abs(fo.frame - k) <= 1
 
 
 def test_a_long_occlusion_resuming_at_the_same_pose_is_not_a_flipout(hold):
@@ -458,17 +550,20 @@ def test_flipout_when_the_pattern_is_found_again_elsewhere(slip):
     status[k + 25 :] = "tracked"
     df["theta_deg"], df["status"] = theta, pd.Categorical(status, categories=STATUSES)
     assert n - (k + 25) > 10
+    fo = detect_flipout(synced_of(slip, df, ft=False), markers=slip.theta_df)
+    assert fo.method == "theta" and abs(fo.frame - k) <= 1
+    # without marker positions the departure cannot be seen: the last measured frame before the loss
     fo = detect_flipout(synced_of(slip, df, ft=False))
-    assert fo["method"] == "theta" and abs(fo["frame"] - k) <= 1
+    assert fo.frame == k + 2 and fo.n_wild_frames == 0
 
 
 def test_force_drop_far_from_the_theta_event_is_noted(slip):
     syn = slip.synced()
-    f = syn["preload_N"].to_numpy().copy()
+    f = syn["normal_N"].to_numpy().copy()
     f[200:] = 0.01  # a drop 9 s too early, as with a wrong video_start
-    fo = detect_flipout(syn.assign(preload_N=f), markers=slip.theta_df)
-    assert fo["method"] == "theta" and "check the sync" in fo["note"]
-    assert abs(fo["frame"] - slip.truth["flip_frame"]) <= 1
+    fo = detect_flipout(syn.assign(normal_N=f), markers=slip.theta_df)
+    assert fo.method == "theta" and "check the sync" in fo.note
+    assert abs(fo.frame - slip.truth["flip_frame"]) <= 1
 
 
 def test_flipout_does_not_modify_its_inputs(slip):
@@ -482,8 +577,8 @@ def test_flipout_does_not_modify_its_inputs(slip):
 
 
 def test_flipout_params_are_checked():
-    with pytest.raises(InputError, match="jump_deg"):
-        FlipoutParams(jump_deg=0)
+    with pytest.raises(InputError, match="jump_px"):
+        FlipoutParams(jump_px=0)
     with pytest.raises(InputError, match="drop_fraction"):
         FlipoutParams(drop_fraction=1.5)
     with pytest.raises(InputError, match="min_lost_frames"):
@@ -533,7 +628,7 @@ def test_rest_angles_match_the_model(name, request):
     syn = sim.synced()
     fo = detect_flipout(syn, markers=sim.theta_df)
     ra = rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo)
-    levels = [r["pressure_bar"] for r in ra]
+    levels = [r.pressure_bar for r in ra]
     # every plateau that is inside the video and ends before the flip-out, none after
     expect = [
         p["pressure_bar"] for p in sim.truth["plateaus"]
@@ -542,14 +637,15 @@ def test_rest_angles_match_the_model(name, request):
         and p["end_s"] <= syn["log_time_s"].iloc[-1]
     ]
     assert levels == pytest.approx(expect, abs=0.01)
-    assert any(r["theta_deg"] != 0 and abs(r["theta_deg"]) > 10 for r in ra)
+    assert any(r.theta_deg != 0 and abs(r.theta_deg) > 10 for r in ra)
     for r in ra:
-        assert abs(abs(r["theta_deg"]) - _truth_rest(sim, r["pressure_bar"])) < 0.3
-        assert r["preload_N"] == pytest.approx(N_PER_BAR * r["pressure_bar"], abs=0.05)
-        assert r["theta_spread_deg"] < 0.2 and abs(r["theta_drift_deg"]) < 0.1
-        assert r["start_time_s"] == pytest.approx(r["start_s"] - sim.truth["video_start_s"])
-        assert r["n_frames"] >= 0.5 * 30 * 0.5 * (r["end_s"] - r["start_s"]) * 0.9
-    json.dumps(ra)
+        assert abs(abs(r.theta_deg) - _truth_rest(sim, r.pressure_bar)) < 0.3
+        assert r.normal_N == pytest.approx(N_PER_BAR * r.pressure_bar, abs=0.05) or abs(r.theta_deg) > 1
+        assert r.preload_N is None  # filled by the model comparison, not the detector
+        assert r.theta_spread_deg < 0.2 and abs(r.theta_drift_deg) < 0.1
+        assert r.start_time_s == pytest.approx(r.start_s - sim.truth["video_start_s"])
+        assert r.n_frames >= 0.5 * 30 * 0.5 * (r.end_s - r.start_s) * 0.9
+    json.dumps([r.to_dict() for r in ra])
 
 
 def test_rest_angles_exclusions(slip):
@@ -560,17 +656,17 @@ def test_rest_angles_exclusions(slip):
     n_before = len(rest_angles(syn, pl, flipout=fo))
     assert n_before == n_all  # the flip-out plateau's settle window is after the video anyway ...
     # ... but with the flip-out moved 5 s earlier, the plateaus ending after it go
-    early = dict(fo, time_s=fo["time_s"] - 5.0)
+    early = dataclasses.replace(fo, slip_time_s=fo.slip_time_s - 5.0)
     kept = rest_angles(syn, pl, flipout=early)
-    assert kept and all(r["end_s"] <= early["time_s"] + slip.truth["video_start_s"] for r in kept)
+    assert kept and all(r.end_s <= early.slip_time_s + slip.truth["video_start_s"] for r in kept)
     assert len(kept) < n_before
     # a plateau whose settle window is mostly lost is left out
     r0 = rest_angles(syn, pl)[-1]
-    w = (syn["log_time_s"] >= r0["window_start_s"]) & (syn["log_time_s"] <= r0["end_s"])
+    w = (syn["log_time_s"] >= r0.window_start_s) & (syn["log_time_s"] <= r0.end_s)
     idx = np.flatnonzero(w.to_numpy())
     df = with_gaps(slip.theta_df, lost=[(idx[0], idx[0] + int(0.7 * idx.size))])
     left = rest_angles(synced_of(slip, df), pl)
-    assert r0["plateau"] not in [r["plateau"] for r in left]
+    assert r0.plateau not in [r.plateau for r in left]
     # no sync: an error, not a silent result
     with pytest.raises(InputError, match="log_time_s"):
         rest_angles(syn.assign(log_time_s=np.nan), pl)
@@ -598,16 +694,16 @@ def accuracy_study(n: int = 100, seed: int = 0) -> dict:
         syn = sim.synced()
         t = sim.truth
         on = detect_onset(syn)
-        on_err.append(on["frame"] - t["onset_frame"])
+        on_err.append(on.frame - t["onset_frame"])
         fo = detect_flipout(syn, markers=sim.theta_df)
-        methods[fo["method"]] = methods.get(fo["method"], 0) + 1
-        fo_err.append(fo["frame"] - t["flip_frame"])
-        fo_ang.append(abs(fo["theta_deg"]) - abs(t["slip_theta_deg"]))
-        fo2 = detect_flipout(syn.assign(preload_N=np.nan), markers=sim.theta_df)
-        fo_theta_err.append(fo2["frame"] - t["flip_frame"])
-        fo_theta_ang.append(abs(fo2["theta_deg"]) - abs(t["slip_theta_deg"]))
+        methods[fo.method] = methods.get(fo.method, 0) + 1
+        fo_err.append(fo.frame - t["flip_frame"])
+        fo_ang.append(abs(fo.theta_deg) - abs(t["slip_theta_deg"]))
+        fo2 = detect_flipout(syn.assign(normal_N=np.nan), markers=sim.theta_df)
+        fo_theta_err.append(fo2.frame - t["flip_frame"])
+        fo_theta_ang.append(abs(fo2.theta_deg) - abs(t["slip_theta_deg"]))
         for r in rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo):
-            rest_err.append(abs(r["theta_deg"]) - _truth_rest(sim, r["pressure_bar"]))
+            rest_err.append(abs(r.theta_deg) - _truth_rest(sim, r.pressure_bar))
 
     def summary(x):
         x = np.asarray(x, dtype=float)

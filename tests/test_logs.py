@@ -53,14 +53,14 @@ def test_ft_semicolon_decimal_comma_junk_bom_units_iso(tmp_path):
     before = p.read_bytes()
     fmt = LogFormat(decimal=",", skip_rows=2, time_format="iso")
     df = read_ft_log(p, time_col="Time", fmt=fmt)
-    assert list(df.columns) == ["log_time_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm", "preload_N"]
+    assert list(df.columns) == ["log_time_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm", "normal_N"]
     assert all(df[c].dtype == np.float64 for c in df.columns)
     t0 = posix("2026-03-04T10:15:02.125")
     np.testing.assert_allclose(df["log_time_s"] - t0, [0.0, 0.008, 0.016], atol=1e-6)
     np.testing.assert_allclose(df["fx_N"], [0.5, 0.6, 0.7])
     np.testing.assert_allclose(df["fy_N"], [-1.25, -1.5, 2.0])
     np.testing.assert_allclose(df["tz_Nm"], [0.0035, 0.004, 0.0045])
-    np.testing.assert_allclose(df["preload_N"], [1.25, 1.5, 2.0])
+    np.testing.assert_allclose(df["normal_N"], [1.25, 1.5, 2.0])
     assert df.attrs["source"] == str(p)
     assert df.attrs["channels"]["fx"] == "Fx [N]"
     assert isinstance(df.index, pd.RangeIndex)
@@ -71,7 +71,7 @@ def test_auto_time_format_and_channels_mapping(tmp_path):
     p = write(tmp_path, "ft.csv", FT_MESSY)
     fmt = LogFormat(decimal=",", skip_rows=2, time_format="auto")
     df = read_ft_log(p, time_col="Time", channels={"fz": "Fz [N]"}, normal="fz", fmt=fmt)
-    np.testing.assert_allclose(df["preload_N"], [3.0, 3.1, 3.2])
+    np.testing.assert_allclose(df["normal_N"], [3.0, 3.1, 3.2])
     assert df["log_time_s"].iloc[0] == pytest.approx(posix("2026-03-04T10:15:02.125"))
 
 
@@ -132,7 +132,7 @@ def test_optional_channel_may_be_empty(tmp_path):
     p = write(tmp_path, "ft.csv", "t,fx,fy\n0,,1\n1,2,-3\n")
     df = read_ft_log(p, time_col="t")
     assert np.isnan(df["fx_N"].iloc[0]) and df["fx_N"].iloc[1] == 2.0
-    np.testing.assert_allclose(df["preload_N"], [1, 3])
+    np.testing.assert_allclose(df["normal_N"], [1, 3])
 
 
 def test_overlap_check():

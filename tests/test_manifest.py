@@ -114,7 +114,7 @@ def test_full_manifest(exp_dir):
     # the log configs read their files
     np.testing.assert_allclose(e.pressure.read()["pressure_bar"], [0.0, 0.5])
     ft = e.force.read()
-    np.testing.assert_allclose(ft["preload_N"], [1.5, 1.75])
+    np.testing.assert_allclose(ft["normal_N"], [1.5, 1.75])
     np.testing.assert_allclose(ft["fx_N"], [0.5, 0.6])
 
 

@@ -17,12 +17,15 @@ import pytest
 
 from rotrack.analysis.sync import FT_COLUMNS, SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
+from rotrack.model import Dynamics
 from test_events import (
     DURATIONS,
+    FAST_SCENES,
     HOLD_LEVELS,
     LOW_DURATIONS,
     LOW_LEVELS,
     SLIP_LEVELS,
+    fast_scene,
     simulate_experiment,
 )
 
@@ -62,7 +65,7 @@ def test_build_synced_columns_and_clock(slip):
     a, p, f = slip.theta_df.copy(deep=True), slip.pressure_log.copy(deep=True), slip.ft_log.copy(deep=True)
     syn = build_synced(slip.theta_df, video_start_s=vs, pressure_log=slip.pressure_log, ft_log=slip.ft_log)
     assert list(syn.columns) == [
-        "frame", "time_s", "log_time_s", "theta_deg", "status", "pressure_bar", "preload_N", *FT_COLUMNS
+        "frame", "time_s", "log_time_s", "theta_deg", "status", "pressure_bar", "normal_N", *FT_COLUMNS
     ]
     assert len(syn) == len(slip.theta_df)
     np.testing.assert_allclose(syn["log_time_s"], vs + slip.theta_df["time_s"])
@@ -75,7 +78,7 @@ def test_build_synced_columns_and_clock(slip):
     pd.testing.assert_frame_equal(slip.ft_log, f)
     # without logs: NaN columns
     bare = build_synced(slip.theta_df, video_start_s=vs)
-    assert bare["pressure_bar"].isna().all() and bare["preload_N"].isna().all()
+    assert bare["pressure_bar"].isna().all() and bare["normal_N"].isna().all()
     assert not any(c in bare.columns for c in FT_COLUMNS)
 
 
@@ -87,7 +90,7 @@ def test_build_synced_values():
     pressure = pd.DataFrame({"log_time_s": [10.0, 10.25, 10.5], "pressure_bar": [1.0, 2.0, 3.0]})
     ft_t = np.arange(10.0, 10.5, 0.008)
     ft_t = ft_t[(ft_t < 10.2) | (ft_t > 10.39)]  # a gap: no sample from 10.2 to 10.39
-    ft = pd.DataFrame({"log_time_s": ft_t, "fy_N": -1000 * ft_t, "preload_N": 1000 * ft_t})
+    ft = pd.DataFrame({"log_time_s": ft_t, "fy_N": -1000 * ft_t, "normal_N": 1000 * ft_t})
     syn = build_synced(theta, video_start_s=10.0, pressure_log=pressure, ft_log=ft)
     # linear in time; NaN outside the log (no extrapolation)
     np.testing.assert_allclose(syn["pressure_bar"], [1.0, 1.4, 1.8, 2.2, 2.6])
@@ -99,12 +102,12 @@ def test_build_synced_values():
     syn3 = build_synced(theta, video_start_s=10.0, pressure_log=pressure, pressure_interp="previous")
     np.testing.assert_allclose(syn3["pressure_bar"], [1.0, 1.0, 1.0, 2.0, 2.0])
     # F/T: nearest sample within 2 median periods (8 ms -> 16 ms); the frame at 10.3 is 90 ms from any
-    np.testing.assert_allclose(syn["preload_N"], [10000.0, 10104.0, 10200.0, np.nan, 10400.0])
-    np.testing.assert_allclose(syn["fy_N"], -syn["preload_N"])
+    np.testing.assert_allclose(syn["normal_N"], [10000.0, 10104.0, 10200.0, np.nan, 10400.0])
+    np.testing.assert_allclose(syn["fy_N"], -syn["normal_N"])
     syn4 = build_synced(theta, video_start_s=10.0131, ft_log=ft)  # 10.0131, ..., 10.4131
-    np.testing.assert_allclose(syn4["preload_N"], [10016.0, 10112.0, 10200.0, np.nan, 10416.0])
+    np.testing.assert_allclose(syn4["normal_N"], [10016.0, 10112.0, 10200.0, np.nan, 10416.0])
     syn5 = build_synced(theta, video_start_s=10.0131, ft_log=ft, ft_tolerance_samples=0.5)
-    assert syn5["preload_N"].iloc[2] != syn5["preload_N"].iloc[2]  # 10.2131: 13 ms > 4 ms from 10.2 -> NaN
+    assert syn5["normal_N"].iloc[2] != syn5["normal_N"].iloc[2]  # 10.2131: 13 ms > 4 ms from 10.2 -> NaN
 
 
 def test_build_synced_no_overlap_names_both_ranges(slip):
@@ -121,8 +124,8 @@ def test_build_synced_bad_input(slip):
         build_synced(slip.theta_df, video_start_s=float("nan"))
     with pytest.raises(InputError, match="pressure_interp"):
         build_synced(slip.theta_df, video_start_s=0.0, pressure_log=slip.pressure_log, pressure_interp="cubic")
-    with pytest.raises(InputError, match="preload_N"):
-        build_synced(slip.theta_df, video_start_s=0.0, ft_log=slip.ft_log.drop(columns="preload_N"))
+    with pytest.raises(InputError, match="normal_N"):
+        build_synced(slip.theta_df, video_start_s=0.0, ft_log=slip.ft_log.drop(columns="normal_N"))
     with pytest.raises(InputError, match="time_s"):
         build_synced(slip.theta_df.iloc[::-1], video_start_s=0.0)
 
@@ -193,13 +196,62 @@ def test_auto_sync_early_bare_loss_defers_to_the_pressure(slip):
 def test_auto_sync_several_force_drops(slip):
     ft = slip.ft_log.copy()
     late = (ft["log_time_s"] > 6.0) & (ft["log_time_s"] < 6.6)  # the sensor unloaded for 0.6 s
-    ft.loc[late, "preload_N"] = 0.01
+    ft.loc[late, "normal_N"] = 0.01
     with pytest.raises(InputError, match="2 sharp force drops") as exc:
         estimate_offset(slip.theta_df, ft_log=ft)
     assert "video_start" in str(exc.value) and "\n" not in str(exc.value)
     # the pressure correlation picks the right one
     est = estimate_offset(slip.theta_df, pressure_log=slip.pressure_log, ft_log=ft)
     assert est.method == "force-drop+pressure-correlation" and abs(err(est, slip)) <= DT
+
+
+@pytest.mark.parametrize("scene", FAST_SCENES, ids=lambda p: f"seed{p[0]}-wild{p[2]}")
+def test_auto_sync_on_a_fast_final_step(scene):
+    """The bias of issue 9 (52-63 ms while claiming +-10 ms) is gone: within the stated +-, and well under a frame."""
+    sim = fast_scene(*scene)
+    for kw in (dict(ft_log=sim.ft_log), dict(ft_log=sim.ft_log, pressure_log=sim.pressure_log)):
+        est = estimate_offset(sim.theta_df, **kw)
+        assert est.method.startswith("force-drop")
+        assert abs(err(est, sim)) <= est.half_width_s
+        assert abs(err(est, sim)) <= 0.6 * DT
+
+
+def varied_scene(rng: np.random.Generator):
+    """One simulated experiment of a random kind (the coverage study of docs/sync.md).
+
+    Frame rate 24/30/60/120 fps, F/T at 100/125/250 Hz, the force gone in
+    2/6/15 ms, half of them with a fast final step (inertia 60-300 kg mm^2,
+    the last level 3.4-4.0 bar), valve ramps 50-200 ms, 0-3 wild frames,
+    either direction, random ``video_start`` (frame phase) and plateaus.
+    """
+    fast = bool(rng.random() < 0.5)
+    fps = float(rng.choice([24.0, 30.0, 60.0, 120.0]))
+    ft_rate = float(rng.choice([100.0, 125.0, 250.0]))
+    tau = float(rng.choice([0.002, 0.006, 0.015]))
+    levels = SLIP_LEVELS[:-1] + ((float(rng.uniform(3.4, 4.0)),) if fast else (3.0,))
+    inertia = float(rng.choice([60.0, 150.0, 300.0])) if fast else 18.0
+    durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(levels)))
+    vs = float(rng.uniform(0.5, 6.0))
+    sim = simulate_experiment(
+        levels, durs, seed=int(rng.integers(1 << 30)), video_start_s=vs, ramp_s=float(rng.choice([0.05, 0.1, 0.2])),
+        n_wild=int(rng.integers(0, 4)), sign=float(rng.choice([-1.0, 1.0])), dyn=Dynamics(inertia, 1.0), fps=fps,
+        ft_rate_hz=ft_rate, drop_tau_s=tau, tail_s=1.0,
+    )
+    return sim, {"fps": fps, "ft_rate_hz": ft_rate, "drop_tau_s": tau, "fast_final_step": fast}
+
+
+def test_the_stated_uncertainty_covers_the_error_over_varied_scenes():
+    """>= 95 % of 24 varied experiments (fixed seed) within the stated +- (the force drop; the study: docs/sync.md)."""
+    rng = np.random.default_rng(2024)
+    inside, errs = [], []
+    for _ in range(24):
+        sim, _kind = varied_scene(rng)
+        est = estimate_offset(sim.theta_df, ft_log=sim.ft_log)
+        e = err(est, sim)
+        errs.append(e)
+        inside.append(abs(e) <= est.half_width_s)
+    assert np.mean(inside) >= 0.95, np.round(np.array(errs) * 1e3, 1)
+    assert abs(np.mean(errs)) < 0.003  # no bias (issue 9: 52-63 ms on fast final steps)
 
 
 def one_line_error(match: str, *args, **kw) -> str:
@@ -219,7 +271,7 @@ def test_auto_sync_undecidable(slip, hold, low):
     # rotation but no flip-out, and only the F/T log
     one_line_error("no flip-out", hold.theta_df, ft_log=hold.ft_log)
     # a flip-out but the force never drops (and no pressure log)
-    flat = slip.ft_log.assign(preload_N=5.0 + 0.0 * slip.ft_log["preload_N"])
+    flat = slip.ft_log.assign(normal_N=5.0 + 0.0 * slip.ft_log["normal_N"])
     one_line_error("no sharp drop", slip.theta_df, ft_log=flat)
     # a constant pressure log
     const = slip.pressure_log.assign(pressure_bar=1.0)
@@ -258,60 +310,44 @@ def test_sync_params_are_checked():
 
 
 def accuracy_study(n: int = 100, seed: int = 0) -> list[dict]:
-    """Errors of estimate_offset on ``n`` random simulated experiments per case.
+    """Errors of estimate_offset, and how often the stated +- covers them, on ``n`` varied experiments (:func:`varied_scene`).
 
-    Each experiment: random ``video_start`` in [0.5, 6] s (so the frame phase
-    against the slip and the steps is random), random noise seed, random turn
-    direction, 0..3 wild frames before the loss, plateau durations drawn
-    uniformly from [2.5, 4] s (so every staircase is irregular by chance,
-    not by design).
+    Per experiment the force drop alone (F/T log), the pressure correlation
+    alone and both.  Errors in frame intervals of each scene's own frame
+    rate; coverage = share of decided estimates with ``|err| <= half_width_s``.
     """
     rng = np.random.default_rng(seed)
-    rows = []
-    cases = [
-        ("force drop (slip, F/T log only)", SLIP_LEVELS, dict(ft=True)),
-        ("pressure correlation (slip, pressure log only)", SLIP_LEVELS, dict(p=True)),
-        ("pressure correlation (no slip, pressure log only)", HOLD_LEVELS, dict(p=True)),
-        ("both logs (slip)", SLIP_LEVELS, dict(ft=True, p=True)),
-    ]
-    for label, levels, use in cases:
-        errs, confs, us, fails = [], [], [], []
-        for _ in range(n):
-            vs = float(rng.uniform(0.5, 6.0))
-            durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(levels)))
-            sim = simulate_experiment(
-                levels, durs, seed=int(rng.integers(1 << 30)), video_start_s=vs,
-                sign=float(rng.choice([-1.0, 1.0])), n_wild=int(rng.integers(0, 4)),
-            )
+    cases = {"force drop (F/T log only)": ("ft",), "pressure correlation (pressure log only)": ("p",),
+             "both logs": ("ft", "p")}
+    acc = {k: {"errs": [], "frames": [], "inside": [], "confs": [], "fails": []} for k in cases}
+    for _ in range(n):
+        sim, kind = varied_scene(rng)
+        for label, use in cases.items():
             try:
-                est = estimate_offset(
-                    sim.theta_df,
-                    pressure_log=sim.pressure_log if use.get("p") else None,
-                    ft_log=sim.ft_log if use.get("ft") else None,
-                )
+                est = estimate_offset(sim.theta_df, pressure_log=sim.pressure_log if "p" in use else None,
+                                      ft_log=sim.ft_log if "ft" in use else None)
             except InputError as exc:
-                fails.append(str(exc))
+                acc[label]["fails"].append(str(exc))
                 continue
-            errs.append(est.video_start_s - vs)
-            confs.append(est.confidence)
-            us.append(est.uncertainty_s)
-        e = np.abs(np.array(errs)) / DT
-        rows.append(
-            {
-                "case": label,
-                "n": n,
-                "undecided": len(fails),
-                "median_frames": float(np.median(e)) if e.size else math.nan,
-                "p95_frames": float(np.percentile(e, 95)) if e.size else math.nan,
-                "max_frames": float(e.max()) if e.size else math.nan,
-                "bias_ms": float(1e3 * np.mean(errs)) if errs else math.nan,
-                "within_1_frame": float(np.mean(e <= 1.0)) if e.size else math.nan,
-                "within_2_frames": float(np.mean(e <= 2.0)) if e.size else math.nan,
-                "mean_confidence": float(np.mean(confs)) if confs else math.nan,
-                "mean_uncertainty_ms": float(1e3 * np.mean(us)) if us else math.nan,
-                "fail_examples": fails[:2],
-            }
-        )
+            e = err(est, sim)
+            acc[label]["errs"].append(e)
+            acc[label]["frames"].append(abs(e) * kind["fps"])
+            acc[label]["inside"].append(abs(e) <= est.half_width_s)
+            acc[label]["confs"].append(est.confidence)
+    rows = []
+    for label, a in acc.items():
+        f = np.asarray(a["frames"])
+        rows.append({
+            "case": label, "n": n, "undecided": len(a["fails"]),
+            "median_frames": float(np.median(f)) if f.size else math.nan,
+            "p95_frames": float(np.percentile(f, 95)) if f.size else math.nan,
+            "max_frames": float(f.max()) if f.size else math.nan,
+            "max_ms": float(1e3 * np.max(np.abs(a["errs"]))) if a["errs"] else math.nan,
+            "bias_ms": float(1e3 * np.mean(a["errs"])) if a["errs"] else math.nan,
+            "coverage": float(np.mean(a["inside"])) if a["inside"] else math.nan,
+            "mean_confidence": float(np.mean(a["confs"])) if a["confs"] else math.nan,
+            "fail_examples": a["fails"][:2],
+        })
     return rows
 
 

@@ -1,0 +1,453 @@
+"""Per-frame and per-sample signal helpers shared by :mod:`analysis.events` and :mod:`analysis.sync`.
+
+Small pure functions on the synced / tracker tables and on raw logs:
+
+- :func:`require_columns`, :func:`column` -- checked access to a DataFrame;
+- :class:`FrameArrays` / :func:`frame_arrays` -- the per-frame arrays of a
+  synced (or tracker) table: time, θ, which frames are measured, pressure,
+  the measured normal force;
+- :func:`runs`, :func:`robust_sigma` -- run-length and MAD noise;
+- :func:`marker_array` -- the tracker's marker positions as a ``(T, n, 2)``
+  array aligned with the frames;
+- :func:`rotation_centre_px` -- the image position of the point the object
+  turns about (a held object turns about a fixed point, a flying one moves);
+- :func:`finite_series`, :func:`log_force_drops` -- sharp, lasting drops of
+  the normal force in a raw F/T log, timed to a fraction of a sample.
+
+Columns and units: ``docs/conventions.md``; the criteria are explained in
+``docs/events.md`` and ``docs/sync.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from rotrack.errors import InputError
+
+__all__ = [
+    "MEASURED_STATUSES",
+    "MAD_TO_SIGMA",
+    "finite_or_none",
+    "require_columns",
+    "column",
+    "FrameArrays",
+    "frame_arrays",
+    "runs",
+    "robust_sigma",
+    "marker_array",
+    "rotation_matrices",
+    "RotationCentre",
+    "rotation_centre_px",
+    "finite_series",
+    "LogDrop",
+    "log_force_drops",
+]
+
+#: Statuses whose θ counts as measured.
+MEASURED_STATUSES = ("tracked", "interpolated")
+
+#: Standard deviation of a Gaussian per unit of median absolute deviation.
+MAD_TO_SIGMA = 1.4826
+
+
+def finite_or_none(x: Any) -> float | None:
+    """``x`` as a float, or ``None`` for NaN, infinities, None and non-numbers (JSON has no NaN)."""
+    if x is None:
+        return None
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def require_columns(df: pd.DataFrame, cols: tuple[str, ...], what: str) -> None:
+    """:class:`InputError` (one line naming ``what`` and the column) unless ``df`` is a DataFrame with ``cols``."""
+    if not isinstance(df, pd.DataFrame):
+        raise InputError(f"{what}: expected a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        have = ", ".join(map(str, df.columns[:12])) + (", ..." if len(df.columns) > 12 else "")
+        raise InputError(f"{what}: missing column {missing[0]!r} (the columns are: {have})")
+
+
+def column(df: pd.DataFrame, name: str) -> np.ndarray:
+    """A float column as a new array (non-numbers -> NaN); all-NaN when the column is absent."""
+    if name not in df.columns:
+        return np.full(len(df), np.nan)
+    return pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+
+
+@dataclass(frozen=True)
+class FrameArrays:
+    """The per-frame arrays of a synced (or tracker) table, shape ``(T,)`` each.
+
+    Attributes
+    ----------
+    frame : int64 array
+    t : float array
+        ``time_s``, video time, s (strictly increasing).
+    theta : float array
+        ``theta_deg``, degrees (NaN where not measured).
+    measured, tracked : bool arrays
+        ``status`` in :data:`MEASURED_STATUSES` (resp. ``tracked``) and θ finite.
+    log_t : float array
+        ``log_time_s`` (NaN without a sync or column).
+    pressure : float array
+        ``pressure_bar`` (NaN without it).
+    normal : float array
+        ``normal_N``: the normal force the F/T sensor read (NaN without it).
+    """
+
+    frame: np.ndarray
+    t: np.ndarray
+    theta: np.ndarray
+    measured: np.ndarray
+    tracked: np.ndarray
+    log_t: np.ndarray
+    pressure: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def dt(self) -> float:
+        """Median frame interval, s (1/30 when there are fewer than 2 frames)."""
+        d = np.diff(self.t)
+        return float(np.median(d)) if d.size else 1.0 / 30.0
+
+    @property
+    def video_start_s(self) -> float | None:
+        """``median(log_time_s - time_s)``: the log-clock time of frame 0, or None without a sync."""
+        off = self.log_t - self.t
+        off = off[np.isfinite(off)]
+        return float(np.median(off)) if off.size else None
+
+
+def frame_arrays(table: pd.DataFrame, what: str = "synced table") -> FrameArrays:
+    """:class:`FrameArrays` of a table with ``frame, time_s, theta_deg, status`` (optional ``log_time_s, pressure_bar, normal_N``).
+
+    Raises
+    ------
+    InputError
+        A missing column, non-finite or non-increasing ``time_s``, a
+        non-numeric ``frame``.
+    """
+    require_columns(table, ("frame", "time_s", "theta_deg", "status"), what)
+    t = column(table, "time_s")
+    if len(t) and (not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0)):
+        raise InputError(f"{what}: time_s must be finite and strictly increasing (one row per frame, in order)")
+    status = table["status"].astype(str).to_numpy()
+    theta = column(table, "theta_deg")
+    measured = np.isin(status, MEASURED_STATUSES) & np.isfinite(theta)
+    tracked = (status == "tracked") & np.isfinite(theta)
+    frame = column(table, "frame")
+    if not np.all(np.isfinite(frame)):
+        raise InputError(f"{what}: column 'frame' has missing or non-numeric values")
+    return FrameArrays(
+        frame=frame.astype(np.int64),
+        t=t,
+        theta=theta,
+        measured=measured,
+        tracked=tracked,
+        log_t=column(table, "log_time_s"),
+        pressure=column(table, "pressure_bar"),
+        normal=column(table, "normal_N"),
+    )
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive ``(first, last)`` index pairs of the True runs of ``mask``."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def robust_sigma(x: np.ndarray) -> float:
+    """``1.4826 * MAD`` of the finite values of ``x``; 0 for fewer than 5 of them."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 5:
+        return 0.0
+    return float(MAD_TO_SIGMA * np.median(np.abs(x - np.median(x))))
+
+
+def marker_array(markers: pd.DataFrame | None, frames: FrameArrays) -> np.ndarray | None:
+    """``(T, n, 2)`` marker positions (px) aligned with ``frames``, or None without marker columns.
+
+    ``markers`` is the tracker's table with ``m{i}_x_px, m{i}_y_px``; rows
+    are aligned on ``frame`` when it has that column, else row by row.
+    """
+    if markers is None:
+        return None
+    if not isinstance(markers, pd.DataFrame):
+        raise InputError(f"markers: expected a pandas DataFrame, got {type(markers).__name__}")
+    n = 0
+    while f"m{n}_x_px" in markers.columns and f"m{n}_y_px" in markers.columns:
+        n += 1
+    if n == 0:
+        return None
+    xy = np.stack(
+        [np.stack([column(markers, f"m{i}_x_px"), column(markers, f"m{i}_y_px")], axis=-1) for i in range(n)], axis=1
+    )
+    if "frame" in markers.columns:
+        mf = column(markers, "frame")
+        pos = pd.Series(np.arange(len(mf)), index=mf)
+        pos = pos[~pos.index.duplicated()]
+        take = pos.reindex(frames.frame.astype(np.float64)).to_numpy()
+        out = np.full((len(frames.frame), n, 2), np.nan)
+        ok = np.isfinite(take)
+        out[ok] = xy[take[ok].astype(np.int64)]
+        return out
+    if len(markers) != len(frames.frame):
+        raise InputError(
+            f"markers: {len(markers)} rows but the synced table has {len(frames.frame)}; "
+            "give a 'frame' column to align them"
+        )
+    return xy
+
+
+def rotation_matrices(theta_deg: np.ndarray) -> np.ndarray:
+    """``(T, 2, 2)`` image-coordinate rotations by θ (counter-clockwise on screen, y down; conventions.md).
+
+    A body vector ``v`` (px, at θ = 0) appears as ``R(θ) v``:
+    ``R = [[cos θ, sin θ], [-sin θ, cos θ]]``.
+    """
+    a = np.radians(np.asarray(theta_deg, dtype=float))
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)], axis=-2)
+
+
+@dataclass(frozen=True)
+class RotationCentre:
+    """Result of :func:`rotation_centre_px`.
+
+    Attributes
+    ----------
+    xy_px : ndarray, shape (T, 2)
+        Image position of the rotation centre on each frame (median over the
+        markers seen), NaN where θ or every marker is missing.
+    offsets_px : ndarray, shape (n, 2)
+        Per marker, the body vector (at θ = 0) from the marker to the centre.
+    sigma_px : float
+        Standard uncertainty of those offsets (px): a frame pair turned by
+        Δθ has its centre displacement uncertain by about ``|Δθ| sigma_px``
+        (Δθ in rad).
+    """
+
+    xy_px: np.ndarray
+    offsets_px: np.ndarray
+    sigma_px: float
+
+
+def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *, ridge: float = 1e-4) -> RotationCentre:
+    """The image position of the point the object turns about, per frame.
+
+    A rigid object held by the fingers turns about a (nearly) fixed point:
+    each marker ``i`` sits at ``x_i(t) = c(t) + R(θ_t) d_i`` with ``c`` the
+    centre, moving only by the slow drift of the grip.  Between consecutive
+    frames ``k, k+1`` (both in ``use``) that gives, per marker, the linear
+    equations ``(R_{k+1} - R_k) b_i = -(x_i(k+1) - x_i(k))`` for the body
+    vector ``b_i = -d_i`` from the marker to the centre, solved by least
+    squares over all such pairs.  Pairs at rest (Δθ ≈ 0) carry no
+    information on ``b_i`` and hardly weigh; the ridge term pulls ``b_i``
+    towards the marker pattern's centroid when the history never turned
+    (then only the translation of the whole pattern can be judged).
+
+    Parameters
+    ----------
+    theta_deg : array, shape (T,)
+        θ per frame, degrees (image rotation; conventions.md).
+    xy : array, shape (T, n, 2)
+        Marker positions, px (NaN where not seen).
+    use : bool array, shape (T,)
+        Frames that may enter the fit (the held ones).
+    ridge : float
+        Weight (rad²) of the pull towards the centroid.
+
+    Returns
+    -------
+    RotationCentre
+    """
+    th = np.asarray(theta_deg, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    n_t, n_m = xy.shape[0], xy.shape[1]
+    R = rotation_matrices(np.where(np.isfinite(th), th, 0.0))
+    use = np.asarray(use, dtype=bool) & np.isfinite(th)
+    pair = use[:-1] & use[1:]
+    offsets = np.zeros((n_m, 2))
+    resid: list[np.ndarray] = []
+    min_eig: list[float] = []
+    # the centroid prior, per marker, in body coordinates
+    vis = np.isfinite(xy).all(axis=-1)
+    prior = np.zeros((n_m, 2))
+    full = use & vis.all(axis=1)
+    if full.any():
+        k0 = int(np.flatnonzero(full)[-1])
+        cen = xy[k0].mean(axis=0)
+        prior = (R[k0].T @ (cen - xy[k0]).T).T
+    for i in range(n_m):
+        ok = pair & vis[:-1, i] & vis[1:, i]
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            offsets[i] = prior[i]
+            continue
+        A = (R[idx + 1] - R[idx]).reshape(-1, 2)
+        y = -(xy[idx + 1, i] - xy[idx, i]).reshape(-1)
+        lhs = A.T @ A + ridge * np.eye(2)
+        rhs = A.T @ y + ridge * prior[i]
+        b = np.linalg.solve(lhs, rhs)
+        offsets[i] = b
+        resid.append(y - A @ b)
+        min_eig.append(float(np.min(np.linalg.eigvalsh(lhs))))
+    # noise of the per-pair centre displacement, and what it means for the offsets
+    r = np.concatenate(resid) if resid else np.zeros(0)
+    s_res = robust_sigma(r) if r.size >= 5 else 0.0
+    sigma = float(np.median([s_res / math.sqrt(e) for e in min_eig])) if min_eig else math.inf
+    centre = xy + np.einsum("tij,mj->tmi", R, offsets)
+    c = np.full((n_t, 2), np.nan)
+    seen = np.isfinite(centre).all(axis=-1).any(axis=1) & np.isfinite(th)
+    if seen.any():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # frames with some markers unseen
+            c[seen] = np.nanmedian(centre[seen], axis=1)
+    return RotationCentre(c, offsets, sigma)
+
+
+def finite_series(log: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(log_time_s, col)`` as float arrays, non-finite rows dropped, sorted by time (stable)."""
+    t = column(log, "log_time_s")
+    y = column(log, col)
+    ok = np.isfinite(t) & np.isfinite(y)
+    order = np.argsort(t[ok], kind="stable")
+    return t[ok][order], y[ok][order]
+
+
+@dataclass(frozen=True)
+class LogDrop:
+    """A sharp, lasting drop of the normal force in a raw F/T log (:func:`log_force_drops`).
+
+    Attributes
+    ----------
+    t_s : float
+        Onset of the drop, log clock, s (between samples).
+    level_N : float
+        The force level before it (median over the level window), N.
+    fall_s : float
+        90 % -> 10 % fall time, s.
+    sample_s : float
+        Median sample interval of the log, s.
+    """
+
+    t_s: float
+    level_N: float
+    fall_s: float
+    sample_s: float
+
+    @property
+    def u_s(self) -> float:
+        """Standard uncertainty of ``t_s``: ``max(sample interval, fall time) / sqrt(12)``, s."""
+        return max(self.sample_s, self.fall_s) / math.sqrt(12.0)
+
+
+def _crossing(t: np.ndarray, f: np.ndarray, i0: int, level: float) -> float:
+    """First time at or after row i0 where f falls below ``level`` (linear between samples)."""
+    below = np.flatnonzero(f[i0:] < level)
+    if below.size == 0:
+        return math.nan
+    j = i0 + int(below[0])
+    if j == 0 or f[j - 1] == f[j]:
+        return float(t[j])
+    return float(t[j - 1] + (f[j - 1] - level) / (f[j - 1] - f[j]) * (t[j] - t[j - 1]))
+
+
+def _drop_onset(t: np.ndarray, f: np.ndarray, m0: int, c: int) -> float:
+    """Onset of a drop between sample ``m0`` (still at the level) and ``m0 + 1`` (already falling).
+
+    The force just before (median of the samples up to ``m0``) is the level
+    ``L``.  When the first two falling samples decay like ``L exp(-(t -
+    t0) / tau)`` (both positive, the second smaller), ``t0`` follows from
+    them (clipped to ``[t[m0 - 1], t[m0 + 1]]``: sample ``m0`` may already
+    have begun to fall); otherwise -- the force gone within one sample --
+    the middle of ``[t[m0], t[m0 + 1]]``.
+    """
+    lo, hi = float(t[m0]), float(t[m0 + 1])
+    at = float(np.median(f[max(m0 - 2, 0) : m0 + 1]))
+    t0 = 0.5 * (lo + hi)
+    if m0 + 2 <= c + 1 and m0 + 2 < f.size:
+        f1, f2 = float(f[m0 + 1]), float(f[m0 + 2])
+        if at > f1 > f2 > 0.02 * at:
+            tau = (float(t[m0 + 2]) - hi) / math.log(f1 / f2)
+            t0 = float(np.clip(hi - tau * math.log(at / f1), float(t[max(m0 - 1, 0)]), hi))
+    return t0
+
+
+def log_force_drops(
+    ft_log: pd.DataFrame,
+    *,
+    drop_fraction: float,
+    drop_start_fraction: float,
+    level_window_s: float,
+    drop_hold_s: float,
+    min_force_N: float,
+) -> list[LogDrop]:
+    """Sharp, lasting drops of ``normal_N`` in a raw F/T log, in time order.
+
+    A drop is a sample below ``drop_fraction`` of the level (median over the
+    previous ``level_window_s``, at least ``max(min_force_N, 10 sigma)``)
+    that stays below for ``drop_hold_s``.  Its onset is where the steepest
+    lies between the last sample still at ``drop_start_fraction`` of the
+    level and the next one: where the first two falling samples, read as an
+    exponential decay, leave the force just before the drop (the middle of
+    that interval when the force is gone within one sample).  A further
+    drop needs the force back above half the level first.
+
+    Parameters
+    ----------
+    ft_log : pandas.DataFrame
+        ``log_time_s, normal_N`` (the F/T reader's table).  Not modified.
+
+    Returns
+    -------
+    list of LogDrop
+    """
+    require_columns(ft_log, ("log_time_s", "normal_N"), "F/T log")
+    t, f = finite_series(ft_log, "normal_N")
+    if t.size < 10:
+        return []
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, f = t[keep], f[keep]
+    h = float(np.median(np.diff(t)))
+    sigma = robust_sigma(np.diff(f)) / math.sqrt(2.0)
+    s = pd.Series(f, index=pd.to_timedelta(t - t[0], unit="s"))
+    level = s.rolling(pd.Timedelta(seconds=level_window_s), closed="left", min_periods=3).median().to_numpy()
+    floor = max(min_force_N, 10.0 * sigma)
+    lev0 = np.nan_to_num(level)
+    cand = np.isfinite(level) & (level >= floor) & (f < drop_fraction * lev0)
+    out: list[LogDrop] = []
+    i_next = 0
+    for c in np.flatnonzero(cand).tolist():
+        if c < i_next:
+            continue
+        lev = float(level[c])
+        hold = (t >= t[c]) & (t <= t[c] + drop_hold_s)
+        if not np.all(f[hold] < drop_fraction * lev):
+            continue
+        # last sample still at the level (>= drop_start_fraction), at most 0.2 s back
+        m0 = c - 1
+        while m0 > 0 and f[m0] < drop_start_fraction * lev and t[c] - t[m0] < 0.2:
+            m0 -= 1
+        t0 = _drop_onset(t, f, m0, c)
+        fall = _crossing(t, f, m0, 0.1 * lev) - _crossing(t, f, m0, 0.9 * lev)
+        out.append(LogDrop(t0, lev, float(fall) if math.isfinite(fall) else h, h))
+        back = np.flatnonzero((np.arange(f.size) > c) & (f >= 0.5 * lev))
+        if back.size == 0:
+            break
+        i_next = int(back[0])
+    return out
