@@ -48,6 +48,7 @@ __all__ = [
     "SyncCfg",
     "ModelCfg",
     "OnsetCfg",
+    "CONDITION_KEY_CHARS",
     "Experiment",
     "load_experiment",
 ]
@@ -236,14 +237,20 @@ class ModelCfg:
     axis : {"x", "z"} or None
         The object's rotation axis (required with the table): about x,
         k_n = k_y and k_t = k_z; about z, k_n = k_y and k_t = k_x.
+    friction_table : Path or None
+        A friction summary (``rotrack calibrate friction``, docs/friction.md):
+        μ is then looked up at each event's pressure for the
+        ``[conditions]`` surface (and contact_area_cm2, offset_axis,
+        offset_mm where given there) instead of ``mu``.
     """
 
     k_n: float | None
     k_t: float | None
-    mu: float
+    mu: float | None
     finger_table: Path | None = None
     offset_mm: float | None = None
     axis: str | None = None
+    friction_table: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -278,6 +285,12 @@ class Experiment:
         absent, the others hold their defaults.
     notes : str or None
         Free text ``notes``; not used by rotrack.
+    conditions : tuple of (str, value) pairs
+        ``[conditions]``: the grip condition (free keys, e.g. ``finger``,
+        ``offset_mm``, ``surface``; strings, numbers or booleans), in the
+        manifest's order.  Copied to the campaign summary as
+        ``condition_<key>``; ``surface`` (with ``contact_area_cm2``,
+        ``offset_axis``, ``offset_mm``) selects the friction table's rows.
     """
 
     name: str
@@ -293,12 +306,18 @@ class Experiment:
     onset: OnsetCfg = OnsetCfg()
     notes: str | None = None
     calibration: CalibrationCfg = CalibrationCfg()
+    conditions: tuple[tuple[str, Any], ...] = ()
+
+    def condition(self, key: str, default: Any = None) -> Any:
+        """The ``[conditions]`` value of ``key``, or ``default``."""
+        return dict(self.conditions).get(key, default)
 
 
 # --------------------------------------------------------------------------- #
 # validation helpers
 
-_TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset")
+_TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset",
+             "conditions")
 _FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
 _TABLE_KEYS = {
     "markers": ("colour", "roi", "dots", "seed"),
@@ -307,7 +326,7 @@ _TABLE_KEYS = {
     "pressure": ("path", "time", "value") + _FORMAT_KEYS,
     "force": ("path", "time", "normal", "channels") + _FORMAT_KEYS,
     "sync": ("video_start", "search_s"),
-    "model": ("k_n", "k_t", "mu", "finger_table", "offset_mm", "axis"),
+    "model": ("k_n", "k_t", "mu", "finger_table", "offset_mm", "axis", "friction_table"),
     "onset": ("threshold_deg",),
 }
 _SEP_NAMES = {"auto": None, "tab": "\t", "\\t": "\t", SEP_WHITESPACE: SEP_WHITESPACE}
@@ -585,7 +604,10 @@ def _model(t: _Table) -> ModelCfg:
     table = t.path("finger_table")
     k_n = t.number("k_n", required=table is None, minimum=0, strict=True)
     k_t = t.number("k_t", required=table is None, minimum=0, strict=True)
-    mu = t.number("mu", required=True, minimum=0)
+    friction = t.path("friction_table")
+    mu = t.number("mu", required=friction is None, minimum=0)
+    if friction is not None and "mu" in t.data:
+        raise InputError(f"{t.mf}: [model] give either mu or friction_table (mu per condition and pressure), not both")
     offset = t.number("offset_mm")
     axis = t.choice("axis", ("x", "z"))
     for k in ("offset_mm", "axis"):
@@ -595,7 +617,31 @@ def _model(t: _Table) -> ModelCfg:
             raise InputError(f"{t.mf}: missing required key '{k}' in [model] (needed with finger_table)")
     if table is not None and ("k_n" in t.data or "k_t" in t.data):
         raise InputError(f"{t.mf}: [model] give either k_n and k_t or finger_table, not both")
-    return ModelCfg(k_n=k_n, k_t=k_t, mu=mu, finger_table=table, offset_mm=offset, axis=axis)
+    return ModelCfg(k_n=k_n, k_t=k_t, mu=mu, finger_table=table, offset_mm=offset, axis=axis, friction_table=friction)
+
+
+#: Characters a ``[conditions]`` key may hold (it becomes the summary column ``condition_<key>``).
+CONDITION_KEY_CHARS = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_"
+
+
+def _conditions(t: _Table) -> tuple[tuple[str, Any], ...]:
+    """``[conditions]``: free keys, each a string, number or boolean."""
+    out = []
+    for k, v in t.data.items():
+        if not k or any(c not in CONDITION_KEY_CHARS for c in k) or k[0].isdigit():
+            raise InputError(f"{t.mf}: [conditions] key {k!r}: expected letters, digits and '_' "
+                             "(it becomes the summary column condition_<key>)")
+        if isinstance(v, bool) or isinstance(v, str):
+            out.append((k, v))
+        elif isinstance(v, (int, float)):
+            if not math.isfinite(float(v)):
+                raise t.fail(k, v, "expected a finite number")
+            out.append((k, float(v) if isinstance(v, float) else int(v)))
+        else:
+            raise t.expect(k, v, "a string, number or boolean")
+    if "surface" in dict(out) and not isinstance(dict(out)["surface"], str):
+        raise t.expect("surface", dict(out)["surface"], "a string (the friction table's surface)")
+    return tuple(out)
 
 
 def _onset(t: _Table) -> OnsetCfg:
@@ -673,6 +719,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     sync = _sync(table("sync"))
     model = _model(top.sub("model")) if "model" in data else None
     onset = _onset(table("onset"))
+    conditions = _conditions(top.sub("conditions")) if "conditions" in data else ()
 
     if (pressure or force) and sync.video_start is None:
         which = "[pressure]" if pressure else "[force]"
@@ -697,4 +744,5 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         onset=onset,
         notes=notes,
         calibration=calibration,
+        conditions=conditions,
     )

@@ -1,4 +1,4 @@
-"""``rotrack process``: one experiment folder in, synced θ(t), events, model comparison and a recording out.
+"""``rotrack process``: one experiment folder in, synced θ(t), events, model comparison, a figure and a recording out.
 
 Stages (each a plain function on DataFrames, see the modules named):
 
@@ -8,20 +8,24 @@ Stages (each a plain function on DataFrames, see the modules named):
    (fixed, container metadata, or estimated: :mod:`analysis.sync`);
 4. one row per frame with pressure and forces (:func:`analysis.sync.build_synced`)
    → ``synced.csv``;
-5. events: onset, flip-out, rest angles per pressure plateau
-   (:mod:`analysis.events`);
-6. the model's predictions beside the measurements (:mod:`rotrack.model`)
-   → ``events.json``;
-7. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
+5. events: onset, flip-out (timed by the raw F/T log when there is one),
+   rest angles per pressure plateau (:mod:`analysis.events`);
+6. the model's predictions beside the measurements, every preload with its
+   source (:mod:`analysis.compare`, physics from :mod:`rotrack.model`)
+   → ``events.json`` (:mod:`analysis.results`);
+7. the experiment's figure (:func:`analysis.figures.experiment_figure`)
+   → ``experiment.pdf`` / ``.png``;
+8. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
 
-Every output is written atomically; the inputs are only read.
+Every output is written atomically into ``out_dir / name``; the inputs are
+only read.  :func:`process_experiment` returns a :class:`ProcessResult`
+holding the DataFrames and the typed events, not only the paths.
 """
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -29,73 +33,114 @@ import numpy as np
 import pandas as pd
 
 from rotrack.analysis import events as ev
-from rotrack import model as mdl
+from rotrack.analysis.compare import GripModel, compare_with_model
 from rotrack.analysis.manifest import Experiment, load_experiment
 from rotrack.analysis.outputs import write_theta_csv
+from rotrack.analysis.results import EVENTS_KEYS, Events, events_to_json, write_events_json
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
-from rotrack.errors import InputError
-from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
-from rotrack.fileio import atomic_open
 from rotrack.calibration.plane import load_point_map
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 from rotrack.tracker.colour import PRESETS, parse_colour
 from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.track import TrackParams, track_video
 from rotrack.tracker.video import probe
 
-__all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
-
-EVENTS_KEYS = ("onset", "flipout", "rest_angles", "model", "comparison")
+__all__ = ["ProcessResult", "process_experiment", "tracker_params", "EVENTS_KEYS"]
 
 
 @dataclass(frozen=True)
 class ProcessResult:
-    """What :func:`process_experiment` wrote and found."""
+    """What :func:`process_experiment` found and wrote.
+
+    Attributes
+    ----------
+    experiment : Experiment
+        The manifest.
+    out_dir : Path
+    theta : pandas.DataFrame
+        The tracker's table (theta.csv, docs/theta-csv.md).
+    synced : pandas.DataFrame
+        One row per frame with pressure and forces (synced.csv, docs/process.md).
+    events : Events
+        Onset, flip-out, rest angles, model and comparison (typed; events.json).
+    track : TrackSummary
+    video_start_s : float or None
+        Log-clock time of frame 0 used, s.
+    sync : SyncEstimate or None
+        The auto-sync estimate (``[sync] video_start = "auto"``).
+    pressure_log, ft_log : pandas.DataFrame or None
+        The raw logs as read (``log_time_s`` + values; the F/T log's normal
+        force is ``normal_N``).
+    model_theta_r : pandas.DataFrame or None
+        The model's rest angle per frame (``time_s, theta_r_deg``).
+    theta_csv, synced_csv, events_json : Path
+    recording : Path or None
+    figures : tuple of Path
+        The experiment's figure in each format written.
+    """
 
     experiment: Experiment
     out_dir: Path
+    theta: pd.DataFrame = field(repr=False)
+    synced: pd.DataFrame = field(repr=False)
+    events: Events
+    track: TrackSummary
+    video_start_s: float | None
+    sync: SyncEstimate | None
+    pressure_log: pd.DataFrame | None = field(repr=False)
+    ft_log: pd.DataFrame | None = field(repr=False)
+    model_theta_r: pd.DataFrame | None = field(repr=False)
     theta_csv: Path
     synced_csv: Path
     events_json: Path
     recording: Path | None
-    track: TrackSummary
-    video_start_s: float | None
-    sync: SyncEstimate | None
-    events: dict
+    figures: tuple[Path, ...] = ()
+
+    def events_json_dict(self) -> dict:
+        """The events as events.json holds them (:func:`analysis.results.events_to_json`)."""
+        return events_to_json(self.events)
 
     def text(self) -> str:
         """A short summary for a person."""
         e = self.events
         lines = [f"experiment {self.experiment.name}: {self.track.text()}"]
         if self.sync is not None:
-            lines.append(
-                f"sync (auto, {self.sync.method}): video_start = {self.sync.video_start_s:.3f} s "
-                f"± {self.sync.uncertainty_s:.3f} s, confidence {self.sync.confidence:.2f}"
-            )
+            lines.append(f"sync (auto): {self.sync.text()}")
         elif self.video_start_s is not None:
             lines.append(f"sync: video_start = {self.video_start_s:.3f} s on the log clock")
         for key, label in (("onset", "onset"), ("flipout", "flip-out")):
-            v = e.get(key)
+            v = getattr(e, key)
             if v is None:
                 lines.append(f"{label}: none")
-            else:
+                continue
+            lines.append(
+                f"{label}: frame {v.frame} (t = {v.time_s:.3f} s), theta {_fmt(v.theta_deg, 'deg', 4)}, "
+                f"pressure {_fmt(v.pressure_bar, 'bar')}, normal force {_fmt(v.normal_N, 'N')}, "
+                f"preload {_fmt(v.preload_N, 'N')}" + (f" ({v.preload_source})" if v.preload_source else "")
+            )
+            if key == "flipout":
                 lines.append(
-                    f"{label}: frame {v['frame']} (t = {v['time_s']:.3f} s), theta {v['theta_deg']:.2f} deg, "
-                    f"pressure {_fmt(v.get('pressure_bar'), 'bar')}, preload {_fmt(v.get('preload_N'), 'N')}"
+                    f"  slip at t = {v.slip_time_s:.4f} s ± {v.slip_time_uncertainty_s * 1e3:.1f} ms "
+                    f"({v.slip_time_from}, method {v.method}), theta at slip {_fmt(v.theta_at_slip_deg, 'deg', 4)}"
+                    + ("" if v.theta_at_slip_uncertainty_deg is None else f" ± {v.theta_at_slip_uncertainty_deg:.2g}")
                 )
-        lines.append(f"rest angles: {len(e['rest_angles'])} plateau(s)")
-        c = e.get("comparison")
-        if c:
-            for k, v in c.items():
-                if isinstance(v, dict) and "predicted" in v:
-                    lines.append(f"model vs measured, {k}: {_fmt(v['predicted'], v['unit'])} vs {_fmt(v['measured'], v['unit'])}")
+        lines.append(f"rest angles: {len(e.rest_angles)} plateau(s)")
+        c = e.comparison
+        if c is not None:
+            for k in ("onset_preload", "onset_pressure", "flipout_angle", "flipout_preload"):
+                v = getattr(c, k)
+                if v is not None:
+                    lines.append(f"model vs measured, {k}: {_fmt(v.predicted, v.unit)} vs {_fmt(v.measured, v.unit)}"
+                                 f" (preload from {v.preload_source})")
         lines.append(f"outputs in {self.out_dir}")
         if self.recording is not None:
             lines.append(f"open the recording with: rerun {self.recording}")
         return "\n".join(lines)
 
 
-def _fmt(x, unit: str) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g} {unit}"
+def _fmt(x, unit: str, digits: int = 3) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}g} {unit}"
 
 
 def tracker_params(exp: Experiment) -> TrackParams:
@@ -129,187 +174,13 @@ def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[fl
     return est.video_start_s, est
 
 
-def _finite(x) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-class _Fingers:
-    """Finger parameters and preload for the model, from constants or a finger table.
-
-    ``at(event)`` gives ``(FingerParams, f_p)`` for an event or plateau dict
-    (with ``pressure_bar``, ``preload_N``, ``theta_deg``), or None when the
-    model cannot be evaluated there.  Constants: f_p is recovered from the
-    measured normal force (:func:`rotrack.model.preload_from_normal_N`).  Table: k_n, k_t and
-    f_p are the table's values at the event's pressure.
-    """
-
-    def __init__(self, exp: Experiment) -> None:
-        cfg = exp.model
-        self.mu, self.r = cfg.mu, exp.object.radius_mm
-        self.curve = None
-        self.const = None
-        if cfg.finger_table is not None:
-            self.curve = FingerCurve.from_table(read_finger_table(cfg.finger_table), offset_mm=cfg.offset_mm,
-                                                axis=cfg.axis)
-        else:
-            self.const = mdl.FingerParams(cfg.k_n, cfg.k_t, cfg.mu, self.r)
-
-    def params(self, pressure_bar) -> mdl.FingerParams | None:
-        if self.const is not None:
-            return self.const
-        P = _finite(pressure_bar)
-        if P is None or not self.curve.pressure_min_bar <= P <= self.curve.pressure_max_bar:
-            return None
-        pt = finger_params_at(self.curve, P, mu=self.mu, radius_mm=self.r)
-        return mdl.FingerParams(**pt.params_kwargs())
-
-    def at(self, ev: dict | None) -> tuple[mdl.FingerParams, float] | None:
-        if ev is None:
-            return None
-        p = self.params(ev.get("pressure_bar"))
-        if p is None:
-            return None
-        if self.curve is not None:
-            f = _finite(self.curve.preload_N(float(ev["pressure_bar"])))
-        elif _finite(ev.get("preload_N")) is None or _finite(ev.get("theta_deg")) is None:
-            f = None
-        else:
-            f = float(mdl.preload_from_normal_N(p, ev["preload_N"], ev["theta_deg"]))
-        return None if f is None else (p, f)
-
-    def table_preload(self, pressure_bar: np.ndarray) -> np.ndarray:
-        return np.asarray(self.curve.preload_N(np.asarray(pressure_bar, float)), float)
-
-
-def model_section(
-    exp: Experiment, synced: pd.DataFrame, events: dict, fingers: "_Fingers | None" = None
-) -> tuple[dict | None, dict | None, pd.DataFrame | None]:
-    """The ``model`` and ``comparison`` parts of events.json and the predicted θ_r(t).
-
-    Measured angles are compared by magnitude: the model predicts |θ| (the
-    object may turn either way).  The model's inputs are preloads at θ = 0:
-    with constant ``k_n``, ``k_t`` recovered from the measured normal force
-    (:func:`rotrack.model.preload_from_normal_N`); with a finger table, the table's preload
-    at the pressure.  Returns (None, None, None) without ``[model]``.
-    """
-    if exp.model is None:
-        return None, None, None
-    fingers = fingers or _Fingers(exp)
-    r = exp.object.radius_mm
-    if fingers.const is not None:
-        model = mdl.predictions(fingers.const)
-        model["source"] = "constants"
-    else:
-        c = fingers.curve
-        model = {"source": "finger_table", "finger_table": str(exp.model.finger_table), "offset_mm": exp.model.offset_mm,
-                 "axis": exp.model.axis, "mu": exp.model.mu, "radius_mm": r,
-                 "pressure_range_bar": [c.pressure_min_bar, c.pressure_max_bar],
-                 "predicted_onset_pressure_bar": predicted_onset_pressure(c, radius_mm=r)}
-    plateaus = []
-    for row in events["rest_angles"]:
-        pf = fingers.at(row)
-        plateaus.append({"pressure_bar": row.get("pressure_bar"), **({} if pf is None else mdl.predictions(*pf))})
-    model["plateaus"] = plateaus
-
-    comparison: dict = {}
-    on = events.get("onset")
-    pf_on = fingers.at(on)
-    if fingers.const is not None:
-        pred_on = model["instability_preload_N"]
-    else:
-        p_on = model["predicted_onset_pressure_bar"]
-        pred_on = None if p_on is None else _finite(fingers.curve.k_t(p_on) * r)
-        comparison["onset_pressure"] = {
-            "unit": "bar",
-            "predicted": p_on,
-            "measured": None if on is None else _finite(on.get("pressure_bar")),
-            "what": "pressure where the table's preload(P) first reaches k_t(P) r vs the pressure on the onset frame",
-        }
-    comparison["onset_preload"] = {
-        "unit": "N",
-        "predicted": pred_on,
-        "measured": None if pf_on is None else pf_on[1],
-        "what": "instability preload f_p^i = k_t r vs the preload (at theta = 0) on the onset frame",
-    }
-    fo = events.get("flipout")
-    pf_fo = fingers.at(fo)
-    comparison["flipout_angle"] = {
-        "unit": "deg",
-        "predicted": None if pf_fo is None else _finite(mdl.slip_angle_deg(*pf_fo)),
-        "measured": None if fo is None else abs(fo["theta_deg"]),
-        "what": "slip angle theta_f at the flip-out preload vs |theta| on the last held frame",
-    }
-    rows = []
-    for row in events["rest_angles"]:
-        pf = fingers.at(row)
-        pred = None if pf is None else _finite(mdl.rest_angle_deg(*pf))
-        meas = abs(row["theta_deg"])
-        rows.append(
-            {
-                "pressure_bar": row.get("pressure_bar"),
-                "preload_N": None if pf is None else pf[1],
-                "predicted_deg": pred,
-                "measured_deg": meas,
-                "error_deg": None if pred is None else meas - pred,
-            }
-        )
-    comparison["rest_angles"] = rows
-
-    # the model's rest angle over the video, frame by frame
-    tr = np.full(len(synced), np.nan)
-    for k, row in enumerate(synced[["pressure_bar", "preload_N", "theta_deg"]].to_dict("records")):
-        pf = fingers.at(row)
-        if pf is not None:
-            tr[k] = mdl.rest_angle_deg(*pf)
-    theta_r = None
-    if np.isfinite(tr).any():
-        theta_r = pd.DataFrame({"time_s": synced["time_s"].to_numpy(float), "theta_r_deg": tr})
-    return model, comparison, theta_r
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return _finite(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _clean(o):
-    """NaN → None recursively (JSON has no NaN)."""
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (float, np.floating)):
-        return _finite(o)
-    return o
-
-
-def write_events_json(events: dict, path: Path) -> Path:
-    """Write events.json with exactly the keys of :data:`EVENTS_KEYS` (format: docs/events-json.md)."""
-    missing = [k for k in EVENTS_KEYS if k not in events]
-    if missing or len(events) != len(EVENTS_KEYS):
-        raise ValueError(f"events: keys {sorted(events)}, expected exactly {EVENTS_KEYS}")
-    with atomic_open(path, "w") as fh:
-        json.dump(_clean({k: events[k] for k in EVENTS_KEYS}), fh, indent=2, default=_json_default, allow_nan=False)
-        fh.write("\n")
-    return path
-
-
 def process_experiment(
     path: str | Path,
     *,
     out_dir: str | Path | None = None,
     progress: Callable[[int, int | None], None] | None = None,
     recording: bool = True,
+    figure_formats: tuple[str, ...] | None = ("pdf", "png"),
     say: Callable[[str], None] = lambda s: None,
 ) -> ProcessResult:
     """Process one experiment end to end.
@@ -324,6 +195,9 @@ def process_experiment(
         Tracker progress callback (frames done, frames expected).
     recording : bool
         Write ``recording.rrd`` (default True).
+    figure_formats : tuple of str or None
+        The experiment's figure (``experiment.<fmt>``): any of ``"pdf"``,
+        ``"png"``, ``"svg"``; None or () for none.
     say : callable
         Receives one-line notes while running (e.g. the auto-sync estimate).
 
@@ -340,6 +214,11 @@ def process_experiment(
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
+    grip = None if exp.model is None else GripModel(exp)  # reads the finger / friction tables: fail early
+    if figure_formats:
+        from rotrack.analysis.figures import check_formats
+
+        figure_formats = check_formats(figure_formats)
     if exp.markers.seed:
         from rotrack.tracker.template import TemplateParams, track_video_template
 
@@ -349,32 +228,40 @@ def process_experiment(
         theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
     video_start, sync_est = _video_start(exp, theta, pressure, ft)
     if sync_est is not None:
-        say(
-            f"auto sync: video_start = {sync_est.video_start_s:.3f} s ± {sync_est.uncertainty_s:.3f} s "
-            f"(confidence {sync_est.confidence:.2f}, {sync_est.method})"
-        )
+        say(f"auto sync: {sync_est.text()}")
     synced = build_synced(
         theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
     )
     if video_start is None:
         synced["log_time_s"] = np.nan
-    fingers = None if exp.model is None else _Fingers(exp)
-    if ft is None and fingers is not None and fingers.curve is not None:
-        # no F/T log: the preload comes from the finger calibration table
-        synced["preload_N"] = fingers.table_preload(synced["pressure_bar"].to_numpy(float))
     onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
-    # a preload read off the finger table is no force measurement: the
-    # flip-out is then decided by the video alone
-    measured_force = synced if ft is not None else synced.assign(preload_N=np.nan)
-    flip = ev.detect_flipout(measured_force, markers=theta)
+    flip = ev.detect_flipout(synced, markers=theta, ft_log=ft if video_start is not None else None)
     rest = []
     if pressure is not None:
         rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
-    events = {"onset": onset, "flipout": flip, "rest_angles": rest, "model": None, "comparison": None}
-    model, comparison, theta_r = model_section(exp, synced, events, fingers)
-    events["model"], events["comparison"] = model, comparison
+    onset, flip, rest, model, comparison, theta_r = compare_with_model(exp, synced, onset, flip, rest)
+    events = Events(onset=onset, flipout=flip, rest_angles=tuple(rest), model=model, comparison=comparison)
+    if ft is None and grip is not None and grip.curve is not None:
+        # no F/T log: the finger table's preload f_p(P) beside the pressure (not a force measurement)
+        synced["preload_N"] = grip.table_preload(synced["pressure_bar"].to_numpy(float))
 
     out.mkdir(parents=True, exist_ok=True)
+    theta_csv = write_theta_csv(theta, out / "theta.csv")
+    synced_csv = out / "synced.csv"
+    with atomic_open(synced_csv, "w", newline="") as fh:
+        synced.to_csv(fh, index=False, float_format="%.6f")
+    events_json = write_events_json(events, out / "events.json")
+    result = ProcessResult(
+        experiment=exp, out_dir=out, theta=theta, synced=synced, events=events, track=tsum,
+        video_start_s=video_start, sync=sync_est, pressure_log=pressure, ft_log=ft, model_theta_r=theta_r,
+        theta_csv=theta_csv, synced_csv=synced_csv, events_json=events_json, recording=None,
+    )
+    figures: tuple[Path, ...] = ()
+    if figure_formats:
+        from rotrack.analysis.figures import experiment_figure, save_figure  # the only module importing matplotlib
+
+        fig = experiment_figure(synced, events, model_theta_r=theta_r, title=exp.name)
+        figures = save_figure(fig, out / "experiment", formats=figure_formats)
     rec_path = None
     if recording:
         from rotrack.analysis.viewer import write_recording  # the only module importing rerun
@@ -390,12 +277,13 @@ def process_experiment(
             pressure_log=pressure,
             ft_log=ft,
             video_start_s=video_start,
-            events=_clean(events),
+            events=events_to_json(events),
             model_theta_r=theta_r,
         )
-    theta_csv = write_theta_csv(theta, out / "theta.csv")
-    synced_csv = out / "synced.csv"
-    with atomic_open(synced_csv, "w", newline="") as fh:
-        synced.to_csv(fh, index=False, float_format="%.6f")
-    events_json = write_events_json(events, out / "events.json")
-    return ProcessResult(exp, out, theta_csv, synced_csv, events_json, rec_path, tsum, video_start, sync_est, events)
+    return _replace(result, recording=rec_path, figures=figures)
+
+
+def _replace(result: ProcessResult, **kw) -> ProcessResult:
+    from dataclasses import replace
+
+    return replace(result, **kw)

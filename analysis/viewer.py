@@ -563,7 +563,7 @@ def write_recording(
         The tracker's table (``frame, time_s, theta_deg, status``, optionally
         ``m{i}_x_px, m{i}_y_px``); see docs/theta-csv.md.
     synced : DataFrame, optional
-        One row per frame (``time_s, log_time_s, pressure_bar, preload_N``,
+        One row per frame (``time_s, log_time_s, pressure_bar, normal_N``,
         maybe F/T).  Used for ``video_start_s`` when not given, and for the
         pressure / force plots when the raw logs are not given.
     pressure_log, ft_log : DataFrame, optional
@@ -694,9 +694,9 @@ def _write_contents(
     elif synced is not None:
         src, src_t = synced, synced["time_s"].to_numpy(float)
     if src is not None:
-        if "preload_N" in src.columns:
-            _style(rec, "/plots/force/preload", "preload f_p (N)", (236, 236, 236), 2.0)
-            _send_scalars(rec, "/plots/force/preload", src_t, src["preload_N"].to_numpy(float))
+        if "normal_N" in src.columns:  # the sensor's reading f_n(θ), not the preload f_p (docs/conventions.md)
+            _style(rec, "/plots/force/normal", "normal force f_n (N)", (236, 236, 236), 2.0)
+            _send_scalars(rec, "/plots/force/normal", src_t, src["normal_N"].to_numpy(float))
         for col, entity in FT_CHANNELS.items():
             if col in src.columns:
                 ch = entity.rsplit("/", 1)[1]

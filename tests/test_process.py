@@ -33,38 +33,57 @@ def test_onset_flipout_and_rest_angles_match_truth(slip_experiment):
     d, truth, res = slip_experiment
     ev = res.events
     assert truth.onset_frame is not None and truth.flipout_frame is not None
-    assert abs(ev["onset"]["frame"] - truth.onset_frame) <= 1
-    assert abs(ev["flipout"]["frame"] - truth.flipout_frame) <= 1
-    assert ev["flipout"]["theta_deg"] == pytest.approx(truth.flipout_theta_deg, abs=1.0)
+    assert abs(ev.onset.frame - truth.onset_frame) <= 1
+    assert abs(ev.flipout.frame - truth.flipout_frame) <= 1
+    assert ev.flipout.theta_deg == pytest.approx(truth.flipout_theta_deg, abs=1.0)
     settled = [p for p in truth.plateaus if p["in_video"]]
-    measured = {round(r["pressure_bar"], 2): r for r in ev["rest_angles"]}
+    measured = {round(r.pressure_bar, 2): r for r in ev.rest_angles}
     assert len(measured) >= 3
     for p in settled:
         r = measured[round(p["pressure_bar"], 2)]
-        assert r["theta_deg"] == pytest.approx(p["theta_settled_deg"], abs=0.3)
+        assert r.theta_deg == pytest.approx(p["theta_settled_deg"], abs=0.3)
     # times: video time from frame 0, log time = video_start + time
-    assert ev["flipout"]["log_time_s"] == pytest.approx(BASE.video_start_s + ev["flipout"]["time_s"], abs=1e-6)
+    assert ev.flipout.log_time_s == pytest.approx(BASE.video_start_s + ev.flipout.time_s, abs=1e-6)
 
 
 def test_outputs_written_and_formats(slip_experiment):
     d, truth, res = slip_experiment
     out = d / "results"
-    assert sorted(p.name for p in out.iterdir()) == ["events.json", "recording.rrd", "synced.csv", "theta.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["events.json", "experiment.pdf", "experiment.png",
+                                                      "recording.rrd", "synced.csv", "theta.csv"]
+    assert (out / "experiment.pdf").read_bytes()[:5] == b"%PDF-"
     events = json.loads((out / "events.json").read_text())
     assert tuple(events) == EVENTS_KEYS
-    for key in ("frame", "time_s", "log_time_s", "theta_deg", "pressure_bar", "preload_N"):
+    # one name, one quantity: the sensor's normal force and the preload at θ = 0 (with its source) on every event
+    for key in ("frame", "time_s", "log_time_s", "theta_deg", "pressure_bar", "normal_N", "preload_N", "preload_source"):
         assert key in events["onset"] and key in events["flipout"]
+    for key in ("slip_time_s", "slip_log_time_s", "theta_at_slip_deg", "slip_time_from"):
+        assert key in events["flipout"]
+    assert events["flipout"]["slip_time_from"] == "ft_log" and events["onset"]["preload_source"] == "ft_log+model_kn"
     for r in events["rest_angles"]:
-        for key in ("pressure_bar", "preload_N", "theta_deg", "theta_spread_deg", "start_s", "end_s"):
+        for key in ("pressure_bar", "normal_N", "preload_N", "preload_source", "theta_deg", "theta_spread_deg",
+                    "start_s", "end_s"):
             assert key in r
+        # f_p = f_n + k_n r (1 - cos θ): the preload is above the reading while turned
+        assert r["preload_N"] > r["normal_N"] or abs(r["theta_deg"]) < 1
     synced = pd.read_csv(out / "synced.csv")
-    assert list(synced.columns[:7]) == ["frame", "time_s", "log_time_s", "theta_deg", "status", "pressure_bar", "preload_N"]
+    assert list(synced.columns[:7]) == ["frame", "time_s", "log_time_s", "theta_deg", "status", "pressure_bar", "normal_N"]
+    assert "preload_N" not in synced.columns  # the sensor reads f_n, not f_p
     assert {"fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"} <= set(synced.columns)
     assert len(synced) == truth.n_frames
     # model comparison: the predicted slip angle at the flip-out preload is near the measured angle
     c = events["comparison"]
+    assert c["preload_source"] == "ft_log+model_kn" and c["flipout_angle"]["preload_source"] == "ft_log+model_kn"
     assert c["onset_preload"]["predicted"] == pytest.approx(0.16 * 30.0)
     assert c["flipout_angle"]["predicted"] == pytest.approx(c["flipout_angle"]["measured"], abs=1.5)
+    # the flip-out preload: the generator's f_p at the slip (10 N/bar x 0.64 bar) vs f_p^s
+    assert c["flipout_preload"]["measured"] == pytest.approx(truth.flipout_preload_N, abs=0.3)
+    assert c["flipout_preload"]["predicted"] == pytest.approx(6.254, abs=0.01)
+    # the typed result carries the tables and reads back the same
+    from rotrack.analysis.results import read_events_json
+
+    assert read_events_json(out / "events.json") == res.events
+    assert len(res.theta) == len(res.synced) == truth.n_frames and res.ft_log is not None
 
 
 def test_recording_has_the_timeline_entities(slip_experiment):
@@ -77,7 +96,7 @@ def test_recording_has_the_timeline_entities(slip_experiment):
     for ch in reader.stream():
         paths.add(str(ch.entity_path))
     for entity in ("/camera/video", "/camera/markers", "/plots/theta/measured", "/plots/pressure",
-                   "/plots/force/preload", "/events", "/phase"):
+                   "/plots/force/normal", "/events", "/phase"):
         assert entity in paths, sorted(paths)
 
 
@@ -86,9 +105,9 @@ def test_no_onset_no_slip_gives_null_events(tmp_path):
     truth = simulate_experiment(tmp_path, spec)
     assert truth.onset_frame is None and truth.flipout_frame is None
     res = process_experiment(tmp_path, recording=False)
-    assert res.events["onset"] is None
-    assert res.events["flipout"] is None
-    assert len(res.events["rest_angles"]) >= 2
+    assert res.events.onset is None
+    assert res.events.flipout is None
+    assert len(res.events.rest_angles) >= 2
 
 
 def test_rotation_without_slip_has_onset_but_no_flipout(tmp_path):
@@ -96,8 +115,8 @@ def test_rotation_without_slip_has_onset_but_no_flipout(tmp_path):
     truth = simulate_experiment(tmp_path, spec)
     assert truth.onset_frame is not None and truth.flipout_frame is None
     res = process_experiment(tmp_path, recording=False)
-    assert abs(res.events["onset"]["frame"] - truth.onset_frame) <= 1
-    assert res.events["flipout"] is None
+    assert abs(res.events.onset.frame - truth.onset_frame) <= 1
+    assert res.events.flipout is None
 
 
 @pytest.mark.parametrize(
@@ -129,9 +148,9 @@ def test_metadata_sync_from_creation_time_and_iso_logs(tmp_path):
     truth = simulate_experiment(tmp_path, spec)
     res = process_experiment(tmp_path, recording=False)
     assert res.video_start_s == pytest.approx(epoch.timestamp() + BASE.video_start_s, abs=1e-3)
-    on = res.events["onset"]
-    assert abs(on["frame"] - truth.onset_frame) <= 1
-    assert on["pressure_bar"] == pytest.approx(0.52, abs=0.01)
+    on = res.events.onset
+    assert abs(on.frame - truth.onset_frame) <= 1
+    assert on.pressure_bar == pytest.approx(0.52, abs=0.01)
 
 
 def test_auto_sync_from_force_drop(slip_experiment, tmp_path):
@@ -145,7 +164,7 @@ def test_auto_sync_from_force_drop(slip_experiment, tmp_path):
     res = process_experiment(exp, recording=False)
     assert res.sync is not None and res.sync.method.startswith("force")
     assert res.video_start_s == pytest.approx(BASE.video_start_s, abs=1 / 30)
-    assert abs(res.events["flipout"]["frame"] - truth.flipout_frame) <= 1
+    assert abs(res.events.flipout.frame - truth.flipout_frame) <= 1
 
 
 def test_auto_sync_refuses_when_undecidable(tmp_path, capsys):
@@ -178,16 +197,18 @@ def test_finger_table_replaces_constants_and_predicts_onset_pressure(slip_experi
     (exp / "experiment.toml").write_text(text)
     res = process_experiment(exp, recording=False)
     ev = res.events
-    assert ev["model"]["source"] == "finger_table"
-    assert ev["model"]["predicted_onset_pressure_bar"] == pytest.approx(0.48, abs=1e-6)  # 10 P = 0.16 * 30
-    assert ev["comparison"]["onset_pressure"]["measured"] == pytest.approx(0.52, abs=0.01)
+    assert ev.model["source"] == "finger_table"
+    assert ev.model["predicted_onset_pressure_bar"] == pytest.approx(0.48, abs=1e-6)  # 10 P = 0.16 * 30
+    assert ev.comparison.onset_pressure.measured == pytest.approx(0.52, abs=0.01)
+    assert ev.comparison.preload_source == "finger_table" and ev.onset.preload_source == "finger_table"
+    assert ev.onset.preload_N == pytest.approx(10 * ev.onset.pressure_bar, abs=1e-6) and ev.onset.normal_N is None
     synced = pd.read_csv(exp / "results" / "synced.csv")
     assert synced["preload_N"].to_numpy() == pytest.approx(10 * synced["pressure_bar"].to_numpy(), abs=2e-5)
     # same fingers as the constants: the same rest-angle predictions per plateau
-    for a, b in zip(ev["comparison"]["rest_angles"], res_const.events["comparison"]["rest_angles"]):
-        assert a["predicted_deg"] == pytest.approx(b["predicted_deg"], abs=0.5)
-    assert abs(ev["onset"]["frame"] - truth.onset_frame) <= 1
-    assert ev["flipout"] is not None and abs(ev["flipout"]["frame"] - truth.flipout_frame) <= 1
+    for a, b in zip(ev.comparison.rest_angles, res_const.events.comparison.rest_angles):
+        assert a.predicted_deg == pytest.approx(b.predicted_deg, abs=0.5)
+    assert abs(ev.onset.frame - truth.onset_frame) <= 1
+    assert ev.flipout is not None and abs(ev.flipout.frame - truth.flipout_frame) <= 1
 
 
 def test_manifest_seed_uses_the_template_tracker(tmp_path):
@@ -201,7 +222,7 @@ def test_manifest_seed_uses_the_template_tracker(tmp_path):
     synced = pd.read_csv(tmp_path / "results" / "synced.csv")
     assert (synced["status"] == "tracked").all()
     assert np.max(np.abs(synced["theta_deg"] - (theta - theta[0]))) < 0.5
-    assert res.events["onset"] is not None  # the print turns past 5°
+    assert res.events.onset is not None  # the print turns past 5°
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "video.mp4").write_bytes((tmp_path / "video.mp4").read_bytes())

@@ -89,12 +89,12 @@ def _inputs(video: Path, codec: str) -> dict:
     ft_log = pd.DataFrame({"log_time_s": f_t})
     for c in ("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"):
         ft_log[c] = rng.normal(size=len(f_t))
-    ft_log["preload_N"] = np.abs(ft_log["fy_N"])
+    ft_log["normal_N"] = np.abs(ft_log["fy_N"])
     synced = pd.DataFrame({
         "frame": th["frame"], "time_s": th["time_s"], "log_time_s": VIDEO_START + th["time_s"],
         "theta_deg": th["theta_deg"], "status": th["status"],
         "pressure_bar": np.interp(VIDEO_START + times, p_t, pressure_log["pressure_bar"]),
-        "preload_N": np.interp(VIDEO_START + times, f_t, ft_log["preload_N"]),
+        "normal_N": np.interp(VIDEO_START + times, f_t, ft_log["normal_N"]),
     })
     events = {
         "onset": {"frame": 15, "time_s": float(times[15]), "theta_deg": float(th.theta_deg[15]),
@@ -174,7 +174,7 @@ def test_file_complete_and_no_temp_left(h264_recording):
 def test_entities_exist(h264_recording):
     _, _, ents = h264_recording
     for e in ("/camera/video", "/camera/markers", "/camera/stick", "/plots/theta/measured",
-              "/plots/theta/model_rest", "/plots/theta/events", "/plots/pressure", "/plots/force/preload",
+              "/plots/theta/model_rest", "/plots/theta/events", "/plots/pressure", "/plots/force/normal",
               "/plots/force/fx", "/plots/force/fy", "/plots/force/fz", "/plots/torque/tx",
               "/plots/torque/ty", "/plots/torque/tz", "/events", "/phase", "/tracking", "/summary"):
         assert e in ents, e
@@ -220,7 +220,7 @@ def test_logs_on_video_timeline(h264_recording):
     np.testing.assert_array_equal(t, _ns(pl.log_time_s - VIDEO_START))
     assert t[0] < 0  # before the video: kept, negative time
     np.testing.assert_array_equal(v, pl.pressure_bar.to_numpy())
-    for ent, col in (("/plots/force/preload", "preload_N"), ("/plots/force/fx", "fx_N"), ("/plots/torque/tz", "tz_Nm")):
+    for ent, col in (("/plots/force/normal", "normal_N"), ("/plots/force/fx", "fx_N"), ("/plots/torque/tz", "tz_Nm")):
         t, v = _sorted_scalars(ents[ent]["temporal"])
         assert len(v) == len(ft), ent
         np.testing.assert_array_equal(t, _ns(ft.log_time_s - VIDEO_START))
@@ -291,10 +291,10 @@ def test_mpeg4_falls_back_to_jpeg(mpeg4, tmp_path):
     assert set(x[0] for x in _column(vid["temporal"], "EncodedImage:media_type")) == {"image/jpeg"}
     np.testing.assert_array_equal(np.sort(_times(vid["temporal"], "EncodedImage:blob")),
                                   _ns(inp["theta_df"].time_s))
-    # pressure / preload from the synced table when no raw logs are given
+    # pressure / normal force from the synced table when no raw logs are given
     t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
     np.testing.assert_array_equal(t, _ns(inp["synced"].time_s))
-    assert "/plots/force/preload" in ents and "/events" not in ents
+    assert "/plots/force/normal" in ents and "/events" not in ents
     assert [s[0] for s in _column(ents["/phase"]["temporal"], "StateChange:state")] == ["held"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fallback.rrd"]
 
