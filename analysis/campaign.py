@@ -1,68 +1,66 @@
 """A campaign: many experiments processed by :func:`analysis.batch.run_batch`, summarised together.
 
 - :func:`campaign_summary` -- one row per experiment: the grasp parameters
-  (from the manifest) beside the measured and predicted onset, flip-out and
-  rest angles, the tracking quality and the sync (read from each
-  experiment's output files, so it works as well for experiments skipped as
-  up to date);
+  and grip conditions (from the manifest) beside the measured and predicted
+  onset, flip-out and rest angles, each preload with its source, the
+  tracking quality and the sync (read from each experiment's output files,
+  so it works as well for experiments skipped as up to date);
 - :func:`plateau_table` -- one row per pressure plateau of every experiment
-  (measured vs model rest angle);
-- :func:`plot_instabil_comparison` -- the paper's Fig. "instabil_comparison":
-  (a) model instability preload vs the preload measured at the 5° onset,
-  (b) predicted vs measured flip-out angle, (c) measured vs model rest
-  angle, each with the bisector;
-- :func:`plot_instabil_results` -- the paper's Fig. "instabil_results": θ
-  over pressure per grip condition, the flip-out marked;
-- :func:`run_campaign` -- the batch, then ``summary.csv``, the two PNGs
-  and ``campaign.rrd`` in one folder.
+  (measured vs model rest angle: the values behind panel (c));
+- :func:`model_curves` -- the model's rest angle θ_r over pressure per
+  experiment (the curves of Fig. "instabil_results");
+- :func:`run_campaign` -- the batch, then ``summary.csv``, ``plateaus.csv``,
+  the figures (:mod:`analysis.figures`: ``instabil_comparison``,
+  ``instabil_results``, ``rest_angle_preload`` as PDF and PNG) and
+  ``campaign.rrd`` in one folder.
 
-Columns and units: docs/batch.md.  Figures use matplotlib's Agg backend on
-:class:`~matplotlib.figure.Figure` objects and are written atomically.
+Columns and units: docs/batch.md; names: docs/conventions.md.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 from typing import Any, Iterable
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from rotrack.analysis.figures import save_png  # noqa: E402
-
-from rotrack.analysis.batch import BatchReport, BatchRow, run_batch  # noqa: E402
-from rotrack.errors import InputError  # noqa: E402
-from rotrack.fileio import atomic_open  # noqa: E402
+from rotrack.analysis.batch import BatchReport, BatchRow, run_batch
+from rotrack.errors import InputError
+from rotrack.fileio import atomic_open
 
 __all__ = [
     "SUMMARY_COLUMNS",
+    "PLATEAU_COLUMNS",
+    "CURVE_COLUMNS",
+    "CONDITION_PREFIX",
     "campaign_summary",
     "plateau_table",
+    "model_curves",
+    "theta_over_pressure",
     "write_summary_csv",
-    "plot_instabil_comparison",
-    "plot_instabil_results",
+    "write_plateaus_csv",
+    "write_campaign_figures",
     "run_campaign",
 ]
 
-#: The columns of :func:`campaign_summary`, in order (units: docs/batch.md).
+#: Prefix of the grip-condition columns copied from each manifest's ``[conditions]``.
+CONDITION_PREFIX = "condition_"
+
+#: The fixed columns of :func:`campaign_summary`, in order; the ``condition_<key>`` columns follow them.
 SUMMARY_COLUMNS = (
     "name", "status", "manifest", "out_dir",
     # grasp parameters (manifest)
-    "radius_mm", "model_source", "k_n_N_per_mm", "k_t_N_per_mm", "mu", "finger_table", "offset_mm", "axis",
-    "marker_colour", "onset_threshold_deg",
+    "radius_mm", "model_source", "k_n_N_per_mm", "k_t_N_per_mm", "mu", "finger_table", "friction_table",
+    "offset_mm", "axis", "marker_colour", "onset_threshold_deg", "preload_source",
     # onset (events.json)
-    "onset_frame", "onset_time_s", "onset_theta_deg", "onset_pressure_bar", "onset_normal_force_N",
+    "onset_frame", "onset_time_s", "onset_theta_deg", "onset_pressure_bar", "onset_normal_N",
     "onset_preload_N", "predicted_instability_preload_N", "predicted_onset_pressure_bar",
     # flip-out
-    "flipout_frame", "flipout_time_s", "flipout_pressure_bar", "flipout_normal_force_N", "flipout_method",
+    "flipout_frame", "flipout_time_s", "flipout_pressure_bar", "flipout_normal_N", "flipout_preload_N",
+    "predicted_slip_preload_N", "flipout_method", "flipout_slip_time_s", "flipout_slip_time_from",
     "flipout_angle_deg", "predicted_flipout_angle_deg",
     # rest angles
     "n_plateaus", "rest_angle_error_deg", "rest_angle_max_error_deg",
@@ -71,12 +69,20 @@ SUMMARY_COLUMNS = (
     "sync_method", "video_start_s", "sync_confidence",
 )
 
+#: The fixed columns of :func:`plateau_table` (``condition_<key>`` columns follow).
+PLATEAU_COLUMNS = ("name", "plateau", "pressure_bar", "normal_N", "preload_N", "preload_source", "measured_deg",
+                   "predicted_deg", "error_deg", "settled")
+
+#: Columns of :func:`model_curves`.
+CURVE_COLUMNS = ("name", "pressure_bar", "preload_N", "theta_r_deg")
+
+_TEXT = ("name", "status", "manifest", "out_dir", "model_source", "finger_table", "friction_table", "axis",
+         "marker_colour", "preload_source", "flipout_method", "flipout_slip_time_from", "sync_method")
 
 
 # --------------------------------------------------------------------------
 # reading one experiment's outputs
 # --------------------------------------------------------------------------
-
 
 def _items(results) -> list[tuple[str | None, Path, Path | None, str]]:
     """(name, manifest, out_dir, status) for a BatchReport, BatchRows, manifests / folders, or (manifest, out_dir) pairs."""
@@ -107,12 +113,12 @@ def _num(x) -> float:
     return x if math.isfinite(x) else math.nan
 
 
-def _get(d: dict | None, *keys) -> Any:
-    for k in keys:
-        if not isinstance(d, dict):
+def _attr(obj, *names) -> Any:
+    for n in names:
+        if obj is None:
             return None
-        d = d.get(k)
-    return d
+        obj = getattr(obj, n, None)
+    return obj
 
 
 def _sync_info(exp, out_dir: Path, synced: pd.DataFrame | None) -> tuple[str | None, float, float]:
@@ -143,11 +149,12 @@ def _sync_info(exp, out_dir: Path, synced: pd.DataFrame | None) -> tuple[str | N
 
 def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> dict:
     from rotrack.analysis.manifest import load_experiment
+    from rotrack.analysis.results import read_events_json
 
     row: dict[str, Any] = {c: math.nan for c in SUMMARY_COLUMNS}
     row.update(name=name if name is not None else manifest.parent.name, status=status, manifest=str(manifest),
                out_dir=None if out_dir is None else str(out_dir))
-    for c in ("model_source", "finger_table", "axis", "marker_colour", "flipout_method", "sync_method"):
+    for c in _TEXT[4:]:
         row[c] = None
     try:
         exp = load_experiment(manifest)
@@ -156,6 +163,8 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     out_dir = out_dir if out_dir is not None else exp.root / "results"
     row.update(name=exp.name, out_dir=str(out_dir), radius_mm=_num(exp.object.radius_mm),
                onset_threshold_deg=float(exp.onset.threshold_deg))
+    for k, v in exp.conditions:
+        row[CONDITION_PREFIX + k] = v
     colour = exp.markers.colour
     row["marker_colour"] = "red" if colour is None else (colour.name if isinstance(colour, Path) else str(colour))
     m = exp.model
@@ -163,6 +172,7 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
         row.update(model_source="finger_table" if m.finger_table is not None else "constants",
                    k_n_N_per_mm=_num(m.k_n), k_t_N_per_mm=_num(m.k_t), mu=_num(m.mu),
                    finger_table=None if m.finger_table is None else str(m.finger_table),
+                   friction_table=None if m.friction_table is None else str(m.friction_table),
                    offset_mm=_num(m.offset_mm), axis=m.axis)
     if status == "failed":
         return row  # outputs, if any, are from an older run
@@ -170,24 +180,31 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     if not ev_path.is_file():
         row["status"] = "no outputs" if status == "outputs" else status
         return row
-    events = json.loads(ev_path.read_text(encoding="utf-8"))
-    on, fo, comp = events.get("onset"), events.get("flipout"), events.get("comparison") or {}
+    try:
+        events = read_events_json(ev_path)
+    except InputError:
+        row["status"] = "outputs unreadable (process again)"
+        return row
+    on, fo, comp = events.onset, events.flipout, events.comparison
     row.update(
-        onset_frame=_num(_get(on, "frame")), onset_time_s=_num(_get(on, "time_s")),
-        onset_theta_deg=_num(_get(on, "theta_deg")), onset_pressure_bar=_num(_get(on, "pressure_bar")),
-        onset_normal_force_N=_num(_get(on, "preload_N")),
-        onset_preload_N=_num(_get(comp, "onset_preload", "measured")),
-        predicted_instability_preload_N=_num(_get(comp, "onset_preload", "predicted")),
-        predicted_onset_pressure_bar=_num(_get(comp, "onset_pressure", "predicted")),
-        flipout_frame=_num(_get(fo, "frame")), flipout_time_s=_num(_get(fo, "time_s")),
-        flipout_pressure_bar=_num(_get(fo, "pressure_bar")), flipout_normal_force_N=_num(_get(fo, "preload_N")),
-        flipout_method=_get(fo, "method"),
-        flipout_angle_deg=_num(_get(comp, "flipout_angle", "measured")) if comp else abs(_num(_get(fo, "theta_deg"))),
-        predicted_flipout_angle_deg=_num(_get(comp, "flipout_angle", "predicted")),
+        preload_source=_attr(comp, "preload_source"),
+        onset_frame=_num(_attr(on, "frame")), onset_time_s=_num(_attr(on, "time_s")),
+        onset_theta_deg=_num(_attr(on, "theta_deg")), onset_pressure_bar=_num(_attr(on, "pressure_bar")),
+        onset_normal_N=_num(_attr(on, "normal_N")), onset_preload_N=_num(_attr(on, "preload_N")),
+        predicted_instability_preload_N=_num(_attr(comp, "onset_preload", "predicted")),
+        predicted_onset_pressure_bar=_num(_attr(comp, "onset_pressure", "predicted")),
+        flipout_frame=_num(_attr(fo, "frame")), flipout_time_s=_num(_attr(fo, "time_s")),
+        flipout_pressure_bar=_num(_attr(fo, "pressure_bar")), flipout_normal_N=_num(_attr(fo, "normal_N")),
+        flipout_preload_N=_num(_attr(fo, "preload_N")),
+        predicted_slip_preload_N=_num(_attr(comp, "flipout_preload", "predicted")),
+        flipout_method=_attr(fo, "method"), flipout_slip_time_s=_num(_attr(fo, "slip_time_s")),
+        flipout_slip_time_from=_attr(fo, "slip_time_from"),
+        flipout_angle_deg=abs(_num(None if fo is None else fo.angle_deg)),
+        predicted_flipout_angle_deg=_num(_attr(comp, "flipout_angle", "predicted")),
     )
-    rest = comp.get("rest_angles") or []
-    row["n_plateaus"] = len(events.get("rest_angles") or [])
-    errs = np.array([abs(_num(r.get("measured_deg")) - _num(r.get("predicted_deg"))) for r in rest], float)
+    rest = [] if comp is None else comp.rest_angles
+    row["n_plateaus"] = len(events.rest_angles)
+    errs = np.array([abs(_num(r.error_deg)) for r in rest], float)
     errs = errs[np.isfinite(errs)]
     if errs.size:
         row["rest_angle_error_deg"] = float(errs.mean())
@@ -206,8 +223,17 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     return row
 
 
+def _condition_columns(rows: list[dict]) -> list[str]:
+    cols: list[str] = []
+    for r in rows:
+        for k in r:
+            if k.startswith(CONDITION_PREFIX) and k not in cols:
+                cols.append(k)
+    return cols
+
+
 def campaign_summary(results) -> pd.DataFrame:
-    """One row per experiment, columns :data:`SUMMARY_COLUMNS` (units in docs/batch.md).
+    """One row per experiment: :data:`SUMMARY_COLUMNS`, then ``condition_<key>`` per ``[conditions]`` key (units: docs/batch.md).
 
     Parameters
     ----------
@@ -218,14 +244,31 @@ def campaign_summary(results) -> pd.DataFrame:
         row with its manifest's parameters and empty measurements.
     """
     rows = [_experiment_row(*it) for it in _items(results)]
-    df = pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
+    cols = list(SUMMARY_COLUMNS) + _condition_columns(rows)
+    df = pd.DataFrame(rows, columns=cols)
     for c in ("onset_frame", "flipout_frame", "n_plateaus", "n_frames"):
         df[c] = df[c].astype("Int64")
     return df
 
 
+def _conditions_of(summary: pd.DataFrame) -> dict[str, dict]:
+    cc = [c for c in summary.columns if str(c).startswith(CONDITION_PREFIX)]
+    return {n: {c: v for c, v in zip(cc, vals)} for n, vals in zip(summary["name"], summary[cc].itertuples(index=False))}
+
+
 def plateau_table(summary: pd.DataFrame) -> pd.DataFrame:
-    """Per plateau of every experiment: ``name, pressure_bar, preload_N, measured_deg, predicted_deg, error_deg``."""
+    """Per plateau of every experiment: :data:`PLATEAU_COLUMNS` and the experiment's ``condition_*`` columns.
+
+    ``normal_N`` is the sensor's median normal force over the settle window
+    (empty without an F/T log), ``preload_N`` the preload at θ = 0 the model
+    was given and ``preload_source`` where it came from; ``measured_deg`` is
+    |θ|, ``predicted_deg`` the model's θ_r.  (The values behind Fig.
+    "instabil_comparison" (c); written as ``plateaus.csv``.)
+    """
+    from rotrack.analysis.results import read_events_json
+
+    conds = _conditions_of(summary)
+    cc = [c for c in summary.columns if str(c).startswith(CONDITION_PREFIX)]
     rows = []
     for name, od, st in summary[["name", "out_dir", "status"]].itertuples(index=False):
         if od is None or st == "failed" or not isinstance(od, str):
@@ -233,12 +276,77 @@ def plateau_table(summary: pd.DataFrame) -> pd.DataFrame:
         p = Path(od) / "events.json"
         if not p.is_file():
             continue
-        comp = json.loads(p.read_text(encoding="utf-8")).get("comparison") or {}
-        for r in comp.get("rest_angles") or []:
-            rows.append({"name": name, "pressure_bar": _num(r.get("pressure_bar")), "preload_N": _num(r.get("preload_N")),
-                         "measured_deg": _num(r.get("measured_deg")), "predicted_deg": _num(r.get("predicted_deg")),
-                         "error_deg": _num(r.get("error_deg"))})
-    return pd.DataFrame(rows, columns=["name", "pressure_bar", "preload_N", "measured_deg", "predicted_deg", "error_deg"])
+        try:
+            ev = read_events_json(p)
+        except InputError:
+            continue
+        if ev.comparison is None:
+            by_plateau = {}
+        else:
+            by_plateau = {r.plateau: r for r in ev.comparison.rest_angles}
+        for ra in ev.rest_angles:
+            c = by_plateau.get(ra.plateau)
+            rows.append({"name": name, "plateau": ra.plateau, "pressure_bar": _num(ra.pressure_bar),
+                         "normal_N": _num(ra.normal_N), "preload_N": _num(ra.preload_N),
+                         "preload_source": ra.preload_source, "measured_deg": abs(_num(ra.theta_deg)),
+                         "predicted_deg": _num(None if c is None else c.predicted_deg),
+                         "error_deg": _num(None if c is None else c.error_deg), "settled": bool(ra.settled),
+                         **conds.get(name, {})})
+    return pd.DataFrame(rows, columns=list(PLATEAU_COLUMNS) + cc)
+
+
+def model_curves(summary: pd.DataFrame, plateaus: pd.DataFrame | None = None, *, n: int = 120) -> pd.DataFrame:
+    """The model's rest angle θ_r over pressure per experiment: :data:`CURVE_COLUMNS`.
+
+    With a finger table the preload, k_n and k_t come from the table over
+    its pressure range; with constants the preload over pressure is the
+    experiment's measured plateau preloads (linear between them, no
+    extrapolation).  Up to the flip-out pressure (or the last plateau).
+    """
+    from rotrack import model as mdl
+    from rotrack.analysis.compare import GripModel
+    from rotrack.analysis.manifest import load_experiment
+
+    plateaus = plateau_table(summary) if plateaus is None else plateaus
+    rows = []
+    for r in summary.itertuples(index=False):
+        if r.status == "failed" or not isinstance(r.manifest, str):
+            continue
+        try:
+            exp = load_experiment(r.manifest)
+            if exp.model is None:
+                continue
+            grip = GripModel(exp)
+        except InputError:
+            continue
+        pl = plateaus[plateaus["name"] == r.name] if len(plateaus) else plateaus
+        top = _num(r.flipout_pressure_bar)
+        if grip.curve is not None:
+            lo, hi = grip.curve.pressure_min_bar, grip.curve.pressure_max_bar
+            if len(pl):
+                lo = max(lo, float(np.nanmin(_f(pl["pressure_bar"]))) - 0.05)
+            if math.isfinite(top):
+                hi = min(hi, top)
+            P = np.linspace(lo, hi, n) if hi > lo else np.array([])
+            F = grip.table_preload(P)
+        else:
+            ok = pl[np.isfinite(_f(pl["preload_N"])) & np.isfinite(_f(pl["pressure_bar"]))] if len(pl) else pl
+            if len(ok) < 2:
+                continue
+            ok = ok.sort_values("pressure_bar")
+            P = np.linspace(float(ok["pressure_bar"].iloc[0]), float(ok["pressure_bar"].iloc[-1]), n)
+            F = np.interp(P, _f(ok["pressure_bar"]), _f(ok["preload_N"]))
+        for p, f in zip(P, F):
+            prm = grip.params(p, need_mu=False)
+            if prm is None or not math.isfinite(f) or f < 0:
+                continue
+            rows.append({"name": r.name, "pressure_bar": float(p), "preload_N": float(f),
+                         "theta_r_deg": float(mdl.rest_angle_deg(prm, f))})
+    return pd.DataFrame(rows, columns=list(CURVE_COLUMNS))
+
+
+def _f(x) -> np.ndarray:
+    return pd.to_numeric(pd.Series(x), errors="coerce").to_numpy(dtype=float)
 
 
 def theta_over_pressure(summary: pd.DataFrame) -> dict[str, pd.DataFrame]:
@@ -268,121 +376,48 @@ def write_summary_csv(df: pd.DataFrame, path: str | os.PathLike) -> Path:
     return path
 
 
+def write_plateaus_csv(df: pd.DataFrame, path: str | os.PathLike) -> Path:
+    """Write :func:`plateau_table` atomically (``campaign/plateaus.csv``; same layout as summary.csv)."""
+    return write_summary_csv(df, path)
+
+
 # --------------------------------------------------------------------------
-# figures
+# figures and the campaign
 # --------------------------------------------------------------------------
 
 
-_save = save_png
+def write_campaign_figures(summary: pd.DataFrame, out: str | os.PathLike, *, plateaus: pd.DataFrame | None = None,
+                           curves: pd.DataFrame | None = None, formats: str | Iterable[str] = ("pdf", "png"),
+                           errorbars: bool = False) -> tuple[Path, ...]:
+    """The campaign's figures (:mod:`analysis.figures`) into folder ``out``, each in ``formats``.
 
-
-def _bisector(ax, x, y) -> None:
-    v = np.concatenate([np.asarray(x, float), np.asarray(y, float)])
-    v = v[np.isfinite(v)]
-    lo, hi = (0.0, 1.0) if v.size == 0 else (float(v.min()), float(v.max()))
-    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi) * 0.1, 1.0)
-    lo, hi = lo - pad, hi + pad
-    ax.plot([lo, hi], [lo, hi], color="0.4", ls="--", lw=1.0, label="bisector", zorder=1)
-    ax.set_xlim(lo, hi)
-    ax.set_ylim(lo, hi)
-    ax.set_aspect("equal", adjustable="box")
-
-
-def _scatter(ax, x, y, names, colours, title, xlabel, ylabel, empty_note="no data") -> None:
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    _bisector(ax, x[ok], y[ok])
-    ax.scatter(x[ok], y[ok], c=[colours[i] for i in np.flatnonzero(ok)], s=28, zorder=3, edgecolors="k", linewidths=0.4)
-    if ok.sum() <= 12:
-        for xi, yi, n in zip(x[ok], y[ok], np.asarray(names, object)[ok]):
-            ax.annotate(str(n), (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=6.5)
-    if not ok.any():
-        ax.text(0.5, 0.5, empty_note, transform=ax.transAxes, ha="center", va="center", color="0.4")
-    ax.set_title(title, fontsize=10, loc="left")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(True, lw=0.4, alpha=0.5)
-
-
-def _colours(names) -> dict:
-    names = list(dict.fromkeys(names))
-    cmap = matplotlib.colormaps["tab10" if len(names) <= 10 else "viridis"]
-    return {n: cmap(i % 10 if len(names) <= 10 else i / max(1, len(names) - 1)) for i, n in enumerate(names)}
-
-
-def plot_instabil_comparison(summary: pd.DataFrame, path: str | os.PathLike, *,
-                             plateaus: pd.DataFrame | None = None) -> Path:
-    """The paper's Fig. "instabil_comparison" over all experiments (PNG, atomic).
-
-    (a) model instability preload f_p^i = k_t r against the preload
-    measured at the onset (|θ| = 5°, at θ = 0, N); (b) predicted slip angle
-    θ_f against the measured flip-out angle |θ| (deg); (c) measured against
-    model rest angle per plateau (deg).  Each panel has the bisector.
+    ``instabil_comparison`` (a–c, stacked at single-column width),
+    ``instabil_results`` (rest angle per pressure step, one panel per grip
+    condition) and, when a model with constant k_n, k_t was used and plateaus
+    have preloads, ``rest_angle_preload`` (θ_r(f_p) for varied k_n, k_t with
+    the measured rest angles).
     """
+    from rotrack.analysis import figures as F  # the only module importing matplotlib
+
+    out = Path(out)
     plateaus = plateau_table(summary) if plateaus is None else plateaus
-    col = _colours(summary["name"])
-    fig = Figure(figsize=(10.5, 3.7), layout="constrained")
-    axs = fig.subplots(1, 3)
-    names = summary["name"].to_numpy(object)
-    _scatter(axs[0], summary["onset_preload_N"], summary["predicted_instability_preload_N"], names,
-             [col[n] for n in names], "(a) instability preload",
-             "measured preload at onset (5°) [N]", "model instability preload $f_p^i$ [N]")
-    _scatter(axs[1], summary["flipout_angle_deg"], summary["predicted_flipout_angle_deg"], names,
-             [col[n] for n in names], "(b) flip-out angle", "measured flip-out angle [deg]",
-             "predicted slip angle $\\theta_f$ [deg]")
-    pn = plateaus["name"].to_numpy(object)
-    _scatter(axs[2], plateaus["predicted_deg"], plateaus["measured_deg"], [""] * len(pn),
-             [col.get(n, "C0") for n in pn], "(c) rest angle", "model rest angle $\\theta_r$ [deg]",
-             "measured rest angle [deg]")
-    return _save(fig, Path(path))
-
-
-def plot_instabil_results(summary: pd.DataFrame, path: str | os.PathLike, *,
-                          curves: dict[str, pd.DataFrame] | None = None) -> Path:
-    """The paper's Fig. "instabil_results": θ over pressure per grip condition, the flip-out marked (PNG, atomic).
-
-    One line per experiment (held phase, from its synced.csv), labelled
-    with its name and grasp parameters; a cross at the flip-out (pressure,
-    θ on the last held frame); the onset threshold as a dotted line.
-    """
-    curves = theta_over_pressure(summary) if curves is None else curves
-    col = _colours(summary["name"])
-    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
-    ax = fig.subplots()
-    for row in summary.itertuples(index=False):
-        c = curves.get(row.name)
-        if c is None or c.empty:
-            continue
-        label = row.name
-        if not pd.isna(row.k_t_N_per_mm):
-            label += f" (k_t {row.k_t_N_per_mm:g} N/mm, r {row.radius_mm:g} mm)"
-        elif isinstance(row.finger_table, str):
-            label += f" (offset {row.offset_mm:g} mm, axis {row.axis})"
-        ax.plot(c["pressure_bar"], c["theta_deg"], lw=1.2, color=col[row.name], label=label)
-        if not pd.isna(row.flipout_frame) and not pd.isna(row.flipout_pressure_bar):
-            th = c["theta_deg"].iloc[-1]
-            ax.plot([row.flipout_pressure_bar], [th], marker="X", ms=8, color=col[row.name], mec="k", mew=0.5,
-                    ls="none")
-    thr = summary["onset_threshold_deg"].dropna()
-    if len(thr):
-        t = float(thr.iloc[0])
-        ax.axhline(t, color="0.5", ls=":", lw=0.9)
-        ax.axhline(-t, color="0.5", ls=":", lw=0.9)
-    ax.plot([], [], marker="X", ls="none", color="0.3", label="flip-out")
-    ax.set_xlabel("pressure [bar]")
-    ax.set_ylabel("θ [deg]")
-    ax.set_title("rotation over pressure per grip condition", fontsize=10, loc="left")
-    ax.grid(True, lw=0.4, alpha=0.5)
-    if curves:
-        ax.legend(fontsize=6.5, loc="best")
-    else:
-        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4")
-    return _save(fig, Path(path))
-
-
-# --------------------------------------------------------------------------
-# the campaign
-# --------------------------------------------------------------------------
+    curves = model_curves(summary, plateaus) if curves is None else curves
+    written: list[Path] = []
+    written += F.save_figure(F.instabil_comparison_figure(summary, plateaus, errorbars=errorbars),
+                             out / "instabil_comparison", formats=formats)
+    written += F.save_figure(F.instabil_results_figure(plateaus, summary, curves), out / "instabil_results",
+                             formats=formats)
+    const = summary[(summary["model_source"] == "constants") & np.isfinite(_f(summary["k_n_N_per_mm"]))
+                    & np.isfinite(_f(summary["k_t_N_per_mm"])) & np.isfinite(_f(summary["radius_mm"]))]
+    if len(const):
+        fin = plateaus[np.isfinite(_f(plateaus["preload_N"]))] if len(plateaus) else plateaus
+        mu = _f(const["mu"])
+        fig = F.rest_angle_preload_figure(
+            radius_mm=float(np.median(_f(const["radius_mm"]))), k_n_N_per_mm=float(np.median(_f(const["k_n_N_per_mm"]))),
+            k_t_N_per_mm=float(np.median(_f(const["k_t_N_per_mm"]))),
+            mu=float(np.median(mu[np.isfinite(mu)])) if np.isfinite(mu).any() else None, measured=fin)
+        written += F.save_figure(fig, out / "rest_angle_preload", formats=formats)
+    return tuple(written)
 
 
 def run_campaign(
@@ -396,20 +431,25 @@ def run_campaign(
     batch_out: str | os.PathLike | None = None,
     progress=None,
     recording: bool = True,
+    formats: str | Iterable[str] = ("pdf", "png"),
 ) -> tuple[BatchReport, pd.DataFrame]:
     """Batch-process every experiment under ``root`` and summarise the campaign.
 
-    Writes ``out/summary.csv``, ``out/instabil_comparison.png``,
-    ``out/instabil_results.png`` and ``out/campaign.rrd`` (default ``out``:
-    ``ROOT/campaign/``).  ``batch_out`` is :func:`run_batch`'s ``out`` (the
-    experiments' outputs; default ``results/`` beside each manifest); the
-    other arguments are :func:`run_batch`'s.
+    Writes ``out/summary.csv``, ``out/plateaus.csv``, the figures of
+    :func:`write_campaign_figures` in ``formats`` and ``out/campaign.rrd``
+    (default ``out``: ``ROOT/campaign/``).  ``batch_out`` is
+    :func:`run_batch`'s ``out`` (the experiments' outputs; default
+    ``results/`` beside each manifest); the other arguments are
+    :func:`run_batch`'s.
 
     Returns
     -------
     (BatchReport, DataFrame)
         The batch report and the summary (:func:`campaign_summary`).
     """
+    from rotrack.analysis.figures import check_formats
+
+    formats = check_formats(formats)
     root = Path(root)
     out = (root if root.is_dir() else root.parent) / "campaign" if out is None else Path(out)
     report = run_batch(root, out=batch_out, workers=workers, force=force, executor=executor, scheduler=scheduler,
@@ -418,11 +458,10 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     write_summary_csv(summary, out / "summary.csv")
     plateaus = plateau_table(summary)
-    curves = theta_over_pressure(summary)
-    plot_instabil_comparison(summary, out / "instabil_comparison.png", plateaus=plateaus)
-    plot_instabil_results(summary, out / "instabil_results.png", curves=curves)
+    write_plateaus_csv(plateaus, out / "plateaus.csv")
+    write_campaign_figures(summary, out, plateaus=plateaus, formats=formats)
     if recording:
         from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
 
-        write_campaign_recording(out / "campaign.rrd", summary, plateaus=plateaus, curves=curves)
+        write_campaign_recording(out / "campaign.rrd", summary, plateaus=plateaus, curves=theta_over_pressure(summary))
     return report, summary

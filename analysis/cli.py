@@ -92,6 +92,7 @@ def cmd_process(args: argparse.Namespace) -> int:
             out_dir=args.out,
             progress=progress,
             recording=not args.no_recording,
+            figure_formats=None if args.no_figure else tuple(args.format.split(",")),
             say=lambda s: print(s, file=sys.stderr),
         )
     finally:
@@ -335,7 +336,7 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
     pressure and offset).
     """
     from rotrack.analysis.manifest import load_experiment
-    from rotrack.analysis.optimize import format_recommendation, recommend_grip
+    from rotrack.analysis.optimize import format_recommendation, friction_mu, recommend_grip
     from rotrack.fileio import atomic_open
 
     groups: dict[tuple, list[str]] = {}
@@ -346,10 +347,13 @@ def _campaign_recommendations(report, campaign: Path) -> list[str]:
             continue
         m = exp.model
         if m is not None and m.finger_table is not None:
-            groups.setdefault((str(m.finger_table), exp.object.radius_mm, m.mu, m.axis), []).append(exp.name)
+            mu_key = m.mu if m.friction_table is None else (str(m.friction_table), exp.condition("surface"))
+            groups.setdefault((str(m.finger_table), exp.object.radius_mm, mu_key, m.axis), []).append(exp.name)
     texts = []
-    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items())):
+    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
         try:
+            if isinstance(mu, tuple):
+                mu = friction_mu(mu[0], **({} if mu[1] is None else {"surface": mu[1]}))
             text = format_recommendation(recommend_grip(table, radius_mm=r, mu=mu, axis=axis))
         except InputError as exc:
             text = f"no recommendation for {table}: {exc}"
@@ -374,6 +378,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             batch_out=args.out,
             progress=progress,
+            formats=args.format,
         )
     finally:
         close()
@@ -418,10 +423,17 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
+    from rotrack.analysis.figures import plot_pull
+    from rotrack.analysis.optimize import compare_with_pull, format_recommendation, friction_mu, recommend_grip
     from rotrack.calibration.pull import load_pull_spec
 
-    rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
+    if (args.mu is None) == (args.friction_table is None):
+        raise InputError("optimize: give --mu or --friction-table (mu per pressure from rotrack calibrate friction)")
+    mu = args.mu
+    if args.friction_table is not None:
+        cond = {k: v for k, v in (("surface", args.surface), ("contact_area_cm2", args.contact_area_cm2)) if v is not None}
+        mu = friction_mu(args.friction_table, **cond)
+    rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
         pull = load_pull_spec(args.pull)
@@ -502,7 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "Track the video of an experiment (experiment.toml, see docs/experiment-manifest.md), "
                 "sync it with its pressure and F/T logs, find the rotation onset, the flip-out and the "
                 "rest angle per pressure plateau, compare them with the stability model and write "
-                "theta.csv, synced.csv, events.json and recording.rrd (docs/process.md)."
+                "theta.csv, synced.csv, events.json, the figure experiment.pdf/.png and recording.rrd "
+                "(docs/process.md)."
             ),
         )
         if name == "process":
@@ -514,6 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
             help="output folder (default: results/ beside the manifest; demo: results/sample)",
         )
         q.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+        q.add_argument("--format", default="pdf,png", metavar="FMTS",
+                       help="formats of the experiment's figure experiment.<fmt>: pdf,png,svg (default pdf,png)")
+        q.add_argument("--no-figure", action="store_true", help="do not write the experiment's figure")
         q.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
         q.set_defaults(func=cmd_process if name == "process" else cmd_demo)
 
@@ -552,6 +568,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=int, metavar="N", help="parallel processes (default: the cores)")
     b.add_argument("--force", action="store_true", help="redo experiments that are up to date")
     b.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler (pip install 'rotrack[dask]')")
+    b.add_argument("--format", default="pdf,png", metavar="FMTS",
+                   help="formats of the campaign figures: pdf,png,svg (default pdf,png)")
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=cmd_batch)
 
@@ -589,11 +607,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     op.add_argument("--table", required=True, metavar="FINGERS_CSV", help="finger table (rotrack calibrate stiffness)")
     op.add_argument("--radius-mm", type=float, required=True, metavar="MM", help="contact radius r, mm")
-    op.add_argument("--mu", type=float, required=True, help="friction coefficient")
+    op.add_argument("--mu", type=float, help="friction coefficient (or --friction-table)")
+    op.add_argument("--friction-table", metavar="FRICTION_CSV",
+                    help="mu per pressure from this friction summary (rotrack calibrate friction), for --surface")
+    op.add_argument("--surface", help="with --friction-table: the contact surface (the table's row)")
+    op.add_argument("--contact-area-cm2", type=float, metavar="CM2", help="with --friction-table: the contact area")
     op.add_argument("--axis", choices=("x", "z"), required=True, help="rotation axis (x: k_t = k_z; z: k_t = k_x)")
     op.add_argument("--margin", type=float, default=0.8, help="stability margin: f_p < margin k_t r (default 0.8)")
     op.add_argument("--pull", metavar="PULLSPEC", help="measured pulls: a pull CSV, or runs=R.csv[,log=FT.csv,...]")
-    op.add_argument("--png", metavar="FILE", help="pull force over pressure with the recommendation (needs --pull)")
+    op.add_argument("--png", metavar="FILE",
+                    help="pull force over pressure with the recommendation (needs --pull; .png, .pdf or .svg)")
     op.set_defaults(func=cmd_optimize)
 
     cal = sub.add_parser("calibrate", help="turn lab measurements into calibration files")

@@ -17,32 +17,31 @@ max-pull experiments (:mod:`calibration.pull`).  Here (``docs/optimize.md``):
 the finger table (:class:`calibration.fingers.FingerCurve`), keeps the stable
 ones and returns the one with the largest capacity; :func:`compare_with_pull`
 puts it next to measured pull forces; :func:`format_recommendation` prints
-both (``rotrack optimize``); :func:`plot_pull` draws the measured pull over
-pressure per offset (the paper's Fig. "max_grip_results") with the model's
-capacity.
+both (``rotrack optimize``); :func:`analysis.figures.plot_pull` draws the
+measured pull over pressure per offset (the paper's Fig. "max_grip_results")
+with the model's capacity.
+
+μ is a number, or taken per pressure from a friction summary for one grip
+condition (:func:`friction_mu`: ``[model] friction_table`` /
+``rotrack optimize --friction-table``).  All physics comes from
+:mod:`rotrack.model`.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from rotrack.analysis.figures import check_out, save_png  # noqa: E402
-
-from rotrack.model import FingerParams, rest_angle_deg, slip_angle_deg  # noqa: E402
-from rotrack.errors import InputError  # noqa: E402
-from rotrack.calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table  # noqa: E402
+from rotrack.calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table
+from rotrack.errors import InputError
+from rotrack.model import FingerParams, instability_preload, normal_force_N, rest_angle_deg, slip_angle_deg
+from rotrack.validate import check_number, fmt_g
 
 __all__ = [
     "N_FINGERS",
@@ -51,9 +50,10 @@ __all__ = [
     "Recommendation",
     "evaluate_grasps",
     "recommend_grip",
+    "VERDICTS",
+    "friction_mu",
     "compare_with_pull",
     "format_recommendation",
-    "plot_pull",
 ]
 
 #: Fingers sharing the pull: capacity = N_FINGERS * mu * f_n.
@@ -70,19 +70,68 @@ CANDIDATE_COLUMNS = (
 _REL_TOL = 1e-9
 
 
-def _g(x: float) -> str:
-    return f"{x:.4g}"
+#: ``predicted_verdict`` of :func:`compare_with_pull`: what the model says at a measured grasp.
+VERDICTS = ("stable", "past margin", "rotates", "slips", "turns away", "not evaluated")
+
+_g = fmt_g
 
 
-def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        x = math.nan
-    if isinstance(value, bool) or not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        want = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"{name} = {value!r} is invalid: expected a finite number {want}")
-    return x
+def _positive(name: str, value: Any) -> float:
+    return float(check_number(name, value, gt=0))
+
+
+MuSpec = float | Callable[[float], float]
+
+
+def friction_mu(table, **conditions) -> Callable[[float], float]:
+    """μ as a function of pressure from a friction summary, for one grip condition.
+
+    Parameters
+    ----------
+    table : path-like or DataFrame
+        The friction summary (``rotrack calibrate friction``; docs/friction.md).
+    **conditions
+        ``surface``, ``contact_area_cm2``, ``offset_axis``, ``offset_mm``
+        selecting one parameter set (those given).
+
+    Returns
+    -------
+    callable
+        ``mu(pressure_bar) -> float``: the table's μ, linear in pressure
+        between its rows, NaN outside them.  ``mu.describe`` names the table
+        and condition.
+
+    Raises
+    ------
+    InputError
+        The table cannot be read, or the conditions do not pick one parameter set.
+    """
+    from rotrack.calibration.frictiontable import friction_for, read_friction_table
+
+    df = table if isinstance(table, pd.DataFrame) else read_friction_table(table)
+    p = sorted({float(x) for x in df["pressure_bar"] if math.isfinite(float(x))})
+    probe = friction_for(df, pressure_bar=p[0] if p else None, interpolate=bool(p), **conditions)  # one line if ambiguous
+    cache: dict[float, float] = {}
+
+    def mu(pressure_bar: float) -> float:
+        key = round(float(pressure_bar), 6)
+        if key not in cache:
+            try:
+                cache[key] = float(friction_for(df, pressure_bar=key, interpolate=True, **conditions).mu)
+            except InputError:
+                cache[key] = math.nan  # outside the table's pressures
+        return cache[key]
+
+    mu.describe = f"mu from {probe.source} ({', '.join(f'{k} = {v}' for k, v in conditions.items()) or 'its one condition'})"
+    return mu
+
+
+def _mu_at(mu: MuSpec, pressure_bar: float) -> float:
+    return float(mu(pressure_bar)) if callable(mu) else float(mu)
+
+
+def _mu_text(mu: MuSpec) -> str:
+    return getattr(mu, "describe", "mu per pressure") if callable(mu) else f"mu = {_g(mu)}"
 
 
 # --------------------------------------------------------------------------
@@ -104,17 +153,19 @@ def _table(table) -> pd.DataFrame:
     return table
 
 
-def _boundary_roots(curve: FingerCurve, limit_factor: float) -> list[float]:
-    """Pressures where ``f_p(P) = limit_factor * k_t(P)`` (exact: both linear per grid interval)."""
+def _boundary_roots(curve: FingerCurve, margin: float, radius_mm: float) -> list[float]:
+    """Pressures where ``f_p(P) = margin * f_p^i(P)`` (exact: f_p and f_p^i = k_t r are linear per grid interval)."""
     p = np.asarray(curve.pressures_bar, dtype=float)
-    g = np.asarray(curve.preloads_N) - limit_factor * np.asarray(curve.k_t_grid_N_per_mm)
+    fpi = np.array([instability_preload(FingerParams(max(kn, 1e-12), max(kt, 1e-12), 0.0, radius_mm))
+                    if kt > 0 else 0.0 for kn, kt in zip(curve.k_n_grid_N_per_mm, curve.k_t_grid_N_per_mm)])
+    g = np.asarray(curve.preloads_N) - margin * fpi
     roots = [float(p[i]) for i in np.nonzero(g == 0)[0]]
     for i in np.nonzero(g[:-1] * g[1:] < 0)[0]:
         roots.append(float(p[i] + g[i] / (g[i] - g[i + 1]) * (p[i + 1] - p[i])))
     return roots
 
 
-def evaluate_grasps(curve: FingerCurve, pressures_bar, *, radius_mm: float, mu: float,
+def evaluate_grasps(curve: FingerCurve, pressures_bar, *, radius_mm: float, mu: MuSpec,
                     margin: float = DEFAULT_MARGIN) -> pd.DataFrame:
     """The model at each pressure of one offset: preload, stiffness, capacity, stability.
 
@@ -125,9 +176,11 @@ def evaluate_grasps(curve: FingerCurve, pressures_bar, *, radius_mm: float, mu: 
     pressures_bar : array_like
         Pressures to evaluate, bar; those outside the curve's range are
         rows with ``stable = False`` and reason "outside the table".
-    radius_mm, mu, margin : float
-        Contact radius (mm, > 0), friction coefficient (> 0), stability
-        margin (> 0).
+    radius_mm, margin : float
+        Contact radius (mm, > 0), stability margin (> 0).
+    mu : float or callable
+        Friction coefficient (> 0), or ``mu(pressure_bar)`` (:func:`friction_mu`;
+        NaN where unknown: the row is not evaluated).
 
     Returns
     -------
@@ -141,7 +194,8 @@ def evaluate_grasps(curve: FingerCurve, pressures_bar, *, radius_mm: float, mu: 
         ``reason`` (empty when stable).
     """
     r = _positive("radius_mm", radius_mm)
-    m = _positive("mu", mu)
+    if not callable(mu):
+        mu = _positive("mu", mu)
     marg = _positive("margin", margin)
     P = np.atleast_1d(np.asarray(pressures_bar, dtype=float))
     rows = []
@@ -157,24 +211,24 @@ def evaluate_grasps(curve: FingerCurve, pressures_bar, *, radius_mm: float, mu: 
                               f"{_g(curve.pressure_max_bar)} bar")
             rows.append(row)
             continue
-        fpi = kt * r
-        limit = marg * fpi
         fp = max(fp, 0.0)
-        row.update(instability_preload_N=fpi, limit_N=limit, utilisation=fp / fpi if fpi > 0 else math.inf)
-        if kn <= 0 or kt <= 0:
-            row.update(rest_angle_deg=nan, slip_angle_deg=nan, f_n_N=fp, capacity_N=N_FINGERS * m * fp,
-                       stable=False, reason=f"k_n = {_g(kn)}, k_t = {_g(kt)} N/mm: the model needs both > 0")
+        m = _mu_at(mu, float(p))
+        if kn <= 0 or kt <= 0 or not math.isfinite(m):
+            why = (f"no mu at {_g(p)} bar ({_mu_text(mu)})" if not math.isfinite(m)
+                   else f"k_n = {_g(kn)}, k_t = {_g(kt)} N/mm: the model needs both > 0")
+            row.update(instability_preload_N=nan, limit_N=nan, utilisation=nan, rest_angle_deg=nan,
+                       slip_angle_deg=nan, f_n_N=fp, capacity_N=N_FINGERS * m * fp if math.isfinite(m) else nan,
+                       stable=False, reason=why)
             rows.append(row)
             continue
         prm = FingerParams(k_n_N_per_mm=kn, k_t_N_per_mm=kt, mu=m, radius_mm=r)
+        fpi = instability_preload(prm)
+        limit = marg * fpi
+        row.update(instability_preload_N=fpi, limit_N=limit, utilisation=fp / fpi if fpi > 0 else math.inf)
         th_r = float(rest_angle_deg(prm, fp))
         th_f = float(slip_angle_deg(prm, fp))
-        if math.isnan(th_r):
-            f_n = nan
-        elif th_r == 0.0:
-            f_n = fp
-        else:
-            f_n = kt * r * math.cos(math.radians(th_r))
+        # normal force per finger at rest (f_n = f_p at 0 deg; k_t r cos(theta_r) at a rest angle)
+        f_n = nan if math.isnan(th_r) else float(normal_force_N(prm, fp, th_r))
         row.update(rest_angle_deg=th_r, slip_angle_deg=th_f, f_n_N=f_n, capacity_N=N_FINGERS * m * f_n)
         reason = ""
         if fp > limit * (1 + _REL_TOL) + 1e-12:
@@ -215,7 +269,11 @@ class Recommendation:
         ``margin · k_t r``), ``"table pressure range"`` (the highest
         pressure tabulated is stable), ``"slip"`` (next pressure slips) or
         ``"interior maximum"``.
-    margin, mu, radius_mm : float
+    margin, radius_mm : float
+    mu : float
+        μ at the recommended grasp.
+    mu_source : str
+        ``"mu = 0.5"`` or the friction table and condition it came from.
     axis : str
     source : str
         The finger table.
@@ -244,6 +302,8 @@ class Recommendation:
     candidates: pd.DataFrame = field(repr=False)
     per_offset: pd.DataFrame = field(repr=False)
     table: pd.DataFrame = field(repr=False)
+    mu_source: str = ""
+    mu_spec: Any = field(default=None, repr=False)
 
     @property
     def n_fingers(self) -> int:
@@ -252,7 +312,7 @@ class Recommendation:
     def as_dict(self) -> dict:
         """The scalar fields, JSON-serialisable."""
         keys = ("offset_mm", "pressure_bar", "preload_N", "k_n_N_per_mm", "k_t_N_per_mm", "capacity_N",
-                "limit_N", "limited_by", "margin", "mu", "radius_mm", "axis", "source")
+                "limit_N", "limited_by", "margin", "mu", "mu_source", "radius_mm", "axis", "source")
         d = {k: getattr(self, k) for k in keys}
         d["n_fingers"] = N_FINGERS
         return d
@@ -282,7 +342,7 @@ def _limited_by(grid: pd.DataFrame, best: pd.Series, roots: list[float], p_max: 
     return "interior maximum"
 
 
-def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: float = DEFAULT_MARGIN,
+def recommend_grip(table, *, radius_mm: float, mu: MuSpec, axis: str, margin: float = DEFAULT_MARGIN,
                    pressures=None, offsets=None, fine_points: int = FINE_POINTS) -> Recommendation:
     """The (offset, pressure) with the largest predicted pull capacity among the stable grasps.
 
@@ -292,8 +352,9 @@ def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: flo
         The finger table (:func:`calibration.fingers.read_finger_table`).
     radius_mm : float
         Contact radius ``r`` (object centre to contact), mm, > 0.
-    mu : float
-        Friction coefficient finger/object, > 0.
+    mu : float or callable
+        Friction coefficient finger/object, > 0; or μ per pressure from a
+        friction summary (:func:`friction_mu`).
     axis : {"x", "z"}
         Rotation axis (``k_n = k_y``; ``k_t = k_z`` about x, ``k_x`` about z).
     margin : float
@@ -326,7 +387,7 @@ def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: flo
     df = _table(table)
     src = str(df.attrs.get("source", "finger table"))
     r = _positive("radius_mm", radius_mm)
-    m = _positive("mu", mu)
+    m = mu if callable(mu) else _positive("mu", mu)
     marg = _positive("margin", margin)
     if axis not in AXES:
         raise InputError(f"axis: got {axis!r}, expected 'x' or 'z' (the rotation axis)")
@@ -347,11 +408,11 @@ def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: flo
     grids, per = [], []
     for o in offs:
         curve = FingerCurve.from_table(df, offset_mm=float(o), axis=axis)
-        roots = [x for x in _boundary_roots(curve, marg * r)]
+        roots = _boundary_roots(curve, marg, r)
         if user_p is None:
             p = np.unique(np.concatenate([np.linspace(curve.pressure_min_bar, curve.pressure_max_bar, fine_points),
                                           np.asarray(curve.pressures_bar), roots,
-                                          _boundary_roots(curve, r) if marg > 1 else []]))
+                                          _boundary_roots(curve, 1.0, r) if marg > 1 else []]))
         else:
             p = user_p
             roots = [x for x in roots if np.any(np.abs(user_p - x) <= 1e-9 * max(1.0, x))]
@@ -392,14 +453,37 @@ def recommend_grip(table, *, radius_mm: float, mu: float, axis: str, margin: flo
         offset_mm=float(best["offset_mm"]), pressure_bar=float(best["pressure_bar"]),
         preload_N=float(best["preload_N"]), k_n_N_per_mm=float(best["k_n_N_per_mm"]),
         k_t_N_per_mm=float(best["k_t_N_per_mm"]), capacity_N=float(best["capacity_N"]),
-        limit_N=float(best["limit_N"]), limited_by=str(row["limited_by"]), margin=marg, mu=m, radius_mm=r,
-        axis=axis, source=src, candidates=cand, per_offset=per_df, table=df,
+        limit_N=float(best["limit_N"]), limited_by=str(row["limited_by"]), margin=marg,
+        mu=_mu_at(m, float(best["pressure_bar"])), radius_mm=r, axis=axis, source=src, candidates=cand,
+        per_offset=per_df, table=df, mu_source=_mu_text(m), mu_spec=m,
     )
 
 
 # --------------------------------------------------------------------------
 # comparison with measured pull forces
 # --------------------------------------------------------------------------
+
+
+def _verdict(e: pd.Series) -> str:
+    """What the model says at one evaluated grasp (:data:`VERDICTS`).
+
+    ``"stable"``: within the margin.  ``"past margin"``: ``margin k_t r <
+    f_p <= k_t r`` -- the model itself predicts no rotation, only the
+    safety margin (default 0.8) refuses it.  Above ``k_t r``: ``"rotates"``
+    (to a rest angle below the slip angle: held, turned), ``"slips"`` or
+    ``"turns away"`` (no rest angle).
+    """
+    if bool(e["stable"]):
+        return "stable"
+    u = float(e["utilisation"])
+    if not math.isfinite(u):
+        return "not evaluated"
+    if u <= 1.0 + 1e-9:
+        return "past margin"
+    th_r, th_f = float(e["rest_angle_deg"]), float(e["slip_angle_deg"])
+    if math.isnan(th_r):
+        return "turns away"
+    return "slips" if math.isfinite(th_f) and th_r >= th_f else "rotates"
 
 
 def compare_with_pull(rec: Recommendation, pull_df: pd.DataFrame, *, pressure_tol_bar: float = 0.05,
@@ -427,7 +511,9 @@ def compare_with_pull(rec: Recommendation, pull_df: pd.DataFrame, *, pressure_to
         One row per measured grasp, sorted by ``rank`` (1 = the largest
         pull; ties share the smaller rank): ``rank, offset_mm, pressure_bar,
         pull_N, pull_min_N, pull_max_N, n_runs, predicted_preload_N,
-        predicted_capacity_N, predicted_stable, predicted_reason,
+        predicted_capacity_N, predicted_stable, predicted_verdict
+        (:data:`VERDICTS`: "past margin" is the margin's refusal where the
+        model predicts no rotation), predicted_reason,
         recommended`` (True on the matched / counterpart row) and
         ``best_measured``.  ``attrs``: ``recommended`` (rec.as_dict()),
         ``match`` ("exact", "counterpart" or "none"), ``recommended_rank``,
@@ -455,19 +541,21 @@ def compare_with_pull(rec: Recommendation, pull_df: pd.DataFrame, *, pressure_to
     for _, row in d.iterrows():
         try:
             curve = FingerCurve.from_table(rec.table, offset_mm=float(row["offset_mm"]), axis=rec.axis)
-            e = evaluate_grasps(curve, [float(row["pressure_bar"])], radius_mm=rec.radius_mm, mu=rec.mu,
-                                margin=rec.margin).iloc[0]
-            pred.append((e["preload_N"], e["capacity_N"], bool(e["stable"]), e["reason"]))
+            e = evaluate_grasps(curve, [float(row["pressure_bar"])], radius_mm=rec.radius_mm,
+                                mu=rec.mu if rec.mu_spec is None else rec.mu_spec, margin=rec.margin).iloc[0]
+            pred.append((e["preload_N"], e["capacity_N"], bool(e["stable"]), e["reason"], _verdict(e)))
         except InputError as exc:
-            pred.append((math.nan, math.nan, False, str(exc)))
+            pred.append((math.nan, math.nan, False, str(exc), "not evaluated"))
     d["predicted_preload_N"] = [p[0] for p in pred]
     d["predicted_capacity_N"] = [p[1] for p in pred]
     d["predicted_stable"] = [p[2] for p in pred]
     d["predicted_reason"] = [p[3] for p in pred]
+    d["predicted_verdict"] = [p[4] for p in pred]
     d["rank"] = d["pull_N"].rank(ascending=False, method="min").astype(np.int64)
     same_off = np.abs(d["offset_mm"].to_numpy(float) - rec.offset_mm) <= offset_tol_mm
     dp = d["pressure_bar"].to_numpy(float) - rec.pressure_bar
-    exact = same_off & (np.abs(dp) <= pressure_tol_bar)
+    # a measured grasp within the tolerance but past the margin is beyond the recommendation, not it
+    exact = same_off & (np.abs(dp) <= pressure_tol_bar) & ((dp <= 1e-12) | d["predicted_stable"].to_numpy(bool))
     match, idx = "none", None
     if exact.any():
         idx = int(np.argmin(np.where(exact, np.abs(dp), np.inf)))
@@ -484,8 +572,8 @@ def compare_with_pull(rec: Recommendation, pull_df: pd.DataFrame, *, pressure_to
     d["best_measured"] = False
     d.loc[d["pull_N"] == d["pull_N"].iloc[top], "best_measured"] = True
     cols = ["rank", "offset_mm", "pressure_bar", "pull_N", "pull_min_N", "pull_max_N", "n_runs",
-            "predicted_preload_N", "predicted_capacity_N", "predicted_stable", "predicted_reason",
-            "recommended", "best_measured"]
+            "predicted_preload_N", "predicted_capacity_N", "predicted_stable", "predicted_verdict",
+            "predicted_reason", "recommended", "best_measured"]
     out = d[cols].sort_values(["rank", "offset_mm", "pressure_bar"], kind="stable").reset_index(drop=True)
     out.attrs = {
         "source": src,
@@ -524,14 +612,16 @@ def format_recommendation(rec: Recommendation, comparison: pd.DataFrame | None =
         candidates: 804 evaluated, 364 stable
     """
     fpi = rec.k_t_N_per_mm * rec.radius_mm
+    mu_text = rec.mu_source if rec.mu_spec is not None and callable(rec.mu_spec) else f"mu = {_g(rec.mu)}"
     lines = [
         f"grip optimisation: {rec.source}, rotation about {rec.axis}, r = {_g(rec.radius_mm)} mm, "
-        f"mu = {_g(rec.mu)}, margin {_g(rec.margin)}",
+        f"{mu_text}, margin {_g(rec.margin)}",
         f"recommended: offset {_g(rec.offset_mm)} mm, pressure {_g(rec.pressure_bar)} bar",
         f"  preload f_p = {_g(rec.preload_N)} N per finger, k_n = {_g(rec.k_n_N_per_mm)} N/mm, "
         f"k_t = {_g(rec.k_t_N_per_mm)} N/mm",
         f"  capacity {N_FINGERS} mu f_n = {_g(rec.capacity_N)} N (two fingers, "
-        f"{_g(rec.capacity_N / N_FINGERS)} N each)",
+        f"{_g(rec.capacity_N / N_FINGERS)} N each)" + ("" if not callable(rec.mu_spec) else
+                                                     f", mu = {_g(rec.mu)} at {_g(rec.pressure_bar)} bar"),
         f"  limited by: {rec.limited_by} (f_p <= {_g(rec.margin)} x k_t r = {_g(rec.limit_N)} N; "
         f"k_t r = {_g(fpi)} N)",
         "best per offset:",
@@ -561,77 +651,9 @@ def format_recommendation(rec: Recommendation, comparison: pd.DataFrame | None =
         lines.append("  rank  offset_mm  pressure_bar  pull_N  predicted_N  model")
         for _, r in comparison.iterrows():
             mark = " <- recommended" if r["recommended"] else ""
-            verdict = "stable" if r["predicted_stable"] else "unstable"
+            verdict = r.get("predicted_verdict") or ("stable" if r["predicted_stable"] else "unstable")
             lines.append(f"  {int(r['rank']):4d}  {r['offset_mm']:9.4g}  {r['pressure_bar']:12.4g}  "
                          f"{r['pull_N']:6.3g}  {r['predicted_capacity_N']:11.3g}  {verdict}{mark}")
+        lines.append(f"  model: stable = f_p <= {_g(rec.margin)} k_t r; past margin = f_p up to k_t r (the model "
+                     "predicts no rotation, the margin refuses it); rotates / slips / turns away = above k_t r")
     return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------
-# figure
-# --------------------------------------------------------------------------
-
-
-_check_out = check_out
-
-
-def plot_pull(df: pd.DataFrame, path: str | os.PathLike, *, recommendation: Recommendation | None = None,
-              title: str | None = None, offset_label: str = "offset") -> Path:
-    """Measured pull force over pressure, one line per offset (the paper's Fig. "max_grip_results").
-
-    Error bars span ``pull_min_N``..``pull_max_N`` (the repeats) where
-    present.  With a ``recommendation`` the model's capacity ``2 μ f_n`` of
-    the stable candidates is drawn dashed in the same colour per offset and
-    the recommended grasp as a star.
-
-    Returns ``path``; the PNG is written atomically (complete or absent).
-
-    Raises
-    ------
-    InputError
-        Missing columns, an empty table, a bad output path.
-    """
-    out = _check_out(path)
-    if not isinstance(df, pd.DataFrame):
-        raise InputError(f"plot_pull: expected a DataFrame of pull forces, got {type(df).__name__}")
-    what = str(df.attrs.get("source", "pull table"))
-    for c in ("offset_mm", "pressure_bar", "pull_N"):
-        if c not in df.columns:
-            raise InputError(f"{what}: no column {c!r}; the columns are " + ", ".join(repr(str(x)) for x in df.columns))
-    if len(df) == 0:
-        raise InputError(f"{what}: the table has no rows, nothing to plot")
-    fig = Figure(figsize=(6.5, 4.5), layout="constrained")
-    ax = fig.subplots()
-    colours = {}
-    for i, (o, g) in enumerate(df.groupby("offset_mm", sort=True)):
-        g = g.sort_values("pressure_bar")
-        x = g["pressure_bar"].to_numpy(dtype=float)
-        y = g["pull_N"].to_numpy(dtype=float)
-        yerr = None
-        if "pull_min_N" in g.columns and "pull_max_N" in g.columns:
-            lo = y - g["pull_min_N"].to_numpy(dtype=float)
-            hi = g["pull_max_N"].to_numpy(dtype=float) - y
-            if np.nan_to_num(lo).any() or np.nan_to_num(hi).any():
-                yerr = np.vstack([np.nan_to_num(lo), np.nan_to_num(hi)])
-        c = f"C{i % 10}"
-        colours[float(o)] = c
-        ax.errorbar(x, y, yerr=yerr, marker="o", ms=4, capsize=3, color=c, label=f"{offset_label} {o:g} mm")
-    if recommendation is not None:
-        cand = recommendation.candidates
-        for j, (o, g) in enumerate(cand.groupby("offset_mm", sort=True)):
-            g = g[g["stable"]].sort_values("pressure_bar")
-            if len(g) == 0:
-                continue
-            c = colours.get(float(o), f"C{(len(colours) + j) % 10}")
-            ax.plot(g["pressure_bar"], g["capacity_N"], ls="--", lw=1, color=c,
-                    label=f"model 2μf_n, {o:g} mm (stable)")
-        ax.plot([recommendation.pressure_bar], [recommendation.capacity_N], marker="*", ms=14, color="red",
-                ls="none", label=f"recommended: {recommendation.offset_mm:g} mm, {recommendation.pressure_bar:.3g} bar")
-    ax.set_xlabel("pressure [bar]")
-    ax.set_ylabel("max pull force $f_z$ [N]")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
-    if title:
-        ax.set_title(title)
-    return save_png(fig, out)

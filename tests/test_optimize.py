@@ -13,9 +13,9 @@ from rotrack.analysis.optimize import (
     CANDIDATE_COLUMNS,
     compare_with_pull,
     format_recommendation,
-    plot_pull,
     recommend_grip,
 )
+from rotrack.analysis.figures import figure_problems, plot_pull, pull_figure
 from rotrack.errors import InputError
 from rotrack.calibration.fingers import read_finger_table
 from rotrack.calibration.pull import (
