@@ -37,8 +37,6 @@ ENTRY_POINTS = {"rotrack.__main__"}
 #: Violations being removed by the open namespace issue (#11): each entry is
 #: "module -> what it takes".  The list only shrinks; it must be empty when #11 closes.
 KNOWN_VIOLATIONS = {
-    "rotrack.analysis.campaign -> matplotlib",
-    "rotrack.analysis.optimize -> matplotlib",
     "rotrack.calibration.friction -> rotrack.calibration.stiffness",
     "rotrack.calibration.plane -> rotrack.calibration.camera",
     "rotrack.calibration.pull -> rotrack.calibration.stiffness",
