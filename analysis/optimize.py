@@ -38,9 +38,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rotrack.calibration.fingers import AXES, REQUIRED_COLUMNS, FingerCurve, read_finger_table
+from rotrack.calibration.fingers import REQUIRED_COLUMNS, ROTATION_AXES, FingerCurve, read_finger_table
 from rotrack.errors import InputError
-from rotrack.model import FingerParams, instability_preload, normal_force_N, rest_angle_deg, slip_angle_deg
+from rotrack.model import (FingerParams, instability_preload, instability_preload_N, normal_force_N, rest_angle_deg,
+                           slip_angle_deg)
 from rotrack.validate import check_number, fmt_g
 
 __all__ = [
@@ -156,9 +157,7 @@ def _table(table) -> pd.DataFrame:
 def _boundary_roots(curve: FingerCurve, margin: float, radius_mm: float) -> list[float]:
     """Pressures where ``f_p(P) = margin * f_p^i(P)`` (exact: f_p and f_p^i = k_t r are linear per grid interval)."""
     p = np.asarray(curve.pressures_bar, dtype=float)
-    fpi = np.array([instability_preload(FingerParams(max(kn, 1e-12), max(kt, 1e-12), 0.0, radius_mm))
-                    if kt > 0 else 0.0 for kn, kt in zip(curve.k_n_grid_N_per_mm, curve.k_t_grid_N_per_mm)])
-    g = np.asarray(curve.preloads_N) - margin * fpi
+    g = np.asarray(curve.preloads_N) - margin * instability_preload_N(curve.k_t_grid_N_per_mm, radius_mm)
     roots = [float(p[i]) for i in np.nonzero(g == 0)[0]]
     for i in np.nonzero(g[:-1] * g[1:] < 0)[0]:
         roots.append(float(p[i] + g[i] / (g[i] - g[i + 1]) * (p[i + 1] - p[i])))
@@ -389,7 +388,7 @@ def recommend_grip(table, *, radius_mm: float, mu: MuSpec, axis: str, margin: fl
     r = _positive("radius_mm", radius_mm)
     m = mu if callable(mu) else _positive("mu", mu)
     marg = _positive("margin", margin)
-    if axis not in AXES:
+    if axis not in ROTATION_AXES:
         raise InputError(f"axis: got {axis!r}, expected 'x' or 'z' (the rotation axis)")
     if isinstance(fine_points, bool) or not isinstance(fine_points, int) or fine_points < 2:
         raise InputError(f"fine_points: got {fine_points!r}, expected an integer >= 2")
