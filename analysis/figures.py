@@ -217,7 +217,7 @@ def figure_problems(fig: Figure) -> list[str]:
 
     Checks: the width is one of :data:`COLUMN_MM` (±1 mm); every visible
     text is at least :data:`MIN_FONT_PT`; every axes with data has a y label
-    and an x label (or shares x with one that has) carrying a unit in
+    and an x label (or shares that axis with one that has) carrying a unit in
     brackets; several panels carry letters (a), (b), ...; no legend inside an
     axes covers a plotted point.
     """
@@ -231,6 +231,9 @@ def figure_problems(fig: Figure) -> list[str]:
     axes = [ax for ax in fig.axes if ax.get_visible() and (ax.lines or ax.collections or ax.patches or ax.images)]
     for ax in axes:
         ylab = ax.get_ylabel()
+        shared_y = [o for o in ax.get_shared_y_axes().get_siblings(ax) if o is not ax and o.get_ylabel()]
+        if not ylab and shared_y:
+            ylab = shared_y[0].get_ylabel()
         if "[" not in ylab or "]" not in ylab:
             problems.append(f"axes {ax.get_title(loc='left')!r}: y label {ylab!r} has no unit in brackets")
         xlab = ax.get_xlabel()
@@ -559,11 +562,26 @@ def group_labels(df: pd.DataFrame, group_by: Sequence[str] | None = None) -> pd.
             v = row[c]
             if v is None or (isinstance(v, float) and math.isnan(v)):
                 continue
-            parts.append(f"{c.removeprefix('condition_').replace('_', ' ')} {v:g}" if isinstance(v, (int, float))
-                         and not isinstance(v, bool) else f"{c.removeprefix('condition_').replace('_', ' ')} {v}")
+            parts.append(_condition_text(c.removeprefix("condition_"), v))
         return ", ".join(parts) or "unspecified"
 
     return df.apply(one, axis=1) if len(df) else pd.Series([], dtype=object)
+
+
+#: Unit suffixes of condition keys -> the unit written after the value.
+_UNITS = {"_mm": "mm", "_bar": "bar", "_N": "N", "_deg": "°", "_cm2": "cm²", "_N_per_mm": "N/mm", "_s": "s"}
+
+
+def _condition_text(key: str, v) -> str:
+    """``offset_mm`` = 10 -> ``"offset 10 mm"``; ``finger`` = "red" -> ``"finger red"``."""
+    unit = ""
+    for suf in sorted(_UNITS, key=len, reverse=True):
+        if key.endswith(suf) and len(key) > len(suf):
+            key, unit = key[: -len(suf)], _UNITS[suf]
+            break
+    key = key.replace("_", " ")
+    val = f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+    return f"{key} {val}" + (f" {unit}" if unit else "")
 
 
 def _styles(labels) -> dict:
@@ -580,7 +598,7 @@ def _bisector(ax, x, y) -> None:
     ax.plot([lo, hi], [lo, hi], color="0.45", ls="--", lw=0.8, label="bisector (model = measured)", zorder=1)
     ax.set_xlim(lo, hi)
     ax.set_ylim(lo, hi)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
 
 
 def _points(ax, x, y, labels, styles, *, errorbars: bool) -> None:
@@ -730,7 +748,7 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
                     ax.plot([fp], [abs(fa)], marker="X", ms=7, color=col, mec="k", mew=0.5, ls="none",
                             label="flip-out (|θ| at slip)")
             ax.set_ylabel("rest angle |θ| [deg]")
-            ax.text(0.02, 0.96, group, transform=ax.transAxes, ha="left", va="top", fontsize=MIN_FONT_PT)
+            ax.set_title(group, loc="right", fontsize=MIN_FONT_PT)
             ax.set_ylim(bottom=0)
         axes[-1].set_xlabel("pressure [bar]")
         if n_panels > 1:
@@ -763,35 +781,45 @@ def rest_angle_preload_figure(*, radius_mm: float, k_n_N_per_mm: float, k_t_N_pe
     kn0, kt0, r = float(k_n_N_per_mm), float(k_t_N_per_mm), float(radius_mm)
     kns = list(k_n_values) if k_n_values is not None else [kn0 * f for f in (0.5, 0.75, 1.0, 1.5, 2.0)]
     kts = list(k_t_values) if k_t_values is not None else [kt0 * f for f in (0.5, 0.75, 1.0, 1.5, 2.0)]
-    top = float(preload_max_N) if preload_max_N is not None else 1.2 * max(kn0 * r, max(kts) * r * 1.5)
+    params = {("k_n", v): mdl.FingerParams(v, kt0, 0.0 if mu is None else float(mu), r) for v in kns}
+    params.update({("k_t", v): mdl.FingerParams(kn0, v, 0.0 if mu is None else float(mu), r) for v in kts})
+    meas_f = _f(measured["preload_N"]) if measured is not None and len(measured) else np.zeros(0)
+    meas_t = np.abs(_f(measured["measured_deg"])) if measured is not None and len(measured) else np.zeros(0)
+    if preload_max_N is not None:
+        top = float(preload_max_N)
+    else:  # the region where the curves rise: up to past the last slip (or 2 k_t r without mu), and the data
+        ends = [mdl.slip_preload(p) if mu is not None else 2.0 * mdl.instability_preload(p) for p in params.values()]
+        top = 1.25 * max(ends + [float(np.nanmax(meas_f)) if np.isfinite(meas_f).any() else 0.0])
     fp = np.linspace(0.0, top, 600)
     with styled():
-        fig = new_figure("single", 150.0)
-        axes = list(fig.subplots(2, 1, sharex=True))
+        fig = new_figure("double", 90.0)
+        axes = list(fig.subplots(1, 2, sharey=True))
+        th_top = 0.0
         for ax, vary, values in ((axes[0], "k_n", kns), (axes[1], "k_t", kts)):
+            ref = kn0 if vary == "k_n" else kt0
             for i, v in enumerate(values):
-                p = mdl.FingerParams(v if vary == "k_n" else kn0, v if vary == "k_t" else kt0,
-                                     0.0 if mu is None else float(mu), r)
+                p = params[(vary, v)]
                 th = np.asarray(mdl.rest_angle_deg(p, fp), float)
                 (ln,) = ax.plot(fp, th, color=f"C{i % 8}",
-                                label=f"${vary}$ = {v:.3g} N/mm" + (" (reference)" if math.isclose(v, kn0 if vary == 'k_n' else kt0) else ""))
+                                label=f"${vary}$ = {v:.3g} N/mm" + (" (reference)" if math.isclose(v, ref) else ""))
                 if mu is not None:
                     fs = mdl.slip_preload(p)
                     ts = float(mdl.rest_angle_deg(p, fs))
                     if math.isfinite(ts) and fs <= top:
-                        ax.plot([fs], [ts], marker="o", ms=4, mfc="white", color=ln.get_color(), ls="none",
-                                label="slip ($\\theta_r = \\theta_f$)" if i == 0 else None)
-            if measured is not None and len(measured):
-                ax.plot(_f(measured["preload_N"]), np.abs(_f(measured["measured_deg"])), ls="none", marker="x",
-                        color="k", ms=4, label="measured rest angles")
-            ax.set_ylabel("rest angle $\\theta_r$ [deg]")
-            ax.set_ylim(0, 90)
+                        th_top = max(th_top, ts)
+                        ax.plot([fs], [ts], marker="o", ms=4, mfc="white", color=ln.get_color(), ls="none")
+            if mu is not None:
+                ax.plot([], [], marker="o", ms=4, mfc="white", color="k", ls="none",
+                        label=f"slip, $\\theta_r = \\theta_f$ (μ = {mu:g})")
+            if meas_f.size:
+                ax.plot(meas_f, meas_t, ls="none", marker="x", color="k", ms=4, label="measured rest angles")
+                th_top = max(th_top, float(np.nanmax(meas_t)) if np.isfinite(meas_t).any() else 0.0)
+            ax.set_xlabel("preload $f_p$ [N]")
             other = f"$k_t$ = {kt0:.3g}" if vary == "k_n" else f"$k_n$ = {kn0:.3g}"
-            ax.text(0.02, 0.96, f"{other} N/mm, r = {r:g} mm", transform=ax.transAxes, ha="left", va="top",
-                    fontsize=MIN_FONT_PT)
-            h, lab = ax.get_legend_handles_labels()
-            ax.legend(h, lab, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=MIN_FONT_PT)
-        axes[-1].set_xlabel("preload $f_p$ [N]")
+            ax.set_title(f"varied ${vary}$; {other} N/mm, r = {r:g} mm", loc="right", fontsize=MIN_FONT_PT)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=MIN_FONT_PT)
+        axes[0].set_ylabel("rest angle $\\theta_r$ [deg]")
+        axes[0].set_ylim(0, min(90.0, 1.8 * th_top) if th_top > 0 else 90.0)
         _letters(axes)
     return fig
 

@@ -1,0 +1,193 @@
+"""The figures (analysis/figures.py): what they plot, their size, fonts, units, formats; no backend switch.
+
+Each ``*_figure`` returns a matplotlib Figure; the tests read the plotted
+data and labels back from it and check it against the journal rules
+(:func:`figure_problems`).  The campaign figures are tested on a real
+campaign in tests/test_campaign.py.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.collections import PolyCollection
+
+from rotrack.analysis.events import detect_flipout, detect_onset, find_plateaus, rest_angles
+from rotrack.analysis.figures import (
+    check_formats,
+    experiment_figure,
+    figure_problems,
+    friction_figure,
+    friction_phase_figure,
+    new_figure,
+    pull_figure,
+    save_figure,
+    stiffness_figure,
+    styled,
+)
+from rotrack.analysis.results import Events
+from rotrack.calibration.friction import analyse_run
+from rotrack.errors import InputError
+from test_events import DURATIONS, SLIP_LEVELS, simulate_experiment
+
+
+def finger_table() -> pd.DataFrame:
+    rows = []
+    for o in (10.0, 20.0):
+        for P in (0.2, 0.4, 0.6, 0.8):
+            rows.append(dict(offset_mm=o, pressure_bar=P, preload_N=10 * P, k_x_N_per_mm=0.3 + 0.01 * o,
+                             k_y_N_per_mm=0.5 + P, k_z_N_per_mm=0.16, preload_spread_N=0.05,
+                             k_x_spread_N_per_mm=0.01, k_y_spread_N_per_mm=0.02, k_z_spread_N_per_mm=0.0))
+    return pd.DataFrame(rows)
+
+
+def test_formats_and_atomic_files(tmp_path):
+    assert check_formats("pdf, PNG,svg") == ("pdf", "png", "svg")
+    with pytest.raises(InputError, match=r"--format: got 'jpg'"):
+        check_formats("pdf,jpg")
+    fig = stiffness_figure(finger_table())
+    files = save_figure(fig, tmp_path / "stiff", formats="pdf,png,svg")
+    assert [f.name for f in files] == ["stiff.pdf", "stiff.png", "stiff.svg"]
+    assert files[0].read_bytes()[:5] == b"%PDF-" and files[1].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"<svg" in files[2].read_bytes()[:500]
+    assert not list(tmp_path.glob(".*"))  # no temporary left behind
+    with pytest.raises(InputError, match="must end in .png, .pdf or .svg"):
+        save_figure(fig, tmp_path / "x.jpg")
+    with pytest.raises(InputError, match="does not exist"):
+        save_figure(fig, tmp_path / "nope" / "x.png")
+    # PDF is vector: no image of the plot inside, the text is text
+    assert b"/Subtype /Image" not in files[0].read_bytes()
+
+
+def test_importing_and_saving_never_switches_the_backend(tmp_path):
+    code = (
+        "import matplotlib; matplotlib.use('svg'); b0 = matplotlib.get_backend();"
+        "import rotrack.analysis.figures as F, rotrack.analysis.campaign, rotrack.analysis.optimize;"
+        "import pandas as pd;"
+        f"F.save_figure(F.new_figure(), r'{tmp_path / 'e.png'}');"
+        "print(b0, matplotlib.get_backend())"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    b0, b1 = r.stdout.split()
+    assert b0 == b1 == "svg"
+
+
+def test_stiffness_figure_plots_the_table():
+    t = finger_table()
+    fig = stiffness_figure(t)
+    assert figure_problems(fig) == []
+    assert fig.get_figwidth() * 25.4 == pytest.approx(180.0)
+    axes = fig.axes
+    assert len(axes) == 4
+    assert [ax.get_ylabel() for ax in axes] == ["stiffness $k_x$ [N/mm]", "stiffness $k_y$ [N/mm]",
+                                               "stiffness $k_z$ [N/mm]", "preload $f_p = |f_y|$ [N]"]
+    assert axes[3].get_xlabel() == "pressure [bar]"
+    for ax, col in zip(axes, ("k_x_N_per_mm", "k_y_N_per_mm", "k_z_N_per_mm", "preload_N")):
+        assert len(ax.containers) == 2  # one series (with its error bars) per offset
+        for cont, o in zip(ax.containers, (10.0, 20.0)):
+            ln = cont.lines[0]
+            assert cont.get_label() == f"offset {o:g} mm"
+            g = t[t["offset_mm"] == o]
+            assert list(ln.get_xdata()) == pytest.approx(list(g["pressure_bar"]))
+            assert list(ln.get_ydata()) == pytest.approx(list(g[col]))
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["offset 10 mm", "offset 20 mm"]
+
+
+def test_friction_figure_shades_min_max_and_draws_the_reference_on_request():
+    s = pd.DataFrame({"surface": ["ordinary"] * 3 + ["high"] * 3, "pressure_bar": [0.4, 0.8, 1.2] * 2,
+                      "mu": [0.55, 0.6, 0.62, 0.9, 0.95, 1.0], "mu_min": [0.5, 0.55, 0.6, 0.85, 0.9, 0.97],
+                      "mu_max": [0.6, 0.66, 0.65, 0.95, 1.0, 1.05]})
+    fig = friction_figure(s)
+    assert figure_problems(fig) == []
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "friction coefficient $f_t/f_n$ [–]" and ax.get_xlabel() == "pressure [bar]"
+    assert len(ax.lines) == 2 and not any("reference" in ln.get_label() for ln in ax.lines)
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 2
+    high = [ln for ln in ax.lines if ln.get_label() == "high"][0]
+    assert list(high.get_ydata()) == pytest.approx([0.9, 0.95, 1.0])
+    ys = bands[0].get_paths()[0].vertices[:, 1]  # "high" sorts first: its band spans 0.85 .. 1.05
+    assert ys.min() == pytest.approx(0.85) and ys.max() == pytest.approx(1.05)
+    fig = friction_figure(s, reference_mu=0.6)
+    ref = [ln for ln in fig.axes[0].lines if "reference" in ln.get_label()]
+    assert len(ref) == 1 and list(ref[0].get_ydata()) == [0.6, 0.6]
+
+
+def test_friction_phase_figure_shades_stick_transition_slide():
+    d = np.linspace(0.0, 30.0, 1500)
+    f_n = np.full_like(d, 5.0)
+    f_t = 3.0 * np.tanh(d / 3.0) + 0.01 * np.sin(d * 7)  # stick slope 1 N/mm, slides at mu = 0.6
+    fit = analyse_run(d, f_t, f_n)
+    fig = friction_phase_figure(pd.DataFrame({"displacement_mm": d, "f_t_N": f_t, "f_n_N": f_n}), fit)
+    assert figure_problems(fig) == []
+    a, b = fig.axes
+    assert a.get_ylabel() == "tangential force $f_t$ [N]" and b.get_xlabel() == "robot displacement [mm]"
+    for ax in (a, b):
+        spans = [p for p in ax.patches]
+        assert [p.get_label() for p in spans] == ["stick phase", "transition phase", "slide phase"]
+        assert spans[0].get_x() + spans[0].get_width() == pytest.approx(fit.stick_end_mm)
+        assert spans[2].get_x() == pytest.approx(fit.slide_start_mm)
+    mu_line = [ln for ln in b.lines if ln.get_label().startswith("μ =")][0]
+    assert mu_line.get_ydata()[0] == pytest.approx(fit.mu) and fit.mu == pytest.approx(0.6, abs=0.01)
+    ratio = [ln for ln in b.lines if ln.get_label() == "$f_t/f_n$ measured"][0]
+    assert ratio.get_ydata() == pytest.approx(f_t / f_n)
+
+
+def test_pull_figure_plots_the_measured_pulls():
+    df = pd.DataFrame({"offset_mm": [10, 10, 30, 30], "pressure_bar": [0.5, 1.0, 0.5, 1.0],
+                       "pull_N": [2.0, 0.0, 2.0, 4.0], "pull_min_N": [1.8, 0.0, 1.9, 3.8],
+                       "pull_max_N": [2.1, 0.0, 2.2, 4.1]})
+    fig = pull_figure(df)
+    assert figure_problems(fig) == []
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "max pull force $f_z$ [N]"
+    series = [c for c in ax.containers if c.get_label().startswith("offset")]
+    assert [c.get_label() for c in series] == ["offset 10 mm", "offset 30 mm"]
+    assert list(series[1].lines[0].get_ydata()) == [2.0, 4.0]
+    lo, hi = series[1].lines[1][0].get_ydata(), series[1].lines[1][1].get_ydata()  # the error-bar caps
+    assert list(lo) == pytest.approx([1.9, 3.8]) and list(hi) == pytest.approx([2.2, 4.1])
+
+
+def test_experiment_figure_marks_the_events():
+    sim = simulate_experiment(SLIP_LEVELS, DURATIONS, seed=7, video_start_s=2.0)
+    syn = sim.synced()
+    on = detect_onset(syn)
+    fo = detect_flipout(syn, markers=sim.theta_df, ft_log=sim.ft_log)
+    ra = rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo)
+    fig = experiment_figure(syn, Events(on, fo, tuple(ra)), title="sim")
+    assert figure_problems(fig) == []
+    a, b, c = fig.axes
+    assert [ax.get_ylabel() for ax in (a, b, c)] == ["θ [deg]", "pressure [bar]", "force [N]"]
+    assert c.get_xlabel() == "video time [s]"
+    theta = [ln for ln in a.lines if ln.get_label() == "θ measured"][0]
+    np.testing.assert_array_equal(theta.get_ydata(), syn["theta_deg"].to_numpy())
+    vlines = {ln.get_label(): ln.get_xdata()[0] for ln in a.lines if ln.get_label().startswith(("onset", "flip-out"))}
+    assert vlines[f"onset (|θ| ≥ 5°), frame {on.frame}"] == pytest.approx(on.time_s)
+    assert [v for k, v in vlines.items() if k.startswith("flip-out")][0] == pytest.approx(fo.slip_time_s)
+    rest = [ln for ln in a.lines if ln.get_label() == "rest angle (settle window median)"]
+    assert len(rest) == 1 and rest[0].get_ydata()[0] == pytest.approx(ra[0].theta_deg)
+    force = [ln for ln in c.lines if ln.get_label().startswith("normal force")][0]
+    np.testing.assert_array_equal(force.get_ydata(), syn["normal_N"].to_numpy())
+
+
+def test_the_checker_finds_what_a_paper_would_not_take():
+    with styled():
+        fig = new_figure("single", 60)
+        ax = fig.subplots()
+        ax.plot([0, 0.5, 1], [1, 1, 0], marker="o", label="a series with a long name")
+        ax.set_xlabel("time")  # no unit
+        ax.set_ylabel("θ [deg]")
+        ax.text(0.5, 0.5, "tiny", fontsize=5)
+        ax.legend(loc="lower right")  # over the point (1, 0)
+    probs = figure_problems(fig)
+    assert any("x label 'time' has no unit" in p for p in probs)
+    assert any("'tiny' is 5 pt" in p for p in probs)
+    assert any("the legend covers" in p for p in probs)
+    with pytest.raises(InputError, match="width"):
+        new_figure("wide")
