@@ -141,8 +141,9 @@ class GripModel:
                                                 axis=cfg.axis)
         self.friction = None
         self._mu_cache: dict[float, float | None] = {}
+        self._fkeys: dict = {}
         if cfg.friction_table is not None:
-            self.friction = _friction_table(cfg.friction_table, self._friction_keys(exp))
+            self.friction, self._fkeys = _friction_table(cfg.friction_table, dict(exp.conditions))
         self.has_ft = exp.force is not None
         self.source = "finger_table" if self.curve is not None else ("ft_log+model_kn" if self.has_ft else None)
 
@@ -154,21 +155,16 @@ class GripModel:
             return float(self.exp.model.mu)
         if finite_or_none(pressure_bar) is None:
             return None
-        key = round(float(pressure_bar), 4)
+        key = round(float(pressure_bar), 9)
         if key not in self._mu_cache:
             from rotrack.calibration.frictiontable import friction_for
 
             try:
                 self._mu_cache[key] = float(friction_for(self.friction, pressure_bar=key, interpolate=True,
-                                                         **self._friction_keys(self.exp)).mu)
+                                                         **self._fkeys).mu)
             except InputError:
                 self._mu_cache[key] = None  # outside the table's pressures: no μ there
         return self._mu_cache[key]
-
-    @staticmethod
-    def _friction_keys(exp: Experiment) -> dict:
-        c = dict(exp.conditions)
-        return {k: c[k] for k in FRICTION_CONDITION_KEYS if k in c}
 
     # -- fingers ------------------------------------------------------------
 
@@ -213,16 +209,29 @@ class GripModel:
 FRICTION_CONDITION_KEYS = ("surface", "contact_area_cm2", "offset_axis", "offset_mm")
 
 
-def _friction_table(path, keys: dict) -> pd.DataFrame:
-    """Read the friction summary and check that the conditions pick one parameter set (one line if not)."""
+def _friction_table(path, conditions: dict) -> tuple[pd.DataFrame, dict]:
+    """Read the friction summary; the ``[conditions]`` that select its rows, checked to pick one parameter set.
+
+    A condition the table has no values for (its column empty in every row,
+    e.g. no offsets were noted for the slides) does not select: the table
+    does not tell those conditions apart.
+    """
     from rotrack.calibration.frictiontable import friction_for, read_friction_table
 
     table = read_friction_table(path)
+    keys = {}
+    for k in FRICTION_CONDITION_KEYS:
+        if k in conditions:
+            col = table[k]
+            text = k in ("surface", "offset_axis")
+            known = (col.astype(str).str.strip() != "") if text else np.isfinite(pd.to_numeric(col, errors="coerce"))
+            if np.asarray(known).any():
+                keys[k] = conditions[k]
     first: InputError | None = None
     for p in sorted(set(float(x) for x in table["pressure_bar"] if math.isfinite(float(x)))) or [None]:
         try:
             friction_for(table, pressure_bar=p, interpolate=p is not None, **keys)
-            return table
+            return table, keys
         except InputError as exc:
             first = first or exc
     raise InputError(f"[model] friction_table: {first}")

@@ -131,8 +131,10 @@ class ProcessResult:
             for k in ("onset_preload", "onset_pressure", "flipout_angle", "flipout_preload"):
                 v = getattr(c, k)
                 if v is not None:
+                    src = f"preload from {v.preload_source}" if v.preload_source else \
+                        "no measured preload: [model] constants need an F/T log, or give a finger table"
                     lines.append(f"model vs measured, {k}: {_fmt(v.predicted, v.unit)} vs {_fmt(v.measured, v.unit)}"
-                                 f" (preload from {v.preload_source})")
+                                 f" ({src})")
         lines.append(f"outputs in {self.out_dir}")
         if self.recording is not None:
             lines.append(f"open the recording with: rerun {self.recording}")

@@ -13,6 +13,7 @@ from rotrack.analysis.optimize import (
     CANDIDATE_COLUMNS,
     compare_with_pull,
     format_recommendation,
+    friction_mu,
     recommend_grip,
 )
 from rotrack.analysis.figures import figure_problems, plot_pull, pull_figure
@@ -289,3 +290,54 @@ def test_read_pull_table_averages_per_run_rows(tmp_path):
     t = read_pull_table(p)
     row = t[t["offset_mm"] == 30].iloc[0]
     assert row["pull_N"] == 4.5 and row["n_runs"] == 2 and row["pull_min_N"] == 4 and row["pull_max_N"] == 5
+
+
+def test_the_model_column_says_past_margin_not_unstable(pull_session):
+    """The best measured grasp (30 mm, 1.5 bar: f_p = 6 N = k_t r) held 6 N; the model predicts no rotation
+    there, only the 0.8 margin refuses it: 'past margin', no longer 'unstable'."""
+    rec = recommend_grip(finger_table(), radius_mm=R, mu=MU, axis="x")
+    cmp = compare_with_pull(rec, max_pull(pull_session.ft_log, pull_session.runs_path))
+    best = cmp[cmp["best_measured"]].iloc[0]
+    assert not bool(best["predicted_stable"]) and best["predicted_verdict"] == "past margin"
+    flew = cmp[(cmp["offset_mm"] == 10) & (cmp["pressure_bar"] == 1.0)].iloc[0]
+    # 4 N > k_t r = 3 N: the model turns it to 23.6 deg < theta_f = 25.3 deg (held, turned); it flew out
+    assert flew["pull_N"] == 0 and flew["predicted_verdict"] == "rotates"
+    text = format_recommendation(rec, cmp)
+    assert "unstable" not in text and "past margin" in text and "the margin refuses it" in text
+    rec_row = cmp[cmp["recommended"]].iloc[0]
+    assert rec_row["predicted_verdict"] == "stable"
+
+
+def test_a_measured_grasp_past_the_recommended_margin_is_not_the_recommended_one():
+    rec = recommend_grip(finger_table(), radius_mm=R, mu=MU, axis="x")  # 30 mm, 1.2 bar at the margin
+    pull = pd.DataFrame({"offset_mm": [30.0, 30.0], "pressure_bar": [1.0, 1.24], "pull_N": [4.0, 4.9]})
+    cmp = compare_with_pull(rec, pull)
+    # 1.24 bar is within 0.05 bar but past the margin: the recommendation's measured counterpart is 1.0 bar
+    assert cmp.attrs["match"] == "counterpart" and cmp.attrs["recommended_measured_at"]["pressure_bar"] == 1.0
+    pull2 = pull.assign(pressure_bar=[1.0, 1.17])  # within the tolerance and below: that is the grasp
+    assert compare_with_pull(rec, pull2).attrs["match"] == "exact"
+
+
+def test_mu_per_pressure_from_a_friction_table(tmp_path):
+    (tmp_path / "friction.csv").write_text(
+        "surface,pressure_bar,mu,mu_min,mu_max\nordinary,0.0,0.5,0.45,0.55\nordinary,2.0,0.5,0.45,0.55\n"
+        "high,0.0,0.4,0.35,0.45\nhigh,2.0,0.8,0.75,0.85\n")
+    # a constant 0.5 in the table: the same recommendation as --mu 0.5
+    a = recommend_grip(finger_table(), radius_mm=R, mu=MU, axis="x")
+    b = recommend_grip(finger_table(), radius_mm=R, mu=friction_mu(tmp_path / "friction.csv", surface="ordinary"),
+                       axis="x")
+    assert (b.offset_mm, b.pressure_bar, b.capacity_N) == pytest.approx((a.offset_mm, a.pressure_bar, a.capacity_N))
+    assert b.mu == pytest.approx(0.5) and "friction.csv" in b.mu_source and "surface = ordinary" in b.mu_source
+    # mu rising with pressure (0.4 + 0.2 P): capacity 2 mu(P) f_p at the same margin-bound grasp
+    c = recommend_grip(finger_table(), radius_mm=R, mu=friction_mu(tmp_path / "friction.csv", surface="high"), axis="x")
+    assert c.pressure_bar == pytest.approx(1.2) and c.mu == pytest.approx(0.4 + 0.2 * 1.2)
+    assert c.capacity_N == pytest.approx(2 * (0.4 + 0.2 * 1.2) * 4.8)
+    assert "mu = 0.64 at 1.2 bar" in format_recommendation(c)
+    with pytest.raises(InputError, match="no row with surface = 'glass'"):
+        friction_mu(tmp_path / "friction.csv", surface="glass")
+    # pressures beyond the friction table: not evaluated, with the reason
+    short = tmp_path / "short.csv"
+    short.write_text("surface,pressure_bar,mu\nx,0.0,0.5\nx,1.0,0.5\n")
+    d = recommend_grip(finger_table(), radius_mm=R, mu=friction_mu(short), axis="x")
+    out = d.candidates[d.candidates["pressure_bar"] > 1.05 + 1e-9]  # (rows within 0.05 bar count as measured there)
+    assert not out["stable"].any() and out["reason"].str.startswith("no mu at").all()

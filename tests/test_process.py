@@ -11,6 +11,8 @@ import pandas as pd
 import pytest
 
 from rotrack.analysis.cli import main
+from rotrack.analysis.manifest import load_experiment
+from rotrack.errors import InputError
 from rotrack.analysis.pipeline import EVENTS_KEYS, process_experiment
 from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
 from rotrack.tracker import artificial as A
@@ -84,6 +86,71 @@ def test_outputs_written_and_formats(slip_experiment):
 
     assert read_events_json(out / "events.json") == res.events
     assert len(res.theta) == len(res.synced) == truth.n_frames and res.ft_log is not None
+
+
+#: A fast final step (issue 9): from the 28 deg rest at 6 N the last step (8 N, 80 ms valve ramp, inertia
+#: 300 kg mm^2) turns the object >= 2 deg/frame for >= 2 frames before it slips; rendered and tracked.
+FAST = replace(BASE, pressures_bar=(0.40, 0.52, 0.56, 0.60, 0.80), plateau_s=2.0, ramp_s=0.08, inertia_kg_mm2=300.0,
+               seed=1)
+
+
+def slip_theta_truth(spec: ExperimentSpec, truth) -> float:
+    """θ at the slip moment, relative to frame 0 (the generator's own model run, as in analysis.simulate)."""
+    from rotrack import model as mdl
+    from rotrack.analysis.simulate import _staircase  # noqa: PLC2701  (test reproduces the generator's physics)
+
+    t_end = spec.plateau_s * len(spec.pressures_bar)
+    grid = np.arange(0.0, t_end + 1e-9, 0.002)
+    sim = mdl.simulate(spec.fingers, (grid, spec.preload_offset_N + spec.preload_per_bar * _staircase(spec, grid)),
+                       t_end_s=t_end, theta0_deg=0.0, dyn=mdl.Dynamics(spec.inertia_kg_mm2, spec.damping_ratio),
+                       bias_torque_N_mm=spec.bias_torque_N_mm, max_step_s=0.002, sample_step_s=0.002)
+    assert sim.attrs["slip_time_s"] == pytest.approx(truth.slip_log_s)
+    return sim.attrs["slip_theta_deg"] - truth.theta0_deg
+
+
+@pytest.fixture(scope="module")
+def fast_experiment(tmp_path_factory):
+    d = tmp_path_factory.mktemp("exp_fast")
+    truth = simulate_experiment(d, FAST)
+    k = truth.flipout_frame
+    rates = np.diff(truth.theta["theta_deg"].to_numpy()[k - 2 : k + 1])
+    assert (np.abs(rates) >= 2.0).all(), rates  # the scene is what it claims
+    return d, truth, slip_theta_truth(FAST, truth)
+
+
+def _variant(src: Path, dst: Path, edit) -> Path:
+    dst.mkdir()
+    for f in ("video.mp4", "pressure.csv", "ft.csv"):
+        (dst / f).write_bytes((src / f).read_bytes())
+    (dst / "experiment.toml").write_text(edit((src / "experiment.toml").read_text()))
+    return dst
+
+
+@pytest.mark.parametrize("variant", ["ft_log", "video_only", "auto_sync"])
+def test_fast_final_step_through_the_real_tracker(fast_experiment, tmp_path, variant):
+    """Rendered, tracked, synced: flip-out frame +-1, theta at the slip +-1 deg, onset +-1, auto sync within its +-."""
+    d, truth, slip_theta = fast_experiment
+    edit = {
+        "ft_log": lambda t: t,
+        "video_only": lambda t: t[: t.index("[force]")] + t[t.index("[sync]"):],
+        "auto_sync": lambda t: t.replace(f"video_start = {BASE.video_start_s}", 'video_start = "auto"'),
+    }[variant]
+    res = process_experiment(_variant(d, tmp_path / variant, edit), recording=False, figure_formats=None)
+    fo, on = res.events.flipout, res.events.onset
+    assert abs(fo.frame - truth.flipout_frame) <= 1
+    assert abs(fo.theta_at_slip_deg - slip_theta) <= 1.0
+    assert abs(on.frame - truth.onset_frame) <= 1
+    # the last held frame's theta is short of the slip: the fast rotation went on after it
+    assert abs(fo.theta_deg) < abs(fo.theta_at_slip_deg)
+    if variant == "video_only":
+        assert fo.method == "theta" and fo.slip_time_from.startswith("video") and fo.normal_N is None
+        assert res.events.comparison.preload_source is None  # constants without an F/T log: no measured preload
+    else:
+        assert fo.method == "theta+force" and fo.slip_time_from == "ft_log"
+        assert abs(fo.slip_log_time_s - truth.slip_log_s) <= 2 * fo.slip_time_uncertainty_s + 0.005
+    if variant == "auto_sync":
+        assert res.sync.method.startswith("force-drop")
+        assert abs(res.video_start_s - BASE.video_start_s) <= res.sync.half_width_s
 
 
 def test_recording_has_the_timeline_entities(slip_experiment):
@@ -231,3 +298,58 @@ def test_manifest_seed_uses_the_template_tracker(tmp_path):
 
     with pytest.raises(InputError, match=r"\[markers\] seed .*expected seed alone"):
         process_experiment(bad)
+
+
+FRICTION_CSV = """surface,contact_area_cm2,offset_axis,offset_mm,pressure_bar,n_runs,mu,mu_min,mu_max
+ordinary,,,,0.3,3,0.6,0.58,0.62
+ordinary,,,,0.8,3,0.6,0.58,0.62
+high,,,,0.3,3,0.8,0.75,0.85
+high,,,,0.8,3,1.0,0.95,1.05
+"""
+
+
+def test_friction_table_selected_by_the_conditions(slip_experiment, tmp_path):
+    """[model] friction_table + [conditions] surface: mu per event pressure, no number copied by hand."""
+    d, truth, res_const = slip_experiment
+    exp = _variant(d, tmp_path / "friction", lambda t: t.replace("mu = 0.6\n", 'friction_table = "friction.csv"\n')
+                   + '\n[conditions]\nsurface = "ordinary"\nfinger = "red"\noffset_mm = 10\n')
+    (exp / "friction.csv").write_text(FRICTION_CSV)
+    res = process_experiment(exp, recording=False, figure_formats=None)
+    c, c0 = res.events.comparison, res_const.events.comparison
+    # "ordinary" is mu = 0.6, what the generator used: the same predictions as the constant
+    assert c.flipout_angle.predicted == pytest.approx(c0.flipout_angle.predicted, abs=1e-9)
+    assert c.flipout_preload.predicted == pytest.approx(c0.flipout_preload.predicted, abs=1e-9)
+    assert res.events.model["mu"] is None and res.events.model["friction_table"].endswith("friction.csv")
+    assert all(p["mu"] == pytest.approx(0.6) for p in res.events.model["plateaus"] if "mu" in p)
+    assert res.experiment.conditions == (("surface", "ordinary"), ("finger", "red"), ("offset_mm", 10))
+    # "high": mu interpolated at the flip-out pressure (0.8 + 0.4 (P - 0.3)): a larger slip angle
+    m = exp / "experiment.toml"
+    m.write_text(m.read_text().replace('surface = "ordinary"', 'surface = "high"'))
+    res2 = process_experiment(exp, recording=False, figure_formats=None)
+    from rotrack.model import FingerParams, slip_angle_deg
+
+    P = res2.events.flipout.pressure_bar
+    mu = 0.8 + 0.4 * (P - 0.3)
+    want = slip_angle_deg(FingerParams(0.5, 0.16, mu, 30.0), res2.events.flipout.preload_N)
+    assert res2.events.comparison.flipout_angle.predicted == pytest.approx(want, abs=1e-6)
+    assert want > c.flipout_angle.predicted + 3
+    # a surface the table does not have: one line naming the table and what it has
+    m.write_text(m.read_text().replace('surface = "high"', 'surface = "glass"'))
+    with pytest.raises(InputError, match=r"friction_table: .*friction.csv: no row with surface = 'glass'; the table has surface 'high', 'ordinary'"):
+        process_experiment(exp, recording=False)
+    assert not (exp / "results" / "events.json").stat().st_mtime_ns < 0  # (the earlier run's files are there)
+
+
+@pytest.mark.parametrize("table,message", [
+    ("[conditions]\nfinger = [1, 2]\n", "[conditions] finger = "),
+    ("[conditions]\n\"bad key\" = 1\n", "[conditions] key 'bad key'"),
+    ("[conditions]\nsurface = 3\n", "surface"),
+    ("[model]\nk_n = 0.5\nk_t = 0.16\nmu = 0.5\nfriction_table = \"f.csv\"\n", "either mu or friction_table"),
+])
+def test_conditions_and_friction_table_errors_are_one_line(tmp_path, table, message):
+    (tmp_path / "v.mp4").write_bytes(b"")
+    (tmp_path / "f.csv").write_text(FRICTION_CSV)
+    (tmp_path / "experiment.toml").write_text('video = "v.mp4"\n[object]\nradius_mm = 30\n' + table)
+    with pytest.raises(InputError) as exc:
+        load_experiment(tmp_path)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
