@@ -675,54 +675,84 @@ def test_rest_angles_exclusions(slip):
 # ---------------------------------------------------------------- accuracy study (python tests/test_events.py)
 
 
-def accuracy_study(n: int = 100, seed: int = 0) -> dict:
-    """Errors of the detectors on ``n`` random simulated slip experiments (quoted in docs/events.md).
+def accuracy_study(n: int = 100, seed: int = 0, *, fast: bool = False) -> dict:
+    """Error distributions of the detectors on ``n`` random simulated slip experiments (quoted in docs/events.md).
 
     Random ``video_start`` in [0.5, 6] s (random frame phase), plateau
     durations uniform in [2.5, 4] s, random noise seed and turn direction,
-    0..3 wild frames before the loss.  Flip-out with and without the F/T
-    log; rest angles against ``rest_angle_deg`` at each plateau's preload.
+    0..3 wild frames before the loss.  ``fast``: the last level drawn from
+    3.3-4.0 bar (6.6-8 N: a step well past the slip preload), inertia 60,
+    150 or 300 kg mm^2 and valve ramps of 20-200 ms, so that the final step
+    turns the object quickly before it slips.  Flip-out with the raw F/T
+    log and from the video alone; errors against the model's slip (frame,
+    time, θ at the slip), rest angles against ``rest_angle_deg``.
     """
     rng = np.random.default_rng(seed)
-    on_err, fo_err, fo_ang, fo_theta_err, fo_theta_ang, rest_err, methods = [], [], [], [], [], [], {}
+    acc: dict[str, list] = {k: [] for k in (
+        "onset_frame", "flip_frame_ft", "flip_frame_video", "theta_at_slip_ft", "theta_at_slip_video",
+        "theta_at_slip_video_departure_seen", "slip_time_ft_ms", "slip_time_video_ms", "rest_deg", "fast",
+        "theta_u_covered_ft", "theta_u_covered_video", "rest_deg_unsettled")}
     for _ in range(n):
-        durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(SLIP_LEVELS)))
+        levels = SLIP_LEVELS
+        kw = {}
+        if fast:
+            levels = SLIP_LEVELS[:-1] + (float(rng.uniform(3.3, 4.0)),)
+            kw = dict(dyn=Dynamics(float(rng.choice([60.0, 150.0, 300.0])), 1.0),
+                      ramp_s=float(rng.choice([0.02, 0.05, 0.1, 0.2])))
+        durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(levels)))
         sim = simulate_experiment(
-            SLIP_LEVELS, durs, seed=int(rng.integers(1 << 30)), video_start_s=float(rng.uniform(0.5, 6.0)),
-            sign=float(rng.choice([-1.0, 1.0])), n_wild=int(rng.integers(0, 4)),
+            levels, durs, seed=int(rng.integers(1 << 30)), video_start_s=float(rng.uniform(0.5, 6.0)),
+            sign=float(rng.choice([-1.0, 1.0])), n_wild=int(rng.integers(0, 4)), **kw,
         )
         syn = sim.synced()
         t = sim.truth
-        on = detect_onset(syn)
-        on_err.append(on.frame - t["onset_frame"])
-        fo = detect_flipout(syn, markers=sim.theta_df)
-        methods[fo.method] = methods.get(fo.method, 0) + 1
-        fo_err.append(fo.frame - t["flip_frame"])
-        fo_ang.append(abs(fo.theta_deg) - abs(t["slip_theta_deg"]))
-        fo2 = detect_flipout(syn.assign(normal_N=np.nan), markers=sim.theta_df)
-        fo_theta_err.append(fo2.frame - t["flip_frame"])
-        fo_theta_ang.append(abs(fo2.theta_deg) - abs(t["slip_theta_deg"]))
+        k = t["flip_frame"]
+        rates = np.abs(np.diff(sim.theta_df["theta_deg"].to_numpy()[k - 2 : k + 1]))
+        acc["fast"].append(bool((rates >= 2.0).all()))
+        acc["onset_frame"].append(detect_onset(syn).frame - t["onset_frame"])
+        fo = detect_flipout(syn, markers=sim.theta_df, ft_log=sim.ft_log)
+        fv = detect_flipout(syn.assign(normal_N=np.nan), markers=sim.theta_df)
+        truth_th = abs(t["slip_theta_deg"])
+        for key, f in (("ft", fo), ("video", fv)):
+            acc[f"flip_frame_{key}"].append(f.frame - k)
+            e = abs(f.angle_deg) - truth_th
+            acc[f"theta_at_slip_{key}"].append(e)
+            acc[f"slip_time_{key}_ms"].append(1e3 * (f.slip_log_time_s - t["slip_time_s"]))
+            u = f.theta_at_slip_uncertainty_deg
+            acc[f"theta_u_covered_{key}"].append(bool(u is not None and abs(e) <= 2 * u + 0.05))
+        acc["theta_at_slip_video_departure_seen"].append(
+            abs(fv.angle_deg) - truth_th if fv.n_wild_frames >= 2 else np.nan)
         for r in rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo):
-            rest_err.append(abs(r.theta_deg) - _truth_rest(sim, r.pressure_bar))
+            (acc["rest_deg"] if r.settled else acc["rest_deg_unsettled"]).append(
+                abs(r.theta_deg) - _truth_rest(sim, r.pressure_bar))
 
-    def summary(x):
+    def dist(x):
         x = np.asarray(x, dtype=float)
-        return {"mean": float(x.mean()), "max_abs": float(np.abs(x).max()), "p95_abs": float(np.percentile(np.abs(x), 95))}
+        x = x[np.isfinite(x)]
+        a = np.abs(x)
+        return {"n": int(x.size), "mean": round(float(x.mean()), 3), "median_abs": round(float(np.median(a)), 3),
+                "p95_abs": round(float(np.percentile(a, 95)), 3), "max_abs": round(float(a.max()), 3),
+                "exact": round(float(np.mean(x == 0)), 3)}
 
-    return {
-        "n": n,
-        "onset_frame_error": {**summary(on_err), "exact": float(np.mean(np.asarray(on_err) == 0))},
-        "flipout_frame_error (theta+force)": {**summary(fo_err), "exact": float(np.mean(np.asarray(fo_err) == 0))},
-        "flipout |theta| - model slip angle, deg": summary(fo_ang),
-        "flipout_frame_error (theta only)": {**summary(fo_theta_err), "exact": float(np.mean(np.asarray(fo_theta_err) == 0))},
-        "flipout |theta| - slip angle (theta only), deg": summary(fo_theta_ang),
-        "rest |theta| - model rest angle, deg": {**summary(rest_err), "n_plateaus": len(rest_err)},
-        "methods": methods,
-    }
+    fast_mask = np.asarray(acc["fast"])
+    out = {"n": n, "fast_final_steps (>= 2 deg/frame for 2 frames)": int(fast_mask.sum())}
+    for key in ("onset_frame", "flip_frame_ft", "flip_frame_video", "theta_at_slip_ft", "theta_at_slip_video",
+                "theta_at_slip_video_departure_seen", "slip_time_ft_ms", "slip_time_video_ms"):
+        out[key] = dist(acc[key])
+        if fast_mask.any():
+            out[key + " [fast only]"] = dist(np.asarray(acc[key], float)[fast_mask])
+    for key in ("theta_u_covered_ft", "theta_u_covered_video"):
+        out[key] = round(float(np.mean(acc[key])), 3)
+    out["rest_deg (settled plateaus)"] = dist(acc["rest_deg"])
+    out["rest_deg (flagged settled = False)"] = dist(acc["rest_deg_unsettled"]) if acc["rest_deg_unsettled"] else {}
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover
     import sys
 
-    for k, v in accuracy_study(int(sys.argv[1]) if len(sys.argv) > 1 else 100).items():
-        print(f"{k}: {v}")
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 100
+    for fast in (False, True):
+        print("fast final steps" if fast else "the default staircase")
+        for k, v in accuracy_study(n, fast=fast).items():
+            print(f"  {k}: {v}")
