@@ -62,14 +62,15 @@ def main() -> None:
     print(f"process_experiment: {t_pr:.2f} s  ({truth.n_frames / t_pr:.0f} frames/s)  runs {[round(x, 2) for x in pr]}")
     print(f"ratio process / track: {t_pr / t_tr:.2f}")
     e = res.events
-    print(f"onset frame {e['onset'] and e['onset']['frame']} (truth {truth.onset_frame}); "
-          f"flip-out frame {e['flipout'] and e['flipout']['frame']} (truth {truth.flipout_frame}), "
-          f"theta {e['flipout'] and round(e['flipout']['theta_deg'], 2)} (truth {truth.flipout_theta_deg and round(truth.flipout_theta_deg, 2)})")
+    print(f"onset frame {e.onset and e.onset.frame} (truth {truth.onset_frame}); "
+          f"flip-out frame {e.flipout and e.flipout.frame} (truth {truth.flipout_frame}), "
+          f"theta on it {e.flipout and round(e.flipout.theta_deg, 2)} (truth {truth.flipout_theta_deg and round(truth.flipout_theta_deg, 2)}), "
+          f"theta at the slip {e.flipout and e.flipout.theta_at_slip_deg and round(e.flipout.theta_at_slip_deg, 2)}")
     truth_rest = {round(p["pressure_bar"], 2): p["theta_settled_deg"] for p in truth.plateaus if p["in_video"]}
-    for r in e["rest_angles"]:
-        k = round(r["pressure_bar"], 2)
+    for r in e.rest_angles:
+        k = round(r.pressure_bar, 2)
         if k in truth_rest:
-            print(f"  rest angle at {k:.2f} bar: {r['theta_deg']:.3f} deg (truth {truth_rest[k]:.3f})")
+            print(f"  rest angle at {k:.2f} bar: {r.theta_deg:.3f} deg (truth {truth_rest[k]:.3f})")
 
 
 if __name__ == "__main__":
