@@ -354,7 +354,9 @@ class FlipoutParams:
         A loss to the end of the video with no wild frame before it counts
         when it lasts at least this long, s; a loss after which the pattern
         is found again counts when it lasts this long *and* θ then differs by
-        ``resume_change_deg``.  Default 0.5 s.
+        ``resume_change_deg``.  Default 0.4 s (a camera stopped 0.4 s
+        after the flight still counts; a shorter loss at the end of a video
+        is not told from an occlusion).
     resume_change_deg : float
         See ``min_lost_s``.  Default 5°.
     require_motion : bool
@@ -386,7 +388,7 @@ class FlipoutParams:
     noise_factor: float = 8.0
     max_wild_s: float = 0.25
     min_lost_frames: int = 3
-    min_lost_s: float = 0.5
+    min_lost_s: float = 0.4
     resume_change_deg: float = 5.0
     require_motion: bool = False
     drop_fraction: float = 0.2
@@ -488,7 +490,8 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
     t_lo = t[first_lost] - prm.max_wild_s
     before = m_idx[t[m_idx] < t_lo]
     window = m_idx[t[m_idx] >= t_lo]
-    rc = rotation_centre_px(fr.theta, xy, fr.tracked & (np.arange(len(t)) < (window[0] if window.size else first_lost)))
+    held = fr.tracked & (np.arange(len(t)) < (window[0] if window.size else first_lost))
+    rc = rotation_centre_px(fr.theta, xy, held)
     c = rc.xy_px
     ok_c = np.isfinite(c).all(axis=1)
     hist_all = before[ok_c[before]]
@@ -498,23 +501,26 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
     hist = hist_all[t[hist_all] >= t[hist_all[-1]] - 1.0]
     res = [float(np.hypot(*(c[i] - _extrap(t, c, a, b, i)))) for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:])]
     thr = max(prm.jump_px, prm.noise_factor * robust_sigma(np.asarray(res)))
-    sig_b = rc.sigma_px if math.isfinite(rc.sigma_px) else 0.0
     p2, p1 = int(hist_all[-2]), int(hist_all[-1])
     last_held = int(before[-1])
     first_wild = None
-    devs: dict[int, np.ndarray] = {}
     for i in window.tolist():
         if not ok_c[i]:
             last_held = i  # measured but no markers (interpolated): nothing says it left
             continue
+        # the centre from every frame held so far (a fast held turn in the window pins it down)
+        rc = rotation_centre_px(fr.theta, xy, held)
+        c = rc.xy_px
+        sig_b = rc.sigma_px if math.isfinite(rc.sigma_px) else 0.0
         dev = c[i] - _extrap(t, c, p2, p1, i)
-        dth = math.radians(abs(fr.theta[i] - fr.theta[p1]))
-        if float(np.hypot(*dev)) > thr + 3.0 * dth * sig_b:
+        # a wrong centre b shows as |R(θ_i) - R(θ_p1)| |δb| = 2 sin(Δθ/2) |δb|
+        chord = 2.0 * math.sin(0.5 * math.radians(abs(fr.theta[i] - fr.theta[p1])))
+        if float(np.hypot(*dev)) > thr + 3.0 * chord * sig_b:
             first_wild = i
-            devs[i] = dev
             break
         p2, p1 = p1, i
         last_held = i
+        held[i] = bool(fr.tracked[i])
     if first_wild is None:
         return bare(last_held, thr)
     wild = tuple(int(i) for i in window[window >= first_wild])
@@ -664,6 +670,7 @@ def detect_flipout(
     *,
     markers: pd.DataFrame | None = None,
     ft_log: pd.DataFrame | None = None,
+    clock_uncertainty_s: float = 0.0,
     params: FlipoutParams = FlipoutParams(),
 ) -> Flipout | None:
     """The grasp failure: the last frame on which the object is still held, and when the hold ended.
@@ -712,6 +719,11 @@ def detect_flipout(
     ft_log : pandas.DataFrame, optional
         The raw F/T log (``log_time_s, normal_N``) for the sub-frame slip
         time; needs ``log_time_s`` in ``synced``.
+    clock_uncertainty_s : float
+        Standard uncertainty of the synced table's ``video_start`` (s, >= 0;
+        an auto sync's ``SyncEstimate.uncertainty_s``): a force-timed slip is
+        only as sure on the video clock as the clocks' offset.  Default 0
+        (a fixed or metadata sync).
     params : FlipoutParams
 
     Returns
@@ -726,12 +738,14 @@ def detect_flipout(
     """
     if not isinstance(params, FlipoutParams):
         raise InputError(f"params: expected a FlipoutParams, got {type(params).__name__}")
+    u_clock = _opt("clock_uncertainty_s", clock_uncertainty_s, ge=0)
     fr = frame_arrays(synced)
     if len(fr.t) < 3:
         return None
     xy = marker_array(markers, fr)
     motion, bare = video_losses(fr, xy, params)
-    forces = _force_events(fr, ft_log, params)
+    forces = [replace(f, slip_time_uncertainty_s=math.hypot(f.slip_time_uncertainty_s, u_clock))
+              for f in _force_events(fr, ft_log, params)]
     vs = fr.video_start_s
 
     def near(loss: VideoLoss) -> _ForceEvent | None:

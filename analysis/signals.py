@@ -246,7 +246,8 @@ class RotationCentre:
     sigma_px: float
 
 
-def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *, ridge: float = 1e-4) -> RotationCentre:
+def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *,
+                       noise_floor_px: float = 0.05) -> RotationCentre:
     """The image position of the point the object turns about, per frame.
 
     A rigid object held by the fingers turns about a (nearly) fixed point:
@@ -254,11 +255,14 @@ def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *
     centre, moving only by the slow drift of the grip.  Between consecutive
     frames ``k, k+1`` (both in ``use``) that gives, per marker, the linear
     equations ``(R_{k+1} - R_k) b_i = -(x_i(k+1) - x_i(k))`` for the body
-    vector ``b_i = -d_i`` from the marker to the centre, solved by least
-    squares over all such pairs.  Pairs at rest (Δθ ≈ 0) carry no
-    information on ``b_i`` and hardly weigh; the ridge term pulls ``b_i``
-    towards the marker pattern's centroid when the history never turned
-    (then only the translation of the whole pattern can be judged).
+    vector ``b_i = -d_i`` from the marker to the centre.  They are solved as
+    a Bayesian least-squares problem: the pairs weighted by their noise
+    (robust scatter of the residuals), and a prior that puts the centre at
+    the pattern's centroid with a standard deviation of the pattern's extent
+    (the largest distance between markers).  Pairs at rest (Δθ ≈ 0) carry
+    no information on ``b_i``; when the history never turned, the centre
+    stays at the prior and ``sigma_px`` says so (the extent), so a fast
+    first rotation is not mistaken for a translation.
 
     Parameters
     ----------
@@ -268,12 +272,14 @@ def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *
         Marker positions, px (NaN where not seen).
     use : bool array, shape (T,)
         Frames that may enter the fit (the held ones).
-    ridge : float
-        Weight (rad²) of the pull towards the centroid.
+    noise_floor_px : float
+        Smallest noise assumed for a marker's frame-to-frame step, px.
 
     Returns
     -------
     RotationCentre
+        ``sigma_px``: the largest posterior standard deviation of the
+        offsets (px).
     """
     th = np.asarray(theta_deg, dtype=float)
     xy = np.asarray(xy, dtype=float)
@@ -281,35 +287,37 @@ def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *
     R = rotation_matrices(np.where(np.isfinite(th), th, 0.0))
     use = np.asarray(use, dtype=bool) & np.isfinite(th)
     pair = use[:-1] & use[1:]
-    offsets = np.zeros((n_m, 2))
-    resid: list[np.ndarray] = []
-    min_eig: list[float] = []
-    # the centroid prior, per marker, in body coordinates
     vis = np.isfinite(xy).all(axis=-1)
+    # the prior: the centre at the pattern's centroid, give or take the pattern's extent
     prior = np.zeros((n_m, 2))
+    extent = 0.0
     full = use & vis.all(axis=1)
     if full.any():
         k0 = int(np.flatnonzero(full)[-1])
         cen = xy[k0].mean(axis=0)
         prior = (R[k0].T @ (cen - xy[k0]).T).T
+        d = xy[k0][:, None, :] - xy[k0][None, :, :]
+        extent = float(np.max(np.hypot(d[..., 0], d[..., 1])))
+    sig_prior = max(extent, 1.0)
+    steps = []
+    rows: list[tuple[int, np.ndarray, np.ndarray]] = []
     for i in range(n_m):
-        ok = pair & vis[:-1, i] & vis[1:, i]
-        idx = np.flatnonzero(ok)
-        if idx.size == 0:
-            offsets[i] = prior[i]
-            continue
-        A = (R[idx + 1] - R[idx]).reshape(-1, 2)
-        y = -(xy[idx + 1, i] - xy[idx, i]).reshape(-1)
-        lhs = A.T @ A + ridge * np.eye(2)
-        rhs = A.T @ y + ridge * prior[i]
-        b = np.linalg.solve(lhs, rhs)
-        offsets[i] = b
-        resid.append(y - A @ b)
-        min_eig.append(float(np.min(np.linalg.eigvalsh(lhs))))
-    # noise of the per-pair centre displacement, and what it means for the offsets
-    r = np.concatenate(resid) if resid else np.zeros(0)
-    s_res = robust_sigma(r) if r.size >= 5 else 0.0
-    sigma = float(np.median([s_res / math.sqrt(e) for e in min_eig])) if min_eig else math.inf
+        idx = np.flatnonzero(pair & vis[:-1, i] & vis[1:, i])
+        if idx.size:
+            A = (R[idx + 1] - R[idx]).reshape(-1, 2)
+            y = -(xy[idx + 1, i] - xy[idx, i]).reshape(-1)
+            rows.append((i, A, y))
+            steps.append(y - A @ prior[i])
+    # noise of one marker's frame-to-frame step about the held trend (drift and tracker noise)
+    s_res = max(robust_sigma(np.concatenate(steps)) if steps else 0.0, float(noise_floor_px))
+    offsets = prior.copy()
+    sigmas = [sig_prior] * (n_m - len(rows))
+    for i, A, y in rows:
+        prec = A.T @ A / s_res**2 + np.eye(2) / sig_prior**2
+        cov = np.linalg.inv(prec)
+        offsets[i] = cov @ (A.T @ y / s_res**2 + prior[i] / sig_prior**2)
+        sigmas.append(float(np.sqrt(np.max(np.linalg.eigvalsh(cov)))))
+    sigma = float(np.median(sigmas)) if sigmas else math.inf
     centre = xy + np.einsum("tij,mj->tmi", R, offsets)
     c = np.full((n_t, 2), np.nan)
     seen = np.isfinite(centre).all(axis=-1).any(axis=1) & np.isfinite(th)

@@ -92,7 +92,7 @@ def score(truth, res, spec) -> dict:
     import pandas as pd
 
     out: dict = {"n_frames": truth.n_frames, "truth_onset": truth.onset_frame, "truth_flipout": truth.flipout_frame}
-    ev = res.events
+    ev = res.events_json_dict()  # the events.json form (typed: res.events)
     on, fl = ev.get("onset"), ev.get("flipout")
     out["det_onset"] = on["frame"] if on else None
     out["det_flipout"] = fl["frame"] if fl else None
@@ -129,8 +129,9 @@ def score(truth, res, spec) -> dict:
     out["sync_err_auto_s"] = err if spec.sync == "auto" else None
     out["sync_err_metadata_s"] = err if spec.sync == "metadata" else None
     if res.sync is not None:
-        out["sync_stated_s"] = res.sync.uncertainty_s
-        out["sync_covered"] = bool(abs(err) <= res.sync.uncertainty_s)
+        stated = getattr(res.sync, "half_width_s", res.sync.uncertainty_s)  # the printed ± (95 %)
+        out["sync_stated_s"] = stated
+        out["sync_covered"] = bool(abs(err) <= stated)
     # θ per frame
     th = pd.read_csv(res.theta_csv).merge(truth.theta, on="frame", suffixes=("", "_true"))
     held = th["held"].to_numpy(bool)

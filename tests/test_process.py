@@ -94,20 +94,6 @@ FAST = replace(BASE, pressures_bar=(0.40, 0.52, 0.56, 0.60, 0.80), plateau_s=2.0
                seed=1)
 
 
-def slip_theta_truth(spec: ExperimentSpec, truth) -> float:
-    """θ at the slip moment, relative to frame 0 (the generator's own model run, as in analysis.simulate)."""
-    from rotrack import model as mdl
-    from rotrack.analysis.simulate import _staircase  # noqa: PLC2701  (test reproduces the generator's physics)
-
-    t_end = spec.plateau_s * len(spec.pressures_bar)
-    grid = np.arange(0.0, t_end + 1e-9, 0.002)
-    sim = mdl.simulate(spec.fingers, (grid, spec.preload_offset_N + spec.preload_per_bar * _staircase(spec, grid)),
-                       t_end_s=t_end, theta0_deg=0.0, dyn=mdl.Dynamics(spec.inertia_kg_mm2, spec.damping_ratio),
-                       bias_torque_N_mm=spec.bias_torque_N_mm, max_step_s=0.002, sample_step_s=0.002)
-    assert sim.attrs["slip_time_s"] == pytest.approx(truth.slip_log_s)
-    return sim.attrs["slip_theta_deg"] - truth.theta0_deg
-
-
 @pytest.fixture(scope="module")
 def fast_experiment(tmp_path_factory):
     d = tmp_path_factory.mktemp("exp_fast")
@@ -115,7 +101,7 @@ def fast_experiment(tmp_path_factory):
     k = truth.flipout_frame
     rates = np.diff(truth.theta["theta_deg"].to_numpy()[k - 2 : k + 1])
     assert (np.abs(rates) >= 2.0).all(), rates  # the scene is what it claims
-    return d, truth, slip_theta_truth(FAST, truth)
+    return d, truth, truth.slip_theta_deg  # θ at the slip instant (the generator's model, relative to frame 0)
 
 
 def _variant(src: Path, dst: Path, edit) -> Path:
