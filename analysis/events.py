@@ -257,7 +257,8 @@ def _event_fields(fr: FrameArrays, i: int) -> dict:
 # --------------------------------------------------------------------------
 
 
-def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: float = 0.25) -> Onset | None:
+def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: float = 0.25,
+                 flipout: Flipout | None = None) -> Onset | None:
     """The rotation onset: the first frame from which ``|θ| >= threshold_deg`` persists.
 
     A *run* is a sequence of measured frames (``tracked`` or ``interpolated``
@@ -274,7 +275,10 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
       and has at least 2 frames.
 
     One noisy frame above the threshold is therefore never an onset, while a
-    rotation that goes straight into a flip-out still is.
+    rotation that goes straight into a flip-out still is.  With ``flipout``
+    only the frames up to its last held frame count: what the tracker
+    reports after the hold ended (a flying object, a false re-acquisition,
+    an interpolation across the flight) is not the held object's rotation.
 
     Parameters
     ----------
@@ -285,6 +289,8 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
         ``|θ|`` threshold, degrees, > 0 (the object may turn either way).
     hold_s : float
         Persistence, s of video time, >= 0.
+    flipout : Flipout, optional
+        From :func:`detect_flipout`: frames after its ``frame`` are ignored.
 
     Returns
     -------
@@ -300,7 +306,12 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
     thr = _opt("threshold_deg", threshold_deg, gt=0)
     hold = _opt("hold_s", hold_s, ge=0)
     fr = frame_arrays(synced)
-    idx = np.flatnonzero(fr.measured)
+    measured = fr.measured
+    if flipout is not None:
+        if not isinstance(flipout, Flipout):
+            raise InputError(f"flipout: expected the Flipout from detect_flipout, got {type(flipout).__name__}")
+        measured = measured & (fr.frame <= flipout.frame)
+    idx = np.flatnonzero(measured)
     if idx.size == 0:
         return None
     tm = fr.t[idx]
@@ -502,12 +513,11 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
     res = [float(np.hypot(*(c[i] - _extrap(t, c, a, b, i)))) for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:])]
     thr = max(prm.jump_px, prm.noise_factor * robust_sigma(np.asarray(res)))
     p2, p1 = int(hist_all[-2]), int(hist_all[-1])
-    last_held = int(before[-1])
+    last_held = p1  # interpolated frames after it count only once a later frame with markers is held
     first_wild = None
     for i in window.tolist():
         if not ok_c[i]:
-            last_held = i  # measured but no markers (interpolated): nothing says it left
-            continue
+            continue  # interpolated (no markers): held only if a later frame with markers is
         # the centre from every frame held so far (a fast held turn in the window pins it down)
         rc = rotation_centre_px(fr.theta, xy, held)
         c = rc.xy_px

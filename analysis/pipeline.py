@@ -236,9 +236,9 @@ def process_experiment(
     )
     if video_start is None:
         synced["log_time_s"] = np.nan
-    onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
     flip = ev.detect_flipout(synced, markers=theta, ft_log=ft if video_start is not None else None,
                              clock_uncertainty_s=0.0 if sync_est is None else sync_est.uncertainty_s)
+    onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg, flipout=flip)
     rest = []
     if pressure is not None:
         rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)

@@ -375,25 +375,52 @@ def _crossing(t: np.ndarray, f: np.ndarray, i0: int, level: float) -> float:
     return float(t[j - 1] + (f[j - 1] - level) / (f[j - 1] - f[j]) * (t[j] - t[j - 1]))
 
 
-def _drop_onset(t: np.ndarray, f: np.ndarray, m0: int, c: int) -> float:
-    """Onset of a drop between sample ``m0`` (still at the level) and ``m0 + 1`` (already falling).
+def _drop_onset(t: np.ndarray, f: np.ndarray, c: int, sigma: float, lookback_s: float = 0.2) -> tuple[float, int]:
+    """Onset of the drop whose first dropped sample is ``c``, and the last sample before it.
 
-    The force just before (median of the samples up to ``m0``) is the level
-    ``L``.  When the first two falling samples decay like ``L exp(-(t -
-    t0) / tau)`` (both positive, the second smaller), ``t0`` follows from
-    them (clipped to ``[t[m0 - 1], t[m0 + 1]]``: sample ``m0`` may already
-    have begun to fall); otherwise -- the force gone within one sample --
-    the middle of ``[t[m0], t[m0 + 1]]``.
+    The steepest falling segment in the ``lookback_s`` before ``c`` is part
+    of the drop; walking back from it, the segments still falling at more
+    than a quarter of that rate are too.  The sample ``m0`` before them is
+    the last on the force's own trend (a line through it and the five samples
+    before: the force may be sinking, e.g. while a fast rotation relaxes the
+    grip).  The decay after it is read as an exponential (a line through
+    ``log f`` of the falling samples above 5 % of the level); the onset is
+    where it meets the trend, clipped to ``[t[m0 - 1], t[m0 + 1]]`` (the
+    middle of ``[t[m0], t[m0 + 1]]`` when only one sample falls).
     """
+    i0 = int(np.searchsorted(t, t[c] - lookback_s))
+    i0 = max(min(i0, c - 1), 0)
+    slopes = np.diff(f[i0 : c + 1]) / np.diff(t[i0 : c + 1])
+    j = int(np.argmin(slopes))
+    steep = slopes[j]
+    while j > 0 and slopes[j - 1] < 0.25 * steep:
+        j -= 1
+    m0 = i0 + j  # the steep run starts at sample m0: m0 is the last sample on the force's own trend
+    pre = np.arange(max(m0 - 5, 0), m0 + 1)
+    if pre.size >= 2:
+        line = np.polyfit(t[pre] - t[m0], f[pre], 1)
+    else:
+        line = np.array([0.0, float(f[m0])])
+
+    def trend(x: float) -> float:
+        return float(line[0] * (x - t[m0]) + line[1])
+
     lo, hi = float(t[m0]), float(t[m0 + 1])
-    at = float(np.median(f[max(m0 - 2, 0) : m0 + 1]))
+    level = trend(lo)
+    floor = max(0.05 * level, 5.0 * sigma)
+    dec = [m0 + 1]
+    while dec[-1] + 1 < f.size and f[dec[-1] + 1] < f[dec[-1]] and f[dec[-1] + 1] > floor and len(dec) < 8:
+        dec.append(dec[-1] + 1)
     t0 = 0.5 * (lo + hi)
-    if m0 + 2 <= c + 1 and m0 + 2 < f.size:
-        f1, f2 = float(f[m0 + 1]), float(f[m0 + 2])
-        if at > f1 > f2 > 0.02 * at:
-            tau = (float(t[m0 + 2]) - hi) / math.log(f1 / f2)
-            t0 = float(np.clip(hi - tau * math.log(at / f1), float(t[max(m0 - 1, 0)]), hi))
-    return t0
+    if len(dec) >= 2 and level > f[dec[0]] > floor:
+        beta, alpha = np.polyfit(t[dec], np.log(f[dec]), 1)
+        if beta < 0:
+            x = lo
+            for _ in range(5):  # where the exponential meets the (sloping) trend
+                x = (math.log(max(trend(x), 1e-12)) - alpha) / beta
+            # sample m0 may itself have begun to fall (the onset just before it): allow the interval before
+            t0 = float(np.clip(x, float(t[max(m0 - 1, 0)]), hi))
+    return t0, m0
 
 
 def log_force_drops(
@@ -409,12 +436,12 @@ def log_force_drops(
 
     A drop is a sample below ``drop_fraction`` of the level (median over the
     previous ``level_window_s``, at least ``max(min_force_N, 10 sigma)``)
-    that stays below for ``drop_hold_s``.  Its onset is where the steepest
-    lies between the last sample still at ``drop_start_fraction`` of the
-    level and the next one: where the first two falling samples, read as an
-    exponential decay, leave the force just before the drop (the middle of
-    that interval when the force is gone within one sample).  A further
-    drop needs the force back above half the level first.
+    that stays below for ``drop_hold_s``.  Its onset is the knee before the
+    steep fall (:func:`_drop_onset`): where the decay, read as an
+    exponential, leaves the force just before it.  A further drop needs the
+    force back above half the level first.  ``drop_start_fraction`` is not
+    used for the onset (a fast rotation can lower the force below it before
+    the slip); it is accepted for the callers' one set of options.
 
     Parameters
     ----------
@@ -447,11 +474,7 @@ def log_force_drops(
         hold = (t >= t[c]) & (t <= t[c] + drop_hold_s)
         if not np.all(f[hold] < drop_fraction * lev):
             continue
-        # last sample still at the level (>= drop_start_fraction), at most 0.2 s back
-        m0 = c - 1
-        while m0 > 0 and f[m0] < drop_start_fraction * lev and t[c] - t[m0] < 0.2:
-            m0 -= 1
-        t0 = _drop_onset(t, f, m0, c)
+        t0, m0 = _drop_onset(t, f, c, sigma)
         fall = _crossing(t, f, m0, 0.1 * lev) - _crossing(t, f, m0, 0.9 * lev)
         out.append(LogDrop(t0, lev, float(fall) if math.isfinite(fall) else h, h))
         back = np.flatnonzero((np.arange(f.size) > c) & (f >= 0.5 * lev))

@@ -339,3 +339,33 @@ def test_conditions_and_friction_table_errors_are_one_line(tmp_path, table, mess
     with pytest.raises(InputError) as exc:
         load_experiment(tmp_path)
     assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+#: ExperimentSpec.random seeds whose final step turns >= 2 deg/frame on >= 2 held frames (docs/simulate.md):
+#: 4 (F/T, fixed sync), 5 (no F/T, 24 fps), 15 (F/T, auto sync), 54 (120 fps, metadata sync), 78 (the tracker
+#: interpolates across the flight to a false re-acquisition; auto sync)
+RANDOM_FAST_SEEDS = (4, 5, 15, 54, 78)
+
+
+@pytest.mark.parametrize("seed", RANDOM_FAST_SEEDS)
+def test_random_fast_final_steps(tmp_path, seed):
+    """Random physics and looks (the generator's ExperimentSpec.random): frame +-1, onset +-1, theta at the slip.
+
+    With a fixed sync and an F/T log theta at the slip is within 1 deg; from the video alone (or with the
+    clocks from the same force drop) the slip is only known within a frame interval and theta at the slip
+    within its stated 95 % uncertainty.
+    """
+    spec = ExperimentSpec.random(seed, max_pixel_frames=6e7)
+    truth = simulate_experiment(tmp_path, spec)
+    assert truth.max_step_deg >= 2.0 and truth.flipout_frame is not None
+    res = process_experiment(tmp_path, recording=False, figure_formats=None)
+    fo, on = res.events.flipout, res.events.onset
+    assert abs(fo.frame - truth.flipout_frame) <= 1
+    assert abs(on.frame - truth.onset_frame) <= 1
+    err = fo.theta_at_slip_deg - truth.slip_theta_deg
+    if spec.ft_log is not None and spec.sync != "auto":
+        assert fo.slip_time_from == "ft_log" and abs(err) <= 1.0
+    else:
+        assert abs(err) <= max(1.0, 2 * fo.theta_at_slip_uncertainty_deg)
+    if res.sync is not None:
+        assert abs(res.video_start_s - truth.expected_video_start_s) <= res.sync.half_width_s
