@@ -44,6 +44,29 @@ def _progress_bar(enabled: bool, desc: str):
     return update, bar.close
 
 
+def _template_args(args: argparse.Namespace, point_map):
+    """``--seed`` / ``--seed-frame`` / ``--template-px`` -> (seed sets, TemplateParams), or None without
+    ``--seed``; InputError naming the option otherwise."""
+    if args.seed is None:
+        for opt, v in (("--seed-frame", args.seed_frame), ("--template-px", args.template_px)):
+            if v is not None:
+                raise InputError(f"{opt}: given without --seed (it applies to the template tracker only)")
+        return None
+    from rotrack.tracker.template import TemplateParams, seed_sets
+
+    sets = seed_sets(args.seed, args.seed_frame)
+    kw = {} if args.template_px is None else {"template_px": args.template_px}
+    try:
+        tp = TemplateParams(max_gap_frames=args.max_gap, point_map=point_map, **kw)
+    except InputError as exc:
+        msg = str(exc)
+        for field, opt in (("template_px", "--template-px"), ("max_gap_frames", "--max-gap")):
+            if msg.startswith(field + " "):
+                msg = opt + msg[len(field):]
+        raise InputError(msg) from None
+    return sets, tp
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     from rotrack.analysis.outputs import write_theta_csv
     from rotrack.calibration.plane import load_point_map
@@ -60,14 +83,13 @@ def cmd_track(args: argparse.Namespace) -> int:
     video = Path(args.video)
     out = Path(args.out)
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
+    template = _template_args(args, params.point_map)  # checked before any decoding
     try:
-        if args.seed:
+        if template is not None:
             from rotrack.tracker.template import track_video_template
 
-            from rotrack.tracker.template import TemplateParams
-
-            tp = TemplateParams(max_gap_frames=args.max_gap, point_map=params.point_map)
-            df, summary = track_video_template(video, args.seed, params=tp, progress=progress)
+            sets, tp = template
+            df, summary = track_video_template(video, sets, params=tp, progress=progress)
         else:
             df, summary = track_video(video, params, progress=progress)
     finally:
@@ -484,9 +506,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--seed",
+        action="append",
         metavar="X,Y[;X,Y...]",
-        help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
-        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
+        help="markers that are not coloured dots (a pinwheel, a print): points on them (px) on the seed frame start "
+        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used. Give it again, "
+        "each with its --seed-frame, to re-seed the same markers on a later frame",
+    )
+    t.add_argument(
+        "--seed-frame",
+        action="append",
+        type=int,
+        metavar="N",
+        help="frame (0-based) the --seed points are on (default 0); once per --seed, increasing. Frames before "
+        "the first are lost; theta is 0 there",
+    )
+    t.add_argument(
+        "--template-px",
+        type=int,
+        metavar="PX",
+        help="side of the square template cut around each seed, px (default 48; 12-512): the print should fill "
+        "its inscribed disc",
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)

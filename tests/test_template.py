@@ -14,104 +14,9 @@ from rotrack.tracker.template import TemplateParams, TemplateTracker, parse_seed
 from rotrack.tracker.series import STATUSES, TrackSummary
 from rotrack.tracker.video import Frame
 
-W, H = 480, 360
-CX, CY = 240.0, 180.0
-R_DISC = 150.0
-CROSS_R = 100.0  # the cross sits 100 px right of the centre at θ = 0
+from tests.printed_scenes import CROSS_R, CX, CY, H, W, circle, render_disc as render
+
 SEEDS = [(CX, CY), (CX + CROSS_R, CY)]
-
-_rng = np.random.default_rng(7)
-#: speckles printed on the disc (polar r, φ, radius, grey): a texture that rotates with it
-SPECKLES = [
-    (r, phi, rad, g)
-    for r, phi, rad, g in zip(
-        _rng.uniform(40, 140, 70), _rng.uniform(0, 2 * np.pi, 70), _rng.uniform(2, 5, 70), _rng.uniform(90, 140, 70)
-    )
-    if abs(r - CROSS_R) > 30 or abs(((phi + np.pi) % (2 * np.pi)) - np.pi) > 0.45
-]
-
-
-def _pt(r: float, phi: float, theta: float, cx: float = CX, cy: float = CY) -> tuple[float, float]:
-    """Disc point at polar (r, φ) when the disc is turned by θ (rad), CCW on screen."""
-    return cx + r * math.cos(phi + theta), cy - r * math.sin(phi + theta)
-
-
-# Shapes are painted with an analytic coverage (signed distance to a circle or
-# to the edges of a convex polygon, smoothed over one pixel): exactly
-# covariant under rotation, unlike OpenCV's rasterisers, whose pixel-inclusion
-# rules bias thin shapes by a fraction of a pixel depending on their
-# orientation (measured: up to 0.4 deg on this pinwheel).
-
-
-def _paint(img, sd, box, grey) -> None:
-    x0, y0, x1, y1 = box
-    a = np.clip(0.5 - sd, 0.0, 1.0)
-    img[y0:y1, x0:x1] += a * (grey - img[y0:y1, x0:x1])
-
-
-def _grid(box):
-    x0, y0, x1, y1 = box
-    return np.meshgrid(np.arange(x0, x1, dtype=np.float64), np.arange(y0, y1, dtype=np.float64))
-
-
-def _bbox(xs, ys, pad=2):
-    return (max(int(min(xs)) - pad, 0), max(int(min(ys)) - pad, 0), min(int(max(xs)) + pad + 1, W),
-            min(int(max(ys)) + pad + 1, H))
-
-
-def _circle(img, xy, r, grey) -> None:
-    box = _bbox([xy[0] - r, xy[0] + r], [xy[1] - r, xy[1] + r])
-    x, y = _grid(box)
-    _paint(img, np.hypot(x - xy[0], y - xy[1]) - r, box, grey)
-
-
-def _poly(img, pts, grey) -> None:
-    """Convex polygon."""
-    p = np.asarray(pts, np.float64)
-    box = _bbox(p[:, 0], p[:, 1])
-    x, y = _grid(box)
-    area = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
-    sd = np.full(x.shape, -np.inf)
-    for a, b in zip(p, np.roll(p, -1, axis=0)):
-        e = b - a
-        n = np.array([e[1], -e[0]]) / np.hypot(*e) * (1 if area > 0 else -1)  # outward normal
-        sd = np.maximum(sd, (x - a[0]) * n[0] + (y - a[1]) * n[1])
-    _paint(img, sd, box, grey)
-
-
-def _local(theta, pts, ox, oy):
-    """Polygon given in the marker's own frame (x right, y up, px) placed at (ox, oy) on the disc."""
-    c, s = math.cos(theta), math.sin(theta)
-    return [(ox + c * x - s * y, oy - (s * x + c * y)) for x, y in pts]
-
-
-def render(theta_deg: float, *, occlude=None, noise=3.0, rng=None) -> np.ndarray:
-    """One frame: textured grey disc, a 3-blade pinwheel at its centre, an asymmetric cross off-centre."""
-    th = math.radians(theta_deg)
-    img = np.full((H, W), 60.0)
-    _circle(img, (CX, CY), R_DISC, 170.0)
-    for r, phi, rad, g in SPECKLES:
-        _circle(img, _pt(r, phi, th), rad, g)
-    # pinwheel: white disc with three black blades of different lengths and widths
-    _circle(img, (CX, CY), 23.0, 250.0)
-    for phi, length, half_w in ((0.0, 21.0, 0.35), (1.9, 16.0, 0.5), (3.9, 19.0, 0.25)):
-        a, b = _pt(length, phi - half_w, th), _pt(length, phi + half_w, th)
-        _poly(img, [(CX, CY), a, b], 20.0)
-    # the cross: white square, a long and a short black bar, a black corner dot
-    ox, oy = _pt(CROSS_R, 0.0, th)
-    _poly(img, _local(th, [(-20, -20), (20, -20), (20, 20), (-20, 20)], ox, oy), 245.0)
-    _poly(img, _local(th, [(-17, -3), (17, -3), (17, 3), (-17, 3)], ox, oy), 25.0)
-    _poly(img, _local(th, [(-3, -4), (3, -4), (3, 15), (-3, 15)], ox, oy), 25.0)
-    _circle(img, _local(th, [(11, 11)], ox, oy)[0], 4.0, 25.0)
-    img = cv2.GaussianBlur(img, (0, 0), 0.6)  # the lens
-    img = np.repeat(img[:, :, None], 3, axis=2)
-    if occlude is not None:  # a textured "finger" over the given box
-        x0, y0, x1, y1 = occlude
-        patch = (rng or np.random.default_rng(0)).normal(120, 25, (y1 - y0, x1 - x0, 1))
-        img[y0:y1, x0:x1] = patch * [0.8, 0.9, 1.3]
-    if noise:
-        img = img + (rng or np.random.default_rng(1)).normal(0, noise, img.shape)
-    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
 
 def profile(n: int = 150) -> np.ndarray:
@@ -172,6 +77,7 @@ def test_one_seed_pinwheel_theta_accuracy(spin_video):
     assert isinstance(summary, TrackSummary)
     assert list(df.columns) == [
         "frame", "time_s", "theta_deg", "status", "dots_used", "residual_px", "m0_x_px", "m0_y_px", "match_score",
+        "match_margin",
     ]
     assert list(df["status"].cat.categories) == list(STATUSES)
     assert (df["status"] == "tracked").all()
@@ -246,17 +152,28 @@ def test_occluder_interpolated_then_lost_and_recovered(tmp_path):
     assert summary.n_lost >= 15
 
 
-def test_one_of_two_seeds_hidden_keeps_tracking(tmp_path):
+@pytest.mark.parametrize("min_seeds", [None, 1])
+def test_one_of_two_seeds_hidden(tmp_path, min_seeds):
+    """By default both seeds must pass (the geometry is checked): frames with one hidden are lost; with
+    min_seeds=1 the other seed's template carries θ alone."""
     n = 60
     theta = np.linspace(0.0, 90.0, n)
     occ = {k: (205, 145, 275, 215) for k in range(20, 30)}
     path = tmp_path / "half.mp4"
     write(path, theta, occlude=occ)
-    df, _ = track_video_template(path, SEEDS)
-    assert (df["status"] == "tracked").all()
-    assert (df["dots_used"].iloc[20:30] == 1).all()
-    assert df["m0_x_px"].iloc[20:30].isna().all()
-    assert df["residual_px"].iloc[20:30].isna().all()
+    df, _ = track_video_template(path, SEEDS, params=TemplateParams(min_seeds=min_seeds))
+    st = df["status"].to_numpy()
+    if min_seeds is None:
+        assert (st[20:30] == "lost").all()  # 10 frames > max_gap 6: not interpolated
+        assert (st[:20] == "tracked").all()
+        back = 30 + int(np.argmax(st[30:] == "tracked"))  # the re-acquisition search runs every 5 frames
+        assert back <= 35 and (st[back:] == "tracked").all()
+        assert (df["dots_used"][st == "tracked"] == 2).all()
+    else:
+        assert (st == "tracked").all()
+        assert (df["dots_used"].iloc[20:30] == 1).all()
+        assert df["m0_x_px"].iloc[20:30].isna().all()
+        assert df["residual_px"].iloc[20:30].isna().all()
     err = _err(df, theta)
     assert np.abs(err).max() <= 0.5
 
@@ -279,7 +196,7 @@ def test_bad_seeds(spin_video):
 
 def test_round_dot_seed_rejected():
     grey = np.full((H, W), 170.0)
-    _circle(grey, (200.0, 150.0), 10.0, 20.0)
+    circle(grey, (200.0, 150.0), 10.0, 20.0)
     img = np.repeat(np.rint(grey).astype(np.uint8)[:, :, None], 3, axis=2)
     tr = TemplateTracker("200,150", TemplateParams(), (W, H))
     with pytest.raises(InputError, match=r"^--seed 200,150: .*looks the same rotated"):
@@ -299,7 +216,7 @@ def test_same_table_shape_as_dot_tracker(spin_video):
     df, _ = track_video_template(path, SEEDS)
     base = ["frame", "time_s", "theta_deg", "status", "dots_used", "residual_px"]
     assert list(df.columns[:6]) == base
-    assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score"]
+    assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score", "match_margin"]
     assert df["frame"].dtype == np.int64 and df["dots_used"].dtype == np.int64
     assert str(df["status"].dtype) == "category"
 
@@ -317,3 +234,219 @@ def test_point_map_gives_theta_in_the_mapped_plane(spin_video, n_seeds):
     assert ok.mean() > 0.95
     assert np.max(np.abs(df.loc[ok, "theta_deg"] - expected[ok.to_numpy()])) < 1.0
     assert np.max(np.abs(expected - (theta - theta[0]))) > 10
+
+
+# ---------------------------------------------------------------- textured backgrounds, look-alikes
+
+from tests import printed_scenes as PS  # noqa: E402
+
+#: the look-alike cross printed on the wall close to where the finger hides the plate's cross (~95 px)
+NEAR_FINGER = (150.0, 110.0, 150.0)
+
+
+@pytest.fixture(scope="module")
+def plate_videos(tmp_path_factory):
+    """The plate scene over a brick wall and over random texture (look-alike far from the finger), and
+    over random texture with the look-alike close to the finger."""
+    out = {}
+    folder = tmp_path_factory.mktemp("plate")
+    for name, bg, la in (("brick", PS.brick_wall(), None), ("random", PS.random_texture(), None),
+                         ("random-near", PS.random_texture(), NEAR_FINGER)):
+        truth = PS.plate_truth(lookalike=la)
+        path = folder / f"{name}.mp4"
+        rng = np.random.default_rng(5)
+        write_video(path, (PS.render_plate(f, truth, bg, rng=rng) for f in range(len(truth.theta_deg))), fps=30.0,
+                    crf=20)
+        out[name] = (path, truth)
+    return out
+
+
+@pytest.mark.parametrize(
+    "video,seeds,template_px",
+    [
+        ("brick", "cross", 48),  # one seed; the finger's texture and the brick wall after the plate left
+        ("random", "pin", 72),  # one seed, the template's corners on the moving background
+        ("brick", "both", 72),
+        ("random-near", "both", 48),  # the cross's look-alike within reach while the cross is hidden
+    ],
+)
+def test_textured_background_never_tracked_wrong(plate_videos, video, seeds, template_px):
+    """A plate with two prints moves and turns over a textured background holding a look-alike print; a finger
+    hides the cross for 16 frames; then the plate slides out (flip-out) and only the background is left.
+    No tracked frame may be more than 2 deg off; where the print(s) are visible, >= 90 % are tracked."""
+    path, truth = plate_videos[video]
+    pts = {"cross": [truth.cross[0]], "pin": [truth.pin[0]], "both": [truth.cross[0], truth.pin[0]]}[seeds]
+    visible = {"cross": truth.cross_visible, "pin": truth.pin_visible,
+               "both": truth.cross_visible & truth.pin_visible}[seeds]
+    df, summary = track_video_template(path, pts, params=TemplateParams(template_px=template_px))
+    ok = (df["status"] == "tracked").to_numpy()
+    err = np.abs(df["theta_deg"].to_numpy() - truth.theta_deg)
+    coverage = (ok & visible).sum() / visible.sum()
+    print(f"{video}/{seeds}/{template_px}px: coverage {100 * coverage:.1f} %, max error "
+          f"{np.nanmax(np.where(ok, err, np.nan)):.2f} deg; {summary.details}")
+    assert not np.any(ok & (err > 2.0)), np.flatnonzero(ok & (err > 2.0))
+    assert coverage >= 0.9
+    gone = np.arange(len(df)) >= 140  # the plate has left the frame
+    assert df["status"].to_numpy()[gone].tolist() == ["lost"] * int(gone.sum())
+    if seeds == "both":  # the finger hides the cross: the geometry cannot be checked, so those frames are lost
+        assert (df["status"].to_numpy()[list(truth.finger)] == "lost").all()
+
+
+def test_lookalike_rejected_by_the_seeds_geometry(plate_videos):
+    """With the look-alike in the re-acquisition window while the cross is hidden, the cross's template does
+    find it (a distinctive match: only the motion gate or a second seed can reject it), and the rigid fit with
+    the pinwheel rejects it."""
+    path, truth = plate_videos["random-near"]
+    out = []
+    df, summary = track_video_template(path, [truth.cross[0], truth.pin[0]], tracker_out=out)
+    m = out[0].matches()
+    lx, ly, _ = NEAR_FINGER
+    on_lookalike = m[(m["seed"] == 0) & (np.hypot(m["x_px"] - lx, m["y_px"] - ly) < 3)]
+    assert len(on_lookalike) and (on_lookalike["rejected"] == "").any()  # the template alone accepts it
+    assert out[0].rejected["geometry"] + out[0].rejected["angle"] > 0
+    assert "rejected:" in summary.details and "geometry" in summary.details
+
+
+# ---------------------------------------------------------------- seed frames, re-seeding
+
+
+def test_seed_on_a_later_frame(spin_video):
+    """--seed-frame 40: frames before it are lost, θ = 0 there and follows the truth from there on."""
+    path, theta = spin_video
+    pts = [(CX, CY), (CX + CROSS_R * math.cos(math.radians(theta[40])), CY - CROSS_R * math.sin(math.radians(theta[40])))]
+    df, summary = track_video_template(path, pts, seed_frame=40)
+    st = df["status"].to_numpy()
+    assert (st[:40] == "lost").all() and df["theta_deg"].iloc[:40].isna().all()
+    assert (st[40:] == "tracked").all()
+    assert df["theta_deg"].iloc[40] == 0.0
+    err = df["theta_deg"].to_numpy()[40:] - (theta[40:] - theta[40])
+    assert np.abs(err).max() <= 0.5
+    assert summary.first_tracked_frame == 40 and "seeded on frame 40" in summary.text()
+
+
+@pytest.mark.parametrize("n_seeds", [1, 2])
+def test_reseed_keeps_theta_continuous(tmp_path, n_seeds):
+    """A long occlusion of everything (the tracker loses the print and its turn count), then a second seed set
+    on a later frame: θ from there continues in the first set's frame of reference (the angle between the sets
+    from the seeds' geometry with two seeds, from the old template found at the new seed with one)."""
+    n = 100
+    theta = np.concatenate([[0.0], np.cumsum(np.full(n - 1, 3.0))])
+    occ = {k: (120, 60, 420, 300) for k in range(30, 60)}  # the pinwheel and the cross both hidden
+    path = tmp_path / "reseed.mp4"
+    write(path, theta, occlude=occ)
+
+    def pts(k):
+        a = math.radians(theta[k])
+        return [(CX, CY), (CX + CROSS_R * math.cos(a), CY - CROSS_R * math.sin(a))][:n_seeds]
+
+    df, summary = track_video_template(path, [";".join(f"{x},{y}" for x, y in pts(0)),
+                                              ";".join(f"{x},{y}" for x, y in pts(70))], seed_frame=[0, 70])
+    st = df["status"].to_numpy()
+    assert (st[70:] == "tracked").all()
+    err = df["theta_deg"].to_numpy() - theta
+    ok = st == "tracked"
+    assert np.abs(err[ok]).max() <= 0.6
+    assert "frame 0, frame 70" in summary.details
+
+
+def test_seed_set_errors(spin_video):
+    path, _ = spin_video
+    with pytest.raises(InputError, match=r"^--seed-frame: got 1 value\(s\) for 2 --seed set\(s\)"):
+        track_video_template(path, ["240,180", "240,180"], seed_frame=[0])
+    with pytest.raises(InputError, match=r"^--seed-frame: got 10 after 20; expected increasing"):
+        track_video_template(path, ["240,180", "240,180"], seed_frame=[20, 10])
+    with pytest.raises(InputError, match=r"^--seed: the set for frame 20 has 1 point\(s\), expected 2"):
+        track_video_template(path, ["240,180;340,180", "240,180"], seed_frame=[0, 20])
+    with pytest.raises(InputError, match=r"^--seed-frame = -1 is invalid: expected an integer >= 0"):
+        track_video_template(path, "240,180", seed_frame=-1)
+    with pytest.raises(InputError, match=r"^--seed-frame 999: .* has only 150 frames"):
+        track_video_template(path, "240,180", seed_frame=999)
+    with pytest.raises(InputError, match=r"^--seed: got ''"):
+        track_video_template(path, "")
+    with pytest.raises(InputError, match=r"^--seed: got ' ; '"):
+        track_video_template(path, " ; ")
+
+
+def test_periodic_texture_seed_is_refused():
+    """A seed on a regular grid: its template matches itself one period away as well as in place."""
+    yy, xx = np.mgrid[:H, :W]
+    grey = 128.0 + 60.0 * np.sin(2 * np.pi * xx / 16.0) * np.sin(2 * np.pi * yy / 12.0)
+    img = np.repeat(np.rint(grey).astype(np.uint8)[:, :, None], 3, axis=2)
+    tr = TemplateTracker("200,150", TemplateParams(), (W, H))
+    with pytest.raises(InputError, match=r"^--seed 200,150: the 48 px template is not distinctive on frame 0"):
+        tr.update(Frame.from_array(0, 0.0, img))
+
+
+def test_summary_talks_about_templates(spin_video):
+    path, _ = spin_video
+    _, summary = track_video_template(path, SEEDS)
+    text = summary.text()
+    assert "2 templates (48 px) seeded on frame 0" in text and "dot radius" not in text
+    assert "match score median" in text and "rejected: none" in text
+    assert summary.marker_kind == "templates"
+
+
+def test_template_px_option(spin_video):
+    path, theta = spin_video
+    df, summary = track_video_template(path, [SEEDS[0]], params=TemplateParams(template_px=40))
+    assert "(40 px)" in summary.text()
+    assert np.abs(_err(df, theta)).max() <= 0.6
+    with pytest.raises(InputError, match=r"^template_px = 8 is invalid: expected an integer >= 12"):
+        TemplateParams(template_px=8)
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def test_cli_template_options(spin_video, tmp_path, capsys):
+    from rotrack.analysis.cli import main
+
+    path, theta = spin_video
+    code = main(["track", str(path), "--seed", "240,180;340,180", "--seed-frame", "10", "--template-px", "40",
+                 "--out", str(tmp_path / "o"), "-q"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "2 templates (40 px) seeded on frame 10" in out
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "o" / "theta.csv")
+    assert df["status"].iloc[:10].eq("lost").all() and df["status"].iloc[10:].eq("tracked").all()
+    for argv, msg in (
+        (["--seed", ""], "--seed: got ''"),
+        (["--seed-frame", "3"], "--seed-frame: given without --seed"),
+        (["--template-px", "40"], "--template-px: given without --seed"),
+        (["--seed", "240,180", "--template-px", "8"], "--template-px = 8 is invalid"),
+        (["--seed", "240,180", "--seed", "240,180"], "--seed-frame: missing"),
+    ):
+        code = main(["track", str(path), *argv, "--out", str(tmp_path / "bad"), "-q"])
+        out, err = capsys.readouterr()
+        assert code == 2, argv
+        assert err.count("\n") == 1 and msg in err, err
+        assert not (tmp_path / "bad" / "theta.csv").exists()
+
+
+# ---------------------------------------------------------------- real footage
+
+
+def test_diabolo_two_seeds_never_far_from_the_clicks():
+    """Diabolo (Tracker example): seeds on the clicked ends on frame 0.  The cups are blurred, turn ~74 deg per
+    frame and leave the thrower's hand; the wall is red brick.  At most 5 % of the tracked frames may be more than
+    20 deg from the hand-clicked θ (direction A -> B, wrapped: the clicked track itself cannot be unwrapped where
+    it turns > 180 deg per frame)."""
+    from tests.conftest import realdata
+
+    from rotrack.analysis.trk import read_trk, theta_from_tracks
+
+    trk = read_trk(realdata("tracker_diabolo", "DiaboloChallengeUniOvi_Diabolo Rotation around CM.trk"))
+    a = trk.track("masa A").data.set_index("frame").loc[0]
+    b = trk.track("masa B").data.set_index("frame").loc[0]
+    df, summary = track_video_template(trk.video_path, [(a.x_px, a.y_px), (b.x_px, b.y_px)])
+    ref = theta_from_tracks(trk, "masa A", "masa B").set_index("frame")["theta_deg"]
+    ok = (df["status"] == "tracked").to_numpy()
+    fr = df["frame"].to_numpy()[ok]
+    have = np.isin(fr, ref.index.to_numpy())
+    d = np.abs((df["theta_deg"].to_numpy()[ok][have] - ref.loc[fr[have]].to_numpy() + 180) % 360 - 180)
+    print(f"diabolo: {ok.sum()} of {len(df)} tracked; {int((d > 20).sum())} more than 20 deg off; {summary.details}")
+    assert len(df) == 174
+    assert (d > 20).sum() <= 0.05 * len(d)
+    assert ok[0]  # the seed frame

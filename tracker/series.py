@@ -173,6 +173,12 @@ class TrackSummary:
         Wall time of the run, s.
     truncated : str or None
         The reader's one-line message when decoding stopped early.
+    marker_kind : str
+        ``"dots"`` (coloured dots) or ``"templates"`` (the template tracker:
+        ``n_dots`` seeds, ``dot_radius_px`` half the template side).
+    details : str
+        More sentences about the markers, appended to :meth:`text` (the
+        template tracker: template size, seed frames, match scores, rejections).
     """
 
     path: str
@@ -187,6 +193,8 @@ class TrackSummary:
     theta_max_deg: float
     elapsed_s: float
     truncated: str | None
+    marker_kind: str = "dots"
+    details: str = ""
 
     @property
     def frames_per_s(self) -> float:
@@ -199,13 +207,19 @@ class TrackSummary:
 
     def text(self) -> str:
         """One paragraph for a person (``truncated`` is reported separately)."""
+        if self.marker_kind == "templates":
+            what = (f"{self.n_dots} template{'s' if self.n_dots != 1 else ''} "
+                    f"({2 * self.dot_radius_px:.0f} px) seeded on frame {self.first_tracked_frame}")
+        else:
+            what = (f"{self.n_dots}-dot pattern (dot radius {self.dot_radius_px:.1f} px) first found on frame "
+                    f"{self.first_tracked_frame}")
         return (
-            f"{self.path}: {self.n_frames} frames, {self.n_dots}-dot pattern "
-            f"(dot radius {self.dot_radius_px:.1f} px) first found on frame {self.first_tracked_frame}; "
+            f"{self.path}: {self.n_frames} frames, {what}; "
             f"{self.n_tracked} tracked ({100 * self.tracked_fraction:.1f} %), "
             f"{self.n_interpolated} interpolated, {self.n_lost} lost; "
             f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg; "
             f"processed at {self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
+            + (f" {self.details}" if self.details else "")
         )
 
 
@@ -226,7 +240,7 @@ def run_frames(tracker: _Updatable, reader, progress: Callable[[int, int | None]
 
 
 def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracked_frame: int,
-              truncated: str | None, t_start: float) -> TrackSummary:
+              truncated: str | None, t_start: float, marker_kind: str = "dots", details: str = "") -> TrackSummary:
     """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start)."""
     counts = df["status"].value_counts()
     th = df["theta_deg"].dropna()
@@ -243,4 +257,6 @@ def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracke
         theta_max_deg=float(th.max()) if len(th) else float("nan"),
         elapsed_s=time.perf_counter() - t_start,
         truncated=truncated,
+        marker_kind=marker_kind,
+        details=details,
     )
