@@ -85,14 +85,20 @@ class MarkersCfg:
     dots : int or None
         Expected number of marker dots; ``None`` = not checked.
     seed : tuple of (x, y) or None
-        Points (px, first frame) on markers that are not coloured dots: the
-        template tracker follows them (docs/template-tracking.md).
+        Points (px, on frame ``seed_frame``) on markers that are not coloured
+        dots: the template tracker follows them (docs/template-tracking.md).
+    seed_frame : int
+        Frame the ``seed`` points are on (default 0).
+    template_px : int or None
+        Template side, px (None: the tracker's default, 48).
     """
 
     colour: str | Path | None = None
     roi: tuple[int, int, int, int] | None = None
     dots: int | None = None
     seed: tuple[tuple[float, float], ...] | None = None
+    seed_frame: int = 0
+    template_px: int | None = None
 
 
 @dataclass(frozen=True)
@@ -301,7 +307,7 @@ class Experiment:
 _TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset")
 _FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
 _TABLE_KEYS = {
-    "markers": ("colour", "roi", "dots", "seed"),
+    "markers": ("colour", "roi", "dots", "seed", "seed_frame", "template_px"),
     "object": ("radius_mm",),
     "calibration": ("camera", "plane"),
     "pressure": ("path", "time", "value") + _FORMAT_KEYS,
@@ -509,7 +515,14 @@ def _markers(t: _Table) -> MarkersCfg:
         if colour is not None or roi is not None or dots is not None:
             raise t.fail("seed", v, "expected seed alone: it starts the template tracker, which uses no colour/roi/dots")
         seed = tuple((float(x), float(y)) for x, y in v)
-    return MarkersCfg(colour=colour, roi=roi, dots=dots, seed=seed)
+    seed_frame = t.integer("seed_frame", 0, minimum=0)
+    template_px = t.integer("template_px", minimum=12)
+    for k in ("seed_frame", "template_px"):
+        if k in t.data and seed is None:
+            raise t.fail(k, t.data[k], "expected it with seed (it applies to the template tracker only)")
+    if template_px is not None and template_px > 512:
+        raise t.fail("template_px", template_px, "expected an integer <= 512 (px)")
+    return MarkersCfg(colour=colour, roi=roi, dots=dots, seed=seed, seed_frame=seed_frame, template_px=template_px)
 
 
 def _pressure(t: _Table) -> PressureCfg:

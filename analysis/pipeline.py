@@ -343,8 +343,10 @@ def process_experiment(
     if exp.markers.seed:
         from rotrack.tracker.template import TemplateParams, track_video_template
 
-        tp = TemplateParams(point_map=tracker_params(exp).point_map)
-        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
+        kw = {} if exp.markers.template_px is None else {"template_px": exp.markers.template_px}
+        tp = TemplateParams(point_map=tracker_params(exp).point_map, **kw)
+        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), seed_frame=exp.markers.seed_frame,
+                                           params=tp, progress=progress)
     else:
         theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
     video_start, sync_est = _video_start(exp, theta, pressure, ft)

@@ -1,7 +1,8 @@
 """The template tracker on the Diabolo clip against the hand-clicked Tracker tracks.
 
 Run:  python benchmarks/eval_template_diabolo.py [--seed-frame N] [--template-px T] [--csv FILE]
-      [--seeds "X,Y;X,Y"] [--overlay DIR]
+      [--seeds "X,Y;X,Y"]
+      python benchmarks/eval_template_diabolo.py --sweep [--template-px T]   (seed frames 0, 10, ..., 160)
 
 Seeds default to the clicked "masa A" and "masa B" points on the seed frame.
 Reference θ = direction A -> B in the image (rotrack.analysis.trk.theta_from_tracks),
@@ -57,13 +58,38 @@ def evaluate(df, ref, seed_frame: int) -> dict:
     }
 
 
+def sweep(template_px: int | None) -> None:
+    """Seeds on the clicked ends of frames 0, 10, ..., 160, one run each; tracked frames pooled."""
+    kw = {} if template_px is None else {"template_px": template_px}
+    n_tr = n_cmp = n_bad = 0
+    ds = []
+    for sf in range(0, 170, 10):
+        trk, ref = reference(sf)
+        a = trk.track("masa A").data.set_index("frame").loc[sf]
+        b = trk.track("masa B").data.set_index("frame").loc[sf]
+        df, _ = track_video_template(trk.video_path, [(a.x_px, a.y_px), (b.x_px, b.y_px)],
+                                     params=TemplateParams(**kw), seed_frame=sf)
+        r = evaluate(df, ref, sf)
+        n_tr += r["tracked"] - 1
+        n_cmp += r["compared"]
+        n_bad += r["over20"]
+        ds.append(r)
+        print(f"seed frame {sf:3d}: tracked {r['tracked'] - 1:3d} besides the seed frame, compared {r['compared']:3d}, "
+              f"> 20 deg {r['over20']:3d}, max {r['max_deg']:.1f} deg")
+    print(f"all 17 runs: {n_tr} tracked frames besides the seed frames, {n_cmp} with clicks, {n_bad} more than "
+          f"20 deg off ({100 * n_bad / max(n_cmp, 1):.1f} %)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seed-frame", type=int, default=0)
     ap.add_argument("--template-px", type=int, default=None)
     ap.add_argument("--seeds", default=None)
     ap.add_argument("--csv", default=None)
+    ap.add_argument("--sweep", action="store_true", help="one run per seed frame 0, 10, ..., 160; totals")
     args = ap.parse_args()
+    if args.sweep:
+        return sweep(args.template_px)
     trk, ref = reference(args.seed_frame)
     if args.seeds is None:
         a = trk.track("masa A").data.set_index("frame").loc[args.seed_frame]
@@ -72,11 +98,7 @@ def main() -> None:
     else:
         seeds = args.seeds
     kw = {} if args.template_px is None else {"template_px": args.template_px}
-    try:
-        df, summary = track_video_template(trk.video_path, seeds, params=TemplateParams(**kw),
-                                           seed_frame=args.seed_frame)
-    except TypeError:  # before --seed-frame existed
-        df, summary = track_video_template(trk.video_path, seeds, params=TemplateParams(**kw))
+    df, summary = track_video_template(trk.video_path, seeds, params=TemplateParams(**kw), seed_frame=args.seed_frame)
     if args.csv:
         df.to_csv(args.csv, index=False)
     r = evaluate(df, ref, args.seed_frame)

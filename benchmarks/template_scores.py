@@ -64,7 +64,7 @@ def _row(scene, label, k, m, tr, truth_xy=None, truth_deg=None):
     d = dict(scene=scene, label=label, seed=k, score=m.score, peak=m.peak, competitor=m.competitor,
              background=tr.backgrounds[k], edge=m.edge, aligned=m.aligned)
     d["above_bg"] = m.peak - d["background"]
-    d["margin"] = m.margin
+    d["margin"] = m.peak - m.competitor
     # the same comparisons as ratios of "distances" 1 - correlation (a squared distance between
     # normalised patches): how many times farther the competitor / the background is than the match
     d["bg_ratio"] = (1.0 - d["background"]) / max(1.0 - m.peak, 1e-6)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import cv2
 import numpy as np
@@ -77,7 +78,7 @@ def test_one_seed_pinwheel_theta_accuracy(spin_video):
     assert isinstance(summary, TrackSummary)
     assert list(df.columns) == [
         "frame", "time_s", "theta_deg", "status", "dots_used", "residual_px", "m0_x_px", "m0_y_px", "match_score",
-        "match_margin",
+        "match_ratio",
     ]
     assert list(df["status"].cat.categories) == list(STATUSES)
     assert (df["status"] == "tracked").all()
@@ -216,7 +217,7 @@ def test_same_table_shape_as_dot_tracker(spin_video):
     df, _ = track_video_template(path, SEEDS)
     base = ["frame", "time_s", "theta_deg", "status", "dots_used", "residual_px"]
     assert list(df.columns[:6]) == base
-    assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score", "match_margin"]
+    assert list(df.columns[6:]) == ["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px", "match_score", "match_ratio"]
     assert df["frame"].dtype == np.int64 and df["dots_used"].dtype == np.int64
     assert str(df["status"].dtype) == "category"
 
@@ -347,6 +348,11 @@ def test_reseed_keeps_theta_continuous(tmp_path, n_seeds):
     ok = st == "tracked"
     assert np.abs(err[ok]).max() <= 0.6
     assert "frame 0, frame 70" in summary.details
+    # before the re-seed, the whole-circle search after the long loss found the print again: the constant
+    # speed carried the turn count, but the summary says it could not be checked
+    assert (st[62:70] == "tracked").all()
+    assert re.search(r"warning: theta resumed after long losses on frames 6[0-2] without its turn count",
+                     summary.details)
 
 
 def test_seed_set_errors(spin_video):
@@ -450,3 +456,21 @@ def test_diabolo_two_seeds_never_far_from_the_clicks():
     assert len(df) == 174
     assert (d > 20).sum() <= 0.05 * len(d)
     assert ok[0]  # the seed frame
+
+
+def test_manifest_seed_frame_and_template_px(tmp_path):
+    from rotrack.analysis.manifest import load_experiment
+
+    (tmp_path / "video.mp4").write_bytes(b"x")
+    mf = tmp_path / "experiment.toml"
+    mf.write_text('video = "video.mp4"\n[markers]\nseed = [[240, 180]]\nseed_frame = 12\ntemplate_px = 40\n')
+    m = load_experiment(mf).markers
+    assert (m.seed, m.seed_frame, m.template_px) == (((240.0, 180.0),), 12, 40)
+    for body, msg in (
+        ("seed_frame = 3\n", r"\[markers\] seed_frame = 3: expected it with seed"),
+        ("seed = [[1, 2]]\nseed_frame = -1\n", r"\[markers\] seed_frame = -1: expected an integer >= 0"),
+        ("seed = [[1, 2]]\ntemplate_px = 600\n", r"\[markers\] template_px = 600: expected an integer <= 512"),
+    ):
+        mf.write_text('video = "video.mp4"\n[markers]\n' + body)
+        with pytest.raises(InputError, match=msg):
+            load_experiment(mf)

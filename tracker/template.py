@@ -381,6 +381,22 @@ def _wrap_deg(a):
     return (a + 180.0) % 360.0 - 180.0
 
 
+def _ratio(other: float, peak: float) -> float:
+    """``(1 - other) / (1 - peak)`` clipped to [0, 1000] (1 − correlation: a squared distance)."""
+    return float(min(max(1.0 - other, 0.0) / max(1.0 - peak, 1e-3), 1000.0))
+
+
+def _rotation_centre(before: np.ndarray, after: np.ndarray, dtheta_deg: float) -> np.ndarray | None:
+    """The fixed point of the rigid motion turning by ``dtheta_deg`` that takes points ``before`` to ``after``
+    ((M, 2) px, M ≥ 1), least squares; None when it hardly turned (< 1°: a translation)."""
+    if len(before) == 0 or abs(dtheta_deg) < 1.0:
+        return None
+    rot = rotation_matrix(math.radians(dtheta_deg))
+    # after - c = R (before - c)  <=>  (I - R) c = after - R before
+    b = (after - before @ rot.T).mean(0)
+    return np.linalg.solve(np.eye(2) - rot, b)
+
+
 def _local_maxima(s: np.ndarray) -> np.ndarray:
     """Boolean mask of the 8-neighbour local maxima of each map of ``s`` (A, h, w)."""
     p = np.pad(s, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)
@@ -429,9 +445,10 @@ class TemplateMatch:
     aligned: bool
 
     @property
-    def margin(self) -> float:
-        """``peak - competitor``: how far the match stands out in its window (correlation units)."""
-        return self.peak - self.competitor
+    def ratio(self) -> float:
+        """``(1 - competitor) / (1 - peak)``, at most 1000: how many times farther from a perfect match the
+        best competing peak is than the match (the ratio test, :attr:`TemplateParams.min_competitor_ratio`)."""
+        return _ratio(self.competitor, self.peak)
 
 
 class _Seed:
@@ -587,7 +604,7 @@ class TemplateTracker:
     Feed frames in order with :meth:`update`; frames before the first seed
     frame are ``lost``.  Collect the table with :meth:`table` (the dot
     tracker's columns, docs/theta-csv.md, one ``m{i}`` pair per seed, plus
-    ``match_score`` and ``match_margin``).  :attr:`rejected` counts the
+    ``match_score`` and ``match_ratio``).  :attr:`rejected` counts the
     rejections by test (:data:`REJECT_REASONS`); :meth:`matches` lists every
     seed match evaluated (for measuring score distributions).
     """
@@ -598,7 +615,7 @@ class TemplateTracker:
         self.width, self.height = int(frame_size[0]), int(frame_size[1])
         self.source = source
         self.sets = seed_sets(seeds, seed_frames)
-        self.log = FrameLog(extra=("match_score", "match_margin"))
+        self.log = FrameLog(extra=("match_score", "match_ratio"))
         self.first_tracked: int | None = None
         w, h = self.width, self.height
         half = params.template_px / 2.0
@@ -615,6 +632,8 @@ class TemplateTracker:
         self.n = len(self.seeds)
         self.radius = half
         self.rejected = {k: 0 for k in REJECT_REASONS}
+        #: frames where θ was re-acquired by a whole-circle search after a long loss (turn count not known)
+        self.resumed: list[int] = []
         self._match_rows: list[tuple] = []
         self._next_set = 0
         self._templates: list[_Seed] = []
@@ -623,6 +642,7 @@ class TemplateTracker:
         self._ref_plane = 0.0  # the same in the object's plane (point_map)
         self._pos = self.seeds.copy()
         self._vel = np.zeros_like(self.seeds)
+        self._centre: np.ndarray | None = None  # centre of rotation of the last frame-to-frame motion, px
         self._theta = 0.0  # image θ, deg
         self._omega = 0.0  # deg/s
         self._omega_known = False
@@ -704,7 +724,7 @@ class TemplateTracker:
                 angles = self._templates[0].circle
                 r = self._measure(frame, 0, pts[0], p.margin, angles, self._templates[0].circle_tpl, True, theta_p)
                 if r is None or self._judge(0, r, count=False) is not None:
-                    why = "nothing in the window" if r is None else f"score {r.score:.3f}, margin {r.margin:.3f}"
+                    why = "nothing in the window" if r is None else f"score {r.score:.3f}, competitor ratio {r.ratio:.3g}"
                     raise InputError(
                         f"--seed-frame {ss.frame}: with one seed the new template's rotation is linked to the old "
                         f"one by finding the old template at {_fmt(pts[0])} on that frame, which failed ({why}); "
@@ -720,15 +740,17 @@ class TemplateTracker:
             dt = max(time_s - self._t_last, 1e-9)
             self._omega = (theta - self._theta) / dt
             self._vel = (pts - self._pos) / dt
+            self._centre = _rotation_centre(self._pos, pts, theta - self._theta)
         else:
             self._omega, self._omega_known, self._vel = 0.0, False, np.zeros_like(pts)
+            self._centre = None
         self._omega_known = keep_motion
         self._chain, self._confirmed = None, 0
         self._pos, self._theta, self._plane_last = pts.copy(), theta, plane
         self._t_last, self._last_index, self._lost_run = time_s, index, 0
         self._next_set += 1
         self.log.add(index, time_s, "tracked", plane, self.n, np.nan if self.n == 1 else 0.0, pts.copy(),
-                     match_score=1.0, match_margin=float(np.min([1.0 - s.background for s in self._templates])))
+                     match_score=1.0, match_ratio=float(np.min([_ratio(s.background, 1.0) for s in self._templates])))
         return "tracked"
 
     # ------------------------------------------------------------------ match
@@ -852,17 +874,16 @@ class TemplateTracker:
         theta_p = self._theta + self._omega * dt
         step = p.angle_step_deg
         n = self.n
-        wide = False
+        wide = whole_circle = False
         if lost <= p.max_gap_frames:
             k = min(p.angle_steps * (1 + lost), int(math.ceil(180.0 / step)))
             angles = theta_p + step * np.arange(-k, k + 1)
-            preds = self._pos + self._vel * dt
-            margins = self._margins(dt, lost)
+            preds = self._predict(dt)
+            margins = self._margins(preds, lost)
             results = self._try(frame, preds, margins, angles, theta_p)
             tag = (index, "narrow")
-            if (not self._omega_known or lost > 0) and self._combine(results, theta_p, tag=None) is None:
-                # the angular velocity is not known (after a seed or a re-acquisition) or the prediction
-                # failed already: the whole circle
+            if not self._omega_known and self._combine(results, theta_p, tag=None) is None:
+                # the angular velocity is not known (after a seed or a re-acquisition): the whole circle
                 for i, m in enumerate(results):
                     self._record_match(tag, i, m, self._judge(i, m, count=False))
                 results = self._try(frame, preds, margins, None, theta_p)
@@ -872,10 +893,11 @@ class TemplateTracker:
             # up to reacquire_px, around the constant-velocity prediction
             k = p.angle_steps * (1 + lost)
             angles = None if k * step >= 180.0 else theta_p + step * np.arange(-k, k + 1)
-            preds = self._pos + self._vel * dt
-            margins = self._margins(dt, lost)
+            preds = self._predict(dt)
+            margins = self._margins(preds, lost)
             results = self._try(frame, preds, margins, angles, theta_p)
             tag, wide = (index, "reacquire"), True
+            whole_circle = angles is None
         else:
             self._lost(index, time_s)
             return "lost"
@@ -883,7 +905,9 @@ class TemplateTracker:
         if out is None:
             self._lost(index, time_s)
             return "lost"
-        theta, xy, used, res, score, margin = out
+        theta, xy, used, res, score, ratio = out
+        if whole_circle:  # the turns made while lost could not be counted
+            self.resumed.append(index)
         if wide and p.confirm_frames > 0:
             if self._chain is None:
                 self._chain = (index, self._state())
@@ -898,23 +922,33 @@ class TemplateTracker:
             self._omega = (theta - self._theta) / dt
             self._vel = np.where(seen[:, None], (xy - self._pos) / dt, 0.0)
             self._omega_known = True
+            self._centre = _rotation_centre(self._pos[seen], xy[seen], theta - self._theta)
         else:  # the turns made during a longer gap are not known: nor is the velocity
             self._omega, self._omega_known, self._vel = 0.0, False, np.zeros_like(self._vel)
+            self._centre = None
         # unseen seeds follow the rigid motion of the seen ones
         rot = rotation_matrix(math.radians(theta - self._ref_theta))
         tr = (xy[seen] - self._ref[seen] @ rot.T).mean(0)
         self._pos = np.where(seen[:, None], xy, self._ref @ rot.T + tr)
         theta_out = theta if p.point_map is None else self._plane_theta(theta, xy, seen)
         self._theta, self._t_last, self._last_index, self._lost_run = theta, time_s, index, 0
-        self.log.add(index, time_s, "tracked", theta_out, used, res, xy, match_score=score, match_margin=margin)
+        self.log.add(index, time_s, "tracked", theta_out, used, res, xy, match_score=score, match_ratio=ratio)
         return "tracked"
 
-    def _margins(self, dt: float, lost: int) -> list[float]:
+    def _predict(self, dt: float) -> np.ndarray:
+        """Each seed's predicted position after ``dt`` s, (N, 2) px: the last rigid motion continued (constant
+        angular velocity about the last motion's centre of rotation; constant velocity when it hardly turned)."""
+        if self._omega_known and self._centre is not None:
+            rot = rotation_matrix(math.radians(self._omega * dt))
+            return (self._pos - self._centre) @ rot.T + self._centre
+        return self._pos + self._vel * dt
+
+    def _margins(self, preds: np.ndarray, lost: int) -> list[float]:
         """Each seed's search margin (the position gate), px: ``margin`` × (1 + lost frames) plus half the
-        predicted step over ``dt``, at most ``reacquire_px``."""
+        predicted step, at most ``reacquire_px``."""
         p = self.tparams
         cap = p.reacquire_px if p.reacquire_px is not None else 2.0 * p.template_px
-        step = np.hypot(self._vel[:, 0], self._vel[:, 1]) * dt
+        step = np.hypot(*(preds - self._pos).T)
         return [float(min(cap, p.margin * (1 + lost) + 0.5 * st)) for st in step]
 
     def _try(self, frame: Frame, preds, margins, angles, theta_p: float) -> list:
@@ -932,8 +966,8 @@ class TemplateTracker:
         return out
 
     def _state(self) -> tuple:
-        return (self._theta, self._omega, self._omega_known, self._pos.copy(), self._vel.copy(), self._t_last,
-                self._last_index, self._plane_last)
+        return (self._theta, self._omega, self._omega_known, self._pos.copy(), self._vel.copy(), self._centre,
+                self._t_last, self._last_index, self._plane_last)
 
     def _lost(self, index: int, time_s: float) -> None:
         """Record a lost frame; a tentative match awaiting confirmation is withdrawn."""
@@ -941,8 +975,9 @@ class TemplateTracker:
             first, st = self._chain
             self.log.unmark_from(first)
             self.rejected["unconfirmed"] += 1
-            (self._theta, self._omega, self._omega_known, self._pos, self._vel, self._t_last, self._last_index,
-             self._plane_last) = st
+            self.resumed = [f for f in self.resumed if f < first]
+            (self._theta, self._omega, self._omega_known, self._pos, self._vel, self._centre, self._t_last,
+             self._last_index, self._plane_last) = st
             self._chain, self._confirmed = None, 0
             self._lost_run = index - self._last_index - 1
         self._lost_run += 1
@@ -979,7 +1014,7 @@ class TemplateTracker:
         return self._plane_last
 
     def _combine(self, results: list, theta_p: float, *, tag: tuple[int, str] | None):
-        """θ, positions (NaN where unmatched), seeds used, residual, lowest score, lowest margin; or None.
+        """θ, positions (NaN where unmatched), seeds used, residual, lowest score, lowest ratio; or None.
 
         With a ``tag`` (frame, search kind) the seed and frame verdicts are counted in :attr:`rejected`
         and recorded for :meth:`matches`; without, nothing is counted (a trial).
@@ -996,7 +1031,7 @@ class TemplateTracker:
             if count:
                 self._record_match(tag, i, r, why)
             if why is None:
-                xy[i], ang[i], sc[i], mg[i] = r.xy, r.angle_deg, r.score, r.margin
+                xy[i], ang[i], sc[i], mg[i] = r.xy, r.angle_deg, r.score, r.ratio
         need = min(n, p.min_seeds if p.min_seeds is not None else 2)
         while True:
             seen = np.flatnonzero(~np.isnan(xy[:, 0]))
@@ -1028,6 +1063,7 @@ class TemplateTracker:
         if self._chain is not None:
             self.log.unmark_from(self._chain[0])
             self.rejected["unconfirmed"] += 1
+            self.resumed = [f for f in self.resumed if f < self._chain[0]]
             self._chain = None
         if self._next_set < len(self.sets):
             f = self.sets[self._next_set].frame
@@ -1035,7 +1071,7 @@ class TemplateTracker:
 
     def table(self) -> pd.DataFrame:
         """The dot tracker's columns (docs/theta-csv.md), one ``m{i}`` pair per seed, then ``match_score``
-        (lowest fine score of the seeds used) and ``match_margin`` (lowest peak − competitor)."""
+        (lowest fine score of the seeds used) and ``match_ratio`` (lowest :attr:`TemplateMatch.ratio`)."""
         if not len(self.log):
             raise InputError(f"{self.source}: no frames were processed")
         return self.log.table(n_markers=self.n, max_gap_frames=self.tparams.max_gap_frames)
@@ -1072,7 +1108,7 @@ def track_video_template(
     table : DataFrame
         Columns of :func:`tracker.track.track_video` (``frame, time_s,
         theta_deg, status, dots_used, residual_px, m{i}_x_px, m{i}_y_px``,
-        one i per seed) then ``match_score`` and ``match_margin``.
+        one i per seed) then ``match_score`` and ``match_ratio``.
         ``residual_px`` is empty with one seed.
     summary : TrackSummary
         ``marker_kind`` "templates", ``n_dots`` = number of seeds,
@@ -1109,10 +1145,14 @@ def _details(df: pd.DataFrame, tracker: TemplateTracker) -> str:
     parts = [f"{p.template_px} px templates seeded on {sets}; seed-frame background {bg}"]
     if ok.sum() > 1:
         sc = df.loc[ok, "match_score"].iloc[1:]
-        mg = df.loc[ok, "match_margin"].iloc[1:]
+        mg = df.loc[ok, "match_ratio"].iloc[1:]
         if len(sc):
-            parts.append(f"match score median {sc.median():.2f} (min {sc.min():.2f}), margin median {mg.median():.2f} "
-                         f"(min {mg.min():.2f})")
+            parts.append(f"match score median {sc.median():.2f} (min {sc.min():.2f}), competitor ratio median "
+                         f"{mg.median():.3g} (min {mg.min():.3g})")
     rej = ", ".join(f"{k} {v}" for k, v in tracker.rejected.items() if v)
     parts.append(f"rejected: {rej}" if rej else "rejected: none")
+    if tracker.resumed:
+        shown = ", ".join(map(str, tracker.resumed[:8])) + (" ..." if len(tracker.resumed) > 8 else "")
+        parts.append(f"warning: theta resumed after long losses on frames {shown} without its turn count "
+                     f"(whole turns made while lost are not counted)")
     return "; ".join(parts) + "."
