@@ -167,12 +167,20 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, simulate_experiment
+    from rotrack.validate import check_number
 
-    spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+    check_number("--seed", args.seed, ge=0, integer=True)
+    if args.vary:
+        spec = ExperimentSpec.random(args.seed, name=Path(args.out).name)
+        what = (f"varied experiment (seed {args.seed}: {spec.scene.width}x{spec.scene.height}, {spec.fps:g} fps, "
+                f"{spec.codec}, {spec.scene.n_markers} {spec.markers_colour} dots, sync {spec.sync})")
+    else:
+        spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
+        what = "generated experiment"
     truth = simulate_experiment(args.out, spec)
     print(
-        f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
+        f"wrote a {what} to {args.out}: {truth.n_frames} frames, "
         f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
         f"(theta {truth.flipout_theta_deg if truth.flipout_theta_deg is None else round(truth.flipout_theta_deg, 2)} deg); "
         f"truth in {Path(args.out) / 'truth.json'}"
@@ -299,11 +307,15 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
 def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_stiffness
-    from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+    from rotrack.calibration.fingertable import write_finger_table
+    from rotrack.calibration.stiffness import analyse_stiffness, read_stiffness_runs
 
     spec = load_calibration_spec(args.spec)
     runs = read_stiffness_runs(spec.runs) if spec.runs else None
-    table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    result = analyse_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+    for note in result.warnings:
+        print(f"rotrack: warning: {note}", file=sys.stderr)
+    table = result.table
     png = Path(args.png) if args.png else Path(args.out).with_suffix(".png")
     plot_stiffness(table, png)
     written = [str(args.out), str(png)]
@@ -439,14 +451,56 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_PULL_KEYS = ("runs", "log", "time", "fz", "sep", "skip", "sign")
+_PULL_SEPS = {"tab": "\t", "\\t": "\t", ";": ";", ",": ",", "space": "whitespace", "whitespace": "whitespace"}
+
+
+def _pull_source(text: str):
+    """``--pull PULLSPEC`` -> a pull CSV path or a :class:`rotrack.calibration.pull.PullSession`.
+
+    ``PULLSPEC`` is a pull summary CSV, or
+    ``runs=RUNS.csv[,log=FT.csv][,time=COL][,fz=COL][,sep=S][,skip=N][,sign=-1]``
+    (docs/optimize.md).  Paths must not contain commas.
+    """
+    from rotrack.calibration.logs import LogFormat
+    from rotrack.calibration.pull import PullParams, PullSession
+    from rotrack.calibration.sessions import FtLogSpec
+
+    if not text.strip():
+        raise InputError("--pull: empty; expected a pull table CSV or runs=RUNS.csv,log=FT.csv,time=COL")
+    if "=" not in text:
+        return Path(text)
+    kv: dict[str, str] = {}
+    for part in text.split(","):
+        if "=" not in part:
+            raise InputError(f"--pull: {part!r} is not key=value (keys: {', '.join(_PULL_KEYS)})")
+        k, v = part.split("=", 1)
+        if k.strip() not in _PULL_KEYS:
+            raise InputError(f"--pull: unknown key {k.strip()!r} (keys: {', '.join(_PULL_KEYS)})")
+        kv[k.strip()] = v.strip()
+    if "runs" not in kv:
+        raise InputError("--pull: runs=RUNS.csv is required")
+    sep = kv.get("sep")
+    if sep is not None and sep not in _PULL_SEPS:
+        raise InputError(f"--pull: sep={sep!r}, expected tab, ';', space or whitespace")
+    try:
+        skip, sign = int(kv.get("skip", "0")), int(kv.get("sign", "1"))
+    except ValueError:
+        raise InputError("--pull: skip and sign must be integers") from None
+    ft = FtLogSpec(path=kv.get("log", ""), time=kv.get("time", "time_s"),
+                   channels={"fz": kv["fz"]} if "fz" in kv else None, normal="fz",
+                   fmt=LogFormat(sep=_PULL_SEPS[sep] if sep else None, skip_rows=skip))
+    return PullSession(runs=kv["runs"], ft_log=ft, params=PullParams(sign=sign))
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
     from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
-    from rotrack.calibration.pull import load_pull_spec
+    from rotrack.calibration.pull import load_pull
 
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
-        pull = load_pull_spec(args.pull)
+        pull = load_pull(_pull_source(args.pull))
         cmp = compare_with_pull(rec, pull)
         if args.png:
             plot_pull(pull, args.png, recommendation=rec)
@@ -571,10 +625,15 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser(
         "simulate",
         help="write a generated experiment with known truth (video, logs, manifest)",
-        description="A generated experiment like the bundled sample (docs/simulate.md).",
+        description="A generated experiment like the bundled sample, or with --vary one drawn from the seed "
+        "(docs/simulate.md).",
     )
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
+    g.add_argument("--seed", type=int, default=0,
+                   help="random seed: the noise and frame jitter; with --vary also the whole experiment")
+    g.add_argument("--vary", action="store_true",
+                   help="draw the physics and the look from the seed (ExperimentSpec.random: stiffness, friction, "
+                   "staircase, dots, colours, features, fps, codec, resolution, clock offset, log formats)")
     g.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser(
