@@ -313,8 +313,10 @@ def _track(exp: Experiment, progress) -> tuple[pd.DataFrame, TrackSummary]:
     if exp.markers.seed:
         from rotrack.tracker.template import TemplateParams, track_video_template
 
-        tp = TemplateParams(point_map=tracker_params(exp).point_map)
-        return track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
+        kw = {} if exp.markers.template_px is None else {"template_px": exp.markers.template_px}
+        tp = TemplateParams(point_map=tracker_params(exp).point_map, **kw)
+        return track_video_template(exp.video, list(exp.markers.seed), seed_frame=exp.markers.seed_frame,
+                                    params=tp, progress=progress)
     try:
         return track_video(exp.video, tracker_params(exp), progress=progress)
     except InputError as exc:
