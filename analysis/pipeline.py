@@ -25,9 +25,10 @@ holding the DataFrames and the typed events, not only the paths.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import pandas as pd
@@ -35,16 +36,18 @@ import pandas as pd
 from rotrack.analysis import events as ev
 from rotrack.analysis.compare import GripModel, compare_with_model
 from rotrack.analysis.manifest import Experiment, load_experiment
-from rotrack.analysis.outputs import write_theta_csv
+from rotrack.analysis.outputs import table_path, write_table, write_theta_table
 from rotrack.analysis.results import EVENTS_KEYS, Events, events_to_json, write_events_json
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.calibration.plane import load_point_map
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_open
 from rotrack.tracker.colour import PRESETS, parse_colour
 from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.track import TrackParams, track_video
 from rotrack.tracker.video import probe
+
+if TYPE_CHECKING:
+    from rotrack.progress import ProgressLike
 
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "EVENTS_KEYS"]
 
@@ -176,14 +179,33 @@ def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[fl
     return est.video_start_s, est
 
 
+def _track(exp: Experiment, progress) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track the experiment's video with the manifest's ``[markers]`` (dots, or ``seed`` markers)."""
+    if exp.markers.seed:
+        from rotrack.tracker.template import TemplateParams, track_video_template
+
+        kw = {} if exp.markers.template_px is None else {"template_px": exp.markers.template_px}
+        tp = TemplateParams(point_map=tracker_params(exp).point_map, **kw)
+        return track_video_template(exp.video, list(exp.markers.seed), seed_frame=exp.markers.seed_frame,
+                                    params=tp, progress=progress)
+    try:
+        return track_video(exp.video, tracker_params(exp), progress=progress)
+    except InputError as exc:
+        # the tracker names its CLI options; process takes them from the manifest
+        msg = re.sub(r"check --colour, --roi and --dots",
+                     f"check [markers] colour, roi and dots in {exp.manifest_path}", str(exc))
+        raise InputError(msg) from None
+
+
 def process_experiment(
     path: str | Path,
     *,
     out_dir: str | Path | None = None,
-    progress: Callable[[int, int | None], None] | None = None,
+    progress: "ProgressLike" = None,
     recording: bool = True,
     figure_formats: tuple[str, ...] | None = ("pdf", "png"),
     say: Callable[[str], None] = lambda s: None,
+    table_format: str = "csv",
 ) -> ProcessResult:
     """Process one experiment end to end.
 
@@ -193,8 +215,10 @@ def process_experiment(
         ``experiment.toml`` or its folder.
     out_dir : path-like or None
         Where to write; default ``results/`` beside the manifest.
-    progress : callable or None
-        Tracker progress callback (frames done, frames expected).
+    progress : callable, bool or None
+        Tracker progress: a callback (frames done, frames expected), True for
+        a bar (``tqdm.auto``: a widget in Jupyter), False for none, None for a
+        bar only in an interactive session (:mod:`rotrack.progress`).
     recording : bool
         Write ``recording.rrd`` (default True).
     figure_formats : tuple of str or None
@@ -202,6 +226,9 @@ def process_experiment(
         ``"png"``, ``"svg"``; None or () for none.
     say : callable
         Receives one-line notes while running (e.g. the auto-sync estimate).
+    table_format : {"csv", "parquet"}
+        ``theta`` and ``synced`` tables as ``.csv`` or ``.parquet``
+        (:mod:`rotrack.analysis.outputs`).
 
     Returns
     -------
@@ -212,8 +239,11 @@ def process_experiment(
     InputError
         Any bad input, one line naming file and field; nothing is written then.
     """
+    from rotrack.progress import progress_callback
+
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
+    table_path(out, "theta", table_format)  # a bad format fails before any work
     pressure = exp.pressure.read() if exp.pressure else None
     ft = exp.force.read() if exp.force else None
     grip = None if exp.model is None else GripModel(exp)  # reads the finger / friction tables: fail early
@@ -221,13 +251,11 @@ def process_experiment(
         from rotrack.analysis.figures import check_formats
 
         figure_formats = check_formats(figure_formats)
-    if exp.markers.seed:
-        from rotrack.tracker.template import TemplateParams, track_video_template
-
-        tp = TemplateParams(point_map=tracker_params(exp).point_map)
-        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
-    else:
-        theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
+    progress, close_progress = progress_callback(progress, exp.name)
+    try:
+        theta, tsum = _track(exp, progress)
+    finally:
+        close_progress()
     video_start, sync_est = _video_start(exp, theta, pressure, ft)
     if sync_est is not None:
         say(f"auto sync: {sync_est.text()}")
@@ -249,10 +277,8 @@ def process_experiment(
         synced["preload_N"] = grip.table_preload(synced["pressure_bar"].to_numpy(float))
 
     out.mkdir(parents=True, exist_ok=True)
-    theta_csv = write_theta_csv(theta, out / "theta.csv")
-    synced_csv = out / "synced.csv"
-    with atomic_open(synced_csv, "w", newline="") as fh:
-        synced.to_csv(fh, index=False, float_format="%.6f")
+    theta_csv = write_theta_table(theta, table_path(out, "theta", table_format))
+    synced_csv = write_table(synced, table_path(out, "synced", table_format))
     events_json = write_events_json(events, out / "events.json")
     result = ProcessResult(
         experiment=exp, out_dir=out, theta=theta, synced=synced, events=events, track=tsum,
@@ -283,10 +309,4 @@ def process_experiment(
             events=events_to_json(events),
             model_theta_r=theta_r,
         )
-    return _replace(result, recording=rec_path, figures=figures)
-
-
-def _replace(result: ProcessResult, **kw) -> ProcessResult:
-    from dataclasses import replace
-
-    return replace(result, **kw)
+    return replace(result, recording=rec_path, figures=figures)
