@@ -56,7 +56,7 @@ __all__ = [
 
 MANIFEST_NAME = "experiment.toml"
 #: The outputs of one experiment (all four must exist for it to be up to date).
-OUTPUT_FILES = ("theta.csv", "synced.csv", "events.json", "recording.rrd")
+OUTPUT_FILES = ("theta.csv", "synced.csv", "events.json", "experiment.pdf", "experiment.png", "recording.rrd")
 #: Test-only: the experiment of this name crashes its worker (``os._exit(3)``).
 CRASH_ENV = "ROTRACK_TEST_CRASH"
 #: Exit status of :attr:`BatchReport.exit_code` when an experiment failed.
@@ -110,6 +110,8 @@ def experiment_inputs(exp) -> list[Path]:
         files.append(exp.markers.colour)
     if exp.model is not None and exp.model.finger_table is not None:
         files.append(exp.model.finger_table)
+    if exp.model is not None and exp.model.friction_table is not None:
+        files.append(exp.model.friction_table)
     return [Path(f) for f in files]
 
 

@@ -61,7 +61,6 @@ __all__ = [
     "check_formats",
     "check_out",
     "save_figure",
-    "save_png",
     "figure_problems",
     "stiffness_figure",
     "plot_stiffness",
@@ -181,11 +180,6 @@ def _metadata(fmt: str) -> dict:
     if fmt == "svg":
         return {"Date": None}
     return {"Software": "rotrack"}
-
-
-def save_png(fig: Figure, path) -> Path:
-    """Save ``fig`` as one file whose suffix names the format (kept for callers of the PNG-only era)."""
-    return save_figure(fig, path)[0]
 
 
 def _letter(ax, letter: str) -> None:

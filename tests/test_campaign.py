@@ -132,7 +132,7 @@ def test_instabil_comparison_shows_the_summary(campaign):
         assert sorted(ys) == pytest.approx(sorted(ok["predicted_instability_preload_N"].astype(float)))
         assert len(a.collections) == 3  # red/10 mm, red/20 mm, blue/20 mm
         labels = {col.get_label() for col in a.collections}
-        assert labels == {"finger red, offset mm 10", "finger red, offset mm 20", "finger blue, offset mm 20"}
+        assert labels == {"finger red, offset 10 mm", "finger red, offset 20 mm", "finger blue, offset 20 mm"}
         assert any(ln.get_label().startswith("bisector") for ln in a.lines)
         pts = np.concatenate([col.get_offsets() for col in c.collections])
         assert len(pts) == len(plateaus) and sorted(pts[:, 1]) == pytest.approx(sorted(plateaus["measured_deg"]))

@@ -42,7 +42,8 @@ def test_process_overlay_and_parquet(experiment, tmp_path, capsys):
     cap = capsys.readouterr()
     assert code == 0, cap.err
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["events.json", "overlay.mp4", "recording.rrd", "synced.parquet", "theta.parquet"]
+    assert names == ["events.json", "experiment.pdf", "experiment.png", "overlay.mp4", "recording.rrd",
+                     "synced.parquet", "theta.parquet"]
     theta = read_theta_table(out / "theta.parquet")
     synced = read_table(out / "synced.parquet", need=("frame", "time_s", "pressure_bar"))
     assert len(theta) == len(synced)

@@ -136,7 +136,7 @@ def test_every_drawn_log_layout_reads_back_through_the_manifest(drawn, tmp_path)
         for k, ch in enumerate(FT_CHANNELS):
             unit = "N" if ch[0] == "f" else "Nm"
             np.testing.assert_allclose(ft[f"{ch}_{unit}"], vals[k], atol=0.6e-5, err_msg=f"{spec.name} {ch}")
-        np.testing.assert_allclose(ft["preload_N"], np.abs(vals[FT_CHANNELS.index(spec.ft_normal)]), atol=1e-5)
+        np.testing.assert_allclose(ft["normal_N"], np.abs(vals[FT_CHANNELS.index(spec.ft_normal)]), atol=1e-5)
 
 
 FT_DEFAULT = LogStyle(columns=("Fx [N]", "Fy [N]", "Fz [N]", "Tx [Nm]", "Ty [Nm]", "Tz [Nm]"))
