@@ -26,7 +26,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +34,9 @@ sys.path.insert(0, str(ROOT))
 from rotrack.tracker import artificial as A  # noqa: E402
 from rotrack.tracker.colour import PRESETS  # noqa: E402
 from rotrack.tracker.track import TrackParams, track_video  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_decode import cv2_loop  # noqa: E402
 
 SPEC_1080 = A.SceneSpec(width=1920, height=1080, object_radius_px=240.0, marker_offsets_px=(0.0, 105.0, 188.0),
                         marker_radius_px=10.5, fingers="red", noise_sigma=5.0)
@@ -48,14 +50,7 @@ def lab_theta(n: int, fps: float) -> np.ndarray:
 
 def bare_loop(path: Path) -> float:
     t = time.perf_counter()
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while True:
-        ok, _ = cap.read()
-        if not ok:
-            break
-        n += 1
-    cap.release()
+    n = cv2_loop(path)   # the limit/throughput loops live in bench_decode.py
     return n / (time.perf_counter() - t)
 
 

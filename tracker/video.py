@@ -2,7 +2,9 @@
 
 Time base: ``time_s`` is the frame's presentation timestamp (PTS) from the
 container, relative to frame 0 (see docs/conventions.md).  It is correct for
-variable-frame-rate files; it is never ``index / fps``.
+variable-frame-rate files; it is never ``index / fps`` -- except for the
+frames whose PTS is missing, repeated or going back, which get a time from the
+nominal frame rate and say so (``Frame.time_estimated``).
 
 Decoding is FFmpeg's, through PyAV, with FFmpeg's own frame/slice threads
 decoding ahead while the consumer works; memory stays flat in the video's
@@ -10,11 +12,21 @@ length.  Frames stay in the codec's YUV until a caller asks for BGR pixels
 of a box (:meth:`Frame.bgr`): the tracker converts only the small crops
 around the markers, which is why it can run as fast as a bare decode loop
 that converts every whole frame.
+
+Damaged files: a packet FFmpeg cannot decode does not end the video.  The
+reader goes on demuxing, the decoder resumes by itself (cleanly at the next
+keyframe), and every frame the file holds but that could not be decoded is
+delivered as a placeholder (``Frame.damaged``: an index and a time, no
+pixels).  Frames decoded after damage but before the next keyframe are built
+on lost reference frames and are marked ``Frame.concealed``.  See
+docs/video.md.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import heapq
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -23,8 +35,9 @@ import cv2
 import numpy as np
 
 from rotrack.errors import InputError
+from rotrack.validate import check_number, fmt_g
 
-__all__ = ["VideoInfo", "Frame", "probe", "VideoReader"]
+__all__ = ["VideoInfo", "Frame", "DamagedFrameError", "probe", "VideoReader"]
 
 
 @dataclass(frozen=True)
@@ -37,16 +50,22 @@ class VideoInfo:
     width, height : int
         Frame size in px.
     codec : str
-        FFmpeg codec name (``"h264"``, ``"hevc"``, ``"av1"`` ...).
+        FFmpeg's canonical codec name (``"h264"``, ``"hevc"``, ``"av1"``,
+        ``"vp9"`` ...), whichever decoder reads it.
     fps_nominal : float
-        The stream's average frame rate (frames/s); for information only,
-        timestamps come from the PTS.
+        The stream's average frame rate (frames/s), 0.0 if the file gives
+        none; for information only (and for the frames whose timestamps
+        must be estimated), timestamps come from the PTS.
     n_frames : int or None
         Frame count the container declares (None if it does not say).
     duration_s : float or None
         Stream duration, s.
     creation_time : datetime or None
         ``creation_time`` metadata tag (UTC) if present.
+    decoder : str
+        The FFmpeg decoder that reads the stream (``"h264"``, ``"libdav1d"`` ...).
+    pixel_format : str
+        The decoder's pixel format (``"yuv420p"``, ``"yuv422p10le"`` ...).
     """
 
     path: Path
@@ -57,64 +76,196 @@ class VideoInfo:
     n_frames: int | None
     duration_s: float | None
     creation_time: _dt.datetime | None
+    decoder: str = ""
+    pixel_format: str = ""
+
+
+class DamagedFrameError(InputError):
+    """Pixels were asked of a placeholder frame (one the file holds but FFmpeg could not decode)."""
+
+
+# --------------------------------------------------------------------------
+# YUV -> BGR of a box
+# --------------------------------------------------------------------------
+
+#: (Kr, Kb) luma coefficients of the YUV matrices by FFmpeg's AVColorSpace
+#: number; anything else (unspecified, 601 variants) is BT.601 as in FFmpeg.
+_KRKB = {1: (0.2126, 0.0722), 9: (0.2627, 0.0593), 10: (0.2627, 0.0593), 7: (0.212, 0.087), 4: (0.30, 0.11)}
+_BT601 = (0.299, 0.114)
+#: pixel formats FFmpeg marks full range ("JPEG") by their name
+_FULL_RANGE_FORMATS = ("yuvj420p", "yuvj422p", "yuvj444p", "yuvj440p", "yuvj411p")
+#: AVCOL_RANGE_JPEG
+_RANGE_FULL = 2
+
+
+class _Layout:
+    """How to read one pixel format's planes as numpy (None where FFmpeg must convert).
+
+    ``kind`` is ``"i420"`` (8-bit limited-range BT.601 4:2:0, OpenCV's
+    conversion), ``"yuv"`` (any other planar YCbCr 4:2:0/4:2:2/4:4:0/4:4:4/4:1:1,
+    8 to 16 bit, converted with numpy), ``"gray"`` or ``None`` (not planar
+    YCbCr: FFmpeg converts the whole frame once).
+    """
+
+    __slots__ = ("kind", "dtype", "bits", "sx", "sy", "krkb", "full")
+
+    def __init__(self, av_frame) -> None:
+        fmt = av_frame.format
+        name = fmt.name
+        comps = fmt.components
+        self.kind = None
+        self.dtype = np.uint8
+        self.bits = comps[0].bits if comps else 8
+        self.sx = self.sy = 0
+        self.krkb = _KRKB.get(int(av_frame.colorspace), _BT601)
+        self.full = name in _FULL_RANGE_FORMATS or int(av_frame.color_range) == _RANGE_FULL
+        if fmt.is_rgb or fmt.has_palette or fmt.is_bayer or fmt.is_big_endian or not comps:
+            return
+        if self.bits > 16 or any(c.bits != self.bits for c in comps):
+            return
+        if self.bits > 8:
+            if not name.endswith("le") or av_frame.planes[0].line_size < 2 * av_frame.width:
+                return
+            self.dtype = np.dtype("<u2")
+        planes = [c.plane for c in comps]
+        w, h = av_frame.width, av_frame.height
+        if planes == [0] and name.startswith("gray"):
+            self.kind = "gray"
+            return
+        if not fmt.is_planar or planes[:3] != [0, 1, 2] or len(planes) > 4 or name.startswith(("gbr", "xyz")):
+            return
+        sx, sy = _subsampling(w, fmt.chroma_width(w)), _subsampling(h, fmt.chroma_height(h))
+        if sx is None or sy is None:
+            return
+        self.sx, self.sy = sx, sy
+        if (self.sx, self.sy) == (1, 1) and self.bits == 8 and not self.full and self.krkb == _BT601:
+            self.kind = "i420"
+        else:
+            self.kind = "yuv"
+
+
+def _subsampling(n: int, chroma_n: int) -> int | None:
+    """log2 of the chroma subsampling that gives ``chroma_n`` samples for ``n`` (0, 1, 2), or None."""
+    return next((s for s in range(3) if -((-n) >> s) == chroma_n), None)
+
+
+_LAYOUTS: dict[tuple, _Layout] = {}
+
+
+def _layout(av_frame) -> _Layout:
+    key = (av_frame.format.name, av_frame.width, av_frame.height, int(av_frame.colorspace), int(av_frame.color_range))
+    lay = _LAYOUTS.get(key)
+    if lay is None:
+        lay = _LAYOUTS[key] = _Layout(av_frame)
+    return lay
+
+
+def _plane(av_frame, k: int, dtype, width: int, height: int) -> np.ndarray:
+    """Plane k as a (height, width) array view (no copy)."""
+    p = av_frame.planes[k]
+    item = np.dtype(dtype).itemsize
+    a = np.frombuffer(p, dtype)
+    return a.reshape(-1, p.line_size // item)[:height, :width]
+
+
+def _ycbcr_to_bgr(y: np.ndarray, u: np.ndarray, v: np.ndarray, lay: _Layout) -> np.ndarray:
+    """BGR uint8 (h, w, 3) of full-resolution Y, Cb, Cr samples (same shape) of ``lay.bits`` bits."""
+    s = float(1 << (lay.bits - 8))
+    kr, kb = lay.krkb
+    yf = y.astype(np.float32)
+    if lay.full:
+        yn = yf * (1.0 / (255.0 * s))
+        cscale = 1.0 / (255.0 * s)
+    else:
+        yn = (yf - 16.0 * s) * (1.0 / (219.0 * s))
+        cscale = 1.0 / (224.0 * s)
+    cb = (u.astype(np.float32) - 128.0 * s) * cscale
+    cr = (v.astype(np.float32) - 128.0 * s) * cscale
+    r = yn + 2.0 * (1.0 - kr) * cr
+    b = yn + 2.0 * (1.0 - kb) * cb
+    g = (yn - kr * r - kb * b) * (1.0 / (1.0 - kr - kb))
+    out = np.stack([b, g, r], axis=-1)
+    out *= 255.0
+    np.clip(out, 0.0, 255.0, out=out)
+    return np.rint(out).astype(np.uint8)
 
 
 class Frame:
-    """One decoded frame, converted to BGR lazily and only where asked.
+    """One frame of a video, converted to BGR lazily and only where asked.
 
     Attributes
     ----------
     index : int
-        0-based decode index.
+        0-based index over all frames the file holds, decoded or not
+        (consecutive).
     time_s : float
-        Presentation time, s, relative to frame 0.
+        Presentation time, s, relative to frame 0; finite and strictly
+        increasing from frame to frame.
     width, height : int
+        Frame size, px.
     damaged : bool
         True for a placeholder of a frame the file holds but FFmpeg could not
-        decode: it has a place and a time, no pixels.
+        decode: it has a place and a time, no pixels (:meth:`bgr` raises
+        :class:`DamagedFrameError`).
+    concealed : bool
+        True for a frame FFmpeg decoded after damage, before the next keyframe
+        (or flagged corrupt by the decoder): it is built on reference frames
+        that were lost, so its pixels may be wrong where the scene moved.
     time_estimated : bool
         True when ``time_s`` is not the container's timestamp but was filled
-        in from the nominal frame rate (missing or non-increasing PTS).
+        in from the nominal frame rate (the PTS was missing, repeated or went
+        back).
 
     Notes
     -----
     Converting a whole 1080p frame from the codec's YUV to BGR costs about
     as much as decoding it; the tracker needs BGR only around the markers,
-    so :meth:`bgr` converts just the requested box.  YUV 4:2:0 frames
-    (``yuv420p``/``yuvj420p``) are converted with OpenCV's I420 conversion
-    (BT.601), boxes aligned to even pixels; other pixel formats are
-    converted whole once by FFmpeg and then cropped.
+    so :meth:`bgr` converts just the requested box, from views on the
+    decoder's planes.  8-bit YUV 4:2:0 in limited range with the BT.601
+    matrix (``yuv420p``, what most H.264 files and rotrack's generator give)
+    is converted with OpenCV's I420 conversion; every other planar YCbCr
+    format (4:2:2, 4:4:4, 4:4:0, 4:1:1, full range ``yuvj*``, BT.709/BT.2020
+    matrices as the frame is tagged, 9 to 16 bit such as the 10-bit HEVC of
+    phones) and grey are converted with numpy, box only, chroma upsampled by
+    repetition as OpenCV does; any other pixel format (RGB, packed or
+    semi-planar YUV, palettes) is converted whole by FFmpeg once and then
+    cropped.
     """
 
-    __slots__ = ("index", "time_s", "width", "height", "damaged", "time_estimated", "_av", "_planes", "_full")
+    __slots__ = ("index", "time_s", "width", "height", "damaged", "concealed", "time_estimated",
+                 "_av", "_full", "_source")
 
     def __init__(self, index: int, time_s: float, av_frame=None, *, image: np.ndarray | None = None,
-                 damaged: bool = False, time_estimated: bool = False) -> None:
+                 damaged: bool = False, concealed: bool = False, time_estimated: bool = False,
+                 size: tuple[int, int] | None = None, source: str = "") -> None:
         self.index = index
         self.time_s = time_s
         #: a placeholder for a frame the file holds but that could not be decoded (no pixels)
         self.damaged = damaged
+        #: decoded after damage, before the next keyframe: the pixels may be wrong
+        self.concealed = concealed
         #: time_s was filled in from the nominal frame rate, not read from the container
         self.time_estimated = time_estimated
         self._av = av_frame
         self._full = image
-        self._planes = None
+        self._source = source
         if image is not None:
             self.height, self.width = image.shape[:2]
-        else:
+        elif av_frame is not None:
             self.width, self.height = av_frame.width, av_frame.height
-            if av_frame.format.name in ("yuv420p", "yuvj420p"):
-                w, h = self.width, self.height
-                pl = av_frame.planes
-                self._planes = tuple(
-                    np.frombuffer(pl[k], np.uint8).reshape(-1, pl[k].line_size)[:hh, :ww]
-                    for k, (ww, hh) in enumerate([(w, h), ((w + 1) // 2, (h + 1) // 2), ((w + 1) // 2, (h + 1) // 2)])
-                )
+        else:
+            self.width, self.height = size if size is not None else (0, 0)
 
     @classmethod
     def from_array(cls, index: int, time_s: float, image: np.ndarray) -> "Frame":
         """Wrap a BGR array (H, W, 3) uint8 as a Frame (tests, synthetic data)."""
         return cls(index, time_s, image=image)
+
+    @classmethod
+    def placeholder(cls, index: int, time_s: float, size: tuple[int, int], *, time_estimated: bool = False,
+                    source: str = "") -> "Frame":
+        """A damaged frame: a place and a time, no pixels (``size`` = (width, height), px)."""
+        return cls(index, time_s, damaged=True, time_estimated=time_estimated, size=size, source=source)
 
     @property
     def image(self) -> np.ndarray:
@@ -124,36 +275,85 @@ class Frame:
     def bgr(self, box: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """BGR pixels of ``box = (x0, y0, x1, y1)`` (end-exclusive, px), or of the whole frame.
 
-        The box is clipped to the frame.  The returned array starts at
-        ``(x0, y0)`` exactly (after clipping).
+        The box is clipped to the frame.  The returned array, shape
+        (y1 - y0, x1 - x0, 3) uint8 after clipping, starts at ``(x0, y0)``
+        exactly.
+
+        Raises
+        ------
+        DamagedFrameError
+            On a placeholder (``damaged``) frame, which has no pixels.
         """
         if box is None:
             box = (0, 0, self.width, self.height)
         x0, y0, x1, y1 = (int(v) for v in box)
         x0, y0 = max(x0, 0), max(y0, 0)
-        x1, y1 = min(x1, self.width), min(y1, self.height)
-        if self._full is None and self._planes is None:
-            self._full = self._av.to_ndarray(format="bgr24")
+        x1, y1 = max(min(x1, self.width), x0), max(min(y1, self.height), y0)
         if self._full is not None:
             return self._full[y0:y1, x0:x1]
-        # I420 conversion of an even-aligned box covering the request
-        ex0, ey0 = x0 & ~1, y0 & ~1
-        ex1, ey1 = min((x1 + 1) & ~1, self.width & ~1), min((y1 + 1) & ~1, self.height & ~1)
-        if ex1 <= ex0 or ey1 <= ey0 or ex1 < x1 or ey1 < y1:  # odd-sized frame edge
-            self._full = self._av.to_ndarray(format="bgr24")
+        if self._av is None:
+            where = f"{self._source}: " if self._source else ""
+            raise DamagedFrameError(
+                f"{where}frame {self.index} (t = {self.time_s:.3f} s) is damaged: FFmpeg could not decode it, "
+                "it has no pixels"
+            )
+        f = self._av
+        lay = _layout(f)
+        if lay.kind is None:
+            self._full = f.to_ndarray(format="bgr24")
             return self._full[y0:y1, x0:x1]
-        h, w = ey1 - ey0, ex1 - ex0
-        y, u, v = self._planes
-        uv = (slice(ey0 // 2, ey1 // 2), slice(ex0 // 2, ex1 // 2))
-        # I420 layout as OpenCV wants it: Y rows, then U and V planes packed w wide
-        buf = np.empty(h * w * 3 // 2, np.uint8)
-        buf[: h * w] = y[ey0:ey1, ex0:ex1].ravel()
-        q = h * w // 4
-        buf[h * w : h * w + q] = u[uv].ravel()
-        buf[h * w + q :] = v[uv].ravel()
-        out = cv2.cvtColor(buf.reshape(h * 3 // 2, w), cv2.COLOR_YUV2BGR_I420)  # h even: 1.5 h rows
-        return out[y0 - ey0 : y1 - ey0, x0 - ex0 : x1 - ex0]
+        if x1 <= x0 or y1 <= y0:
+            return np.empty((y1 - y0, x1 - x0, 3), np.uint8)
+        w, h = self.width, self.height
+        if lay.kind == "gray":
+            g = _plane(f, 0, lay.dtype, w, h)[y0:y1, x0:x1]
+            if lay.bits > 8:
+                g = np.rint(g * (255.0 / ((1 << lay.bits) - 1))).astype(np.uint8)
+            return cv2.cvtColor(np.ascontiguousarray(g), cv2.COLOR_GRAY2BGR)
+        if lay.kind == "i420":
+            return self._i420(x0, y0, x1, y1)
+        sx, sy = lay.sx, lay.sy
+        cw, ch = -((-w) >> sx), -((-h) >> sy)
+        y = _plane(f, 0, lay.dtype, w, h)[y0:y1, x0:x1]
+        cx0, cx1 = x0 >> sx, ((x1 - 1) >> sx) + 1
+        cy0, cy1 = y0 >> sy, ((y1 - 1) >> sy) + 1
+        uv = []
+        for k in (1, 2):
+            c = _plane(f, k, lay.dtype, cw, ch)[cy0:cy1, cx0:cx1]
+            if sx or sy:  # nearest-neighbour upsampling of the box's chroma, then crop to the box
+                c = np.repeat(np.repeat(c, 1 << sy, axis=0), 1 << sx, axis=1)
+                c = c[y0 - (cy0 << sy): y1 - (cy0 << sy), x0 - (cx0 << sx): x1 - (cx0 << sx)]
+            uv.append(c)
+        return _ycbcr_to_bgr(y, uv[0], uv[1], lay)
 
+    def _i420(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """OpenCV's I420 conversion of an even-aligned box covering the request (odd frame edges padded)."""
+        f = self._av
+        w, h = self.width, self.height
+        cw, ch = (w + 1) // 2, (h + 1) // 2
+        ex0, ey0 = x0 & ~1, y0 & ~1
+        ex1, ey1 = (x1 + 1) & ~1, (y1 + 1) & ~1   # may pass an odd frame's last column/row by one
+        bw, bh = ex1 - ex0, ey1 - ey0
+        yp = _plane(f, 0, np.uint8, w, h)
+        u = _plane(f, 1, np.uint8, cw, ch)[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
+        v = _plane(f, 2, np.uint8, cw, ch)[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
+        # I420 layout as OpenCV wants it: bh rows of Y, then the U and V planes packed bw wide
+        buf = np.empty((bh * 3 // 2, bw), np.uint8)
+        ys = yp[ey0:ey1, ex0:ex1]
+        if ys.shape != (bh, bw):   # odd-sized frame: repeat the last column/row into the padding
+            ys = np.pad(ys, ((0, bh - ys.shape[0]), (0, bw - ys.shape[1])), mode="edge")
+        buf[:bh] = ys
+        q = bh // 2
+        flat = buf[bh:].reshape(-1)
+        flat[: q * bw // 2] = u.reshape(-1)
+        flat[q * bw // 2:] = v.reshape(-1)
+        out = cv2.cvtColor(buf, cv2.COLOR_YUV2BGR_I420)
+        return out[y0 - ey0: y1 - ey0, x0 - ex0: x1 - ex0]
+
+
+# --------------------------------------------------------------------------
+# probe
+# --------------------------------------------------------------------------
 
 def _check_file(path: Path) -> None:
     if not path.exists():
@@ -176,6 +376,73 @@ def _parse_creation_time(text: str | None) -> _dt.datetime | None:
     return t
 
 
+def _reason(exc: BaseException) -> str:
+    """FFmpeg's reason for an av error, one line, without PyAV's errno prefix."""
+    return getattr(exc, "strerror", None) or type(exc).__name__
+
+
+def _open(path: Path):
+    import av
+
+    try:
+        return av.open(str(path))
+    except Exception as exc:  # av.error.* for truncated / non-video files
+        raise InputError(f"{path}: not a readable video ({_reason(exc)})") from None
+
+
+def _nominal_rate(stream) -> float:
+    """The stream's frame rate, frames/s (0.0 if unknown).
+
+    The average rate (frames over duration) where FFmpeg's own guess
+    (``av_guess_frame_rate``) agrees with it within 5 %, else the guess: with
+    broken timestamps the average is garbage (all PTS 0 gives 900 frames/s)
+    while the guess also uses the codec's and the container's declared rate.
+    """
+    def rate(r):
+        try:
+            x = float(r) if r else 0.0
+        except (TypeError, ValueError, ZeroDivisionError):
+            return 0.0
+        return x if math.isfinite(x) and 0.0 < x < 1e6 else 0.0
+
+    avg, guess = rate(stream.average_rate), rate(stream.guessed_rate)
+    if avg and guess:
+        return avg if abs(avg / guess - 1.0) < 0.05 else guess
+    return avg or guess or rate(stream.base_rate)
+
+
+def _info(path: Path, c) -> VideoInfo:
+    """The :class:`VideoInfo` of an open container."""
+    try:
+        if not c.streams.video:
+            raise InputError(f"{path}: no video stream in this file")
+        st = c.streams.video[0]
+        cc = st.codec_context
+        duration = None
+        if st.duration is not None and st.time_base is not None:
+            duration = float(st.duration * st.time_base)
+        elif c.duration is not None:
+            duration = c.duration / 1e6
+        created = c.metadata.get("creation_time") or st.metadata.get("creation_time")
+        codec = cc.codec
+        return VideoInfo(
+            path=path,
+            width=int(cc.width),
+            height=int(cc.height),
+            codec=str(codec.canonical_name),
+            fps_nominal=_nominal_rate(st),
+            n_frames=int(st.frames) if st.frames else None,
+            duration_s=duration,
+            creation_time=_parse_creation_time(created),
+            decoder=str(codec.name),
+            pixel_format=str(cc.pix_fmt or ""),
+        )
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"{path}: not a readable video ({_reason(exc)})") from None
+
+
 def probe(path: str | Path) -> VideoInfo:
     """Read a video's container metadata without decoding it.
 
@@ -193,130 +460,513 @@ def probe(path: str | Path) -> VideoInfo:
     InputError
         Missing, empty, unreadable or non-video file (one line naming it).
     """
-    import av  # local: only needed for metadata
-
     path = Path(path)
     _check_file(path)
+    c = _open(path)
     try:
-        with av.open(str(path)) as c:
-            if not c.streams.video:
-                raise InputError(f"{path}: no video stream in this file")
-            st = c.streams.video[0]
-            cc = st.codec_context
-            rate = st.average_rate or st.guessed_rate or 0
-            duration = None
-            if st.duration is not None and st.time_base is not None:
-                duration = float(st.duration * st.time_base)
-            elif c.duration is not None:
-                duration = c.duration / 1e6
-            created = c.metadata.get("creation_time") or st.metadata.get("creation_time")
-            return VideoInfo(
-                path=path,
-                width=int(cc.width),
-                height=int(cc.height),
-                codec=str(cc.name),
-                fps_nominal=float(rate),
-                n_frames=int(st.frames) if st.frames else None,
-                duration_s=duration,
-                creation_time=_parse_creation_time(created),
-            )
-    except InputError:
-        raise
-    except Exception as exc:  # av.error.* for truncated / non-video files
-        reason = getattr(exc, "strerror", None) or type(exc).__name__
-        raise InputError(f"{path}: not a readable video ({reason})") from None
+        return _info(path, c)
+    finally:
+        c.close()
+
+
+# --------------------------------------------------------------------------
+# the reader
+# --------------------------------------------------------------------------
+
+#: Frames held back at most while waiting for a sane timestamp after a broken
+#: one (only ever when timestamps are broken); beyond it the nominal rate is used.
+_TIME_LOOKAHEAD = 8
+#: Assumed frame rate, frames/s, when a file with broken timestamps declares none.
+_FALLBACK_FPS = 30.0
+#: How often a demuxer error is retried (each time from where reading stopped)
+#: before the rest of the file is given up.
+_DEMUX_RETRIES = 16
+#: A run of zero bytes no H.264/HEVC packet can hold (their NAL payloads escape
+#: any 00 00 0x with emulation prevention, length prefixes hold at most 3 zero bytes):
+#: the mark of zeroed sectors, which the decoders often do not notice.
+_ZERO_RUN = bytes(32)
+_ZERO_RUN_CODECS = ("h264", "hevc")
+#: At most this many placeholders fill one gap in time after damage.
+_MAX_GAP_FRAMES = 100_000
+
+
+def _ranges(indices: list[int]) -> list[tuple[int, int]]:
+    """Sorted indices -> inclusive (first, last) runs."""
+    out: list[tuple[int, int]] = []
+    for i in indices:
+        if out and i == out[-1][1] + 1:
+            out[-1] = (out[-1][0], i)
+        else:
+            out.append((i, i))
+    return out
+
+
+def _show_ranges(ranges: list[tuple[int, int]], limit: int = 4) -> str:
+    parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in ranges[:limit]]
+    more = len(ranges) - limit
+    return ", ".join(parts) + (f" and {more} more range{'s' * (more > 1)}" if more > 0 else "")
+
+
+class _Clock:
+    """Frame times: the PTS where sane, the nominal rate where not.
+
+    A time is sane when it is later than the previous frame's (by at least
+    ``eps``, a thousandth of the nominal frame interval).  Frames with a
+    missing, repeated or decreasing PTS are held (at most ``_TIME_LOOKAHEAD``)
+    until a sane one arrives that leaves them room (a tenth of the nominal
+    interval each); they get the nominal step after the last sane time when
+    that fits below the next sane time, else are spread evenly between the
+    two -- so every sane PTS is kept and times stay strictly increasing.
+    Held too long (or at the end), they get the nominal step.
+    """
+
+    __slots__ = ("step", "eps", "last", "last_raw", "pending", "estimated", "why")
+
+    def __init__(self, fps: float) -> None:
+        self.step = 1.0 / fps
+        self.eps = 1e-3 * self.step
+        self.last: float | None = None      # time_s of the last frame released
+        self.last_raw = -math.inf          # the last sane raw (container) time
+        self.pending: list[Frame] = []      # frames waiting for a sane time
+        self.estimated: list[int] = []      # indices whose time was estimated
+        self.why: set[str] = set()
+
+    def push(self, fr: Frame, raw: float | None) -> list[Frame]:
+        """Give ``fr`` its time; returns the frames now ready, in order."""
+        if raw is not None and math.isfinite(raw) and raw > self.last_raw \
+                and (self.last is None or raw - self.last > self.eps + 0.1 * self.step * len(self.pending)):
+            out = self._release(raw) if self.pending else []
+            fr.time_s = raw
+            self.last = self.last_raw = raw
+            out.append(fr)
+            return out
+        if raw is None or not math.isfinite(raw):
+            self.why.add("missing")
+        elif raw == self.last_raw:
+            self.why.add("repeated")
+        else:
+            self.why.add("going back")
+        if self.last is None:   # the very first frame has no usable time: it is time 0
+            fr.time_s = 0.0
+            fr.time_estimated = True
+            self.estimated.append(fr.index)
+            self.last = 0.0
+            return [fr]
+        self.pending.append(fr)
+        if len(self.pending) >= _TIME_LOOKAHEAD:
+            return self._release(None)
+        return []
+
+    def _release(self, nxt: float | None) -> list[Frame]:
+        n = len(self.pending)
+        a = self.last
+        if nxt is None or a + n * self.step < nxt:
+            times = [a + (k + 1) * self.step for k in range(n)]
+        else:
+            d = (nxt - a) / (n + 1)
+            times = [a + (k + 1) * d for k in range(n)]
+        out = self.pending
+        for fr, t in zip(out, times):
+            fr.time_s = t
+            fr.time_estimated = True
+            self.estimated.append(fr.index)
+        self.pending = []
+        self.last = times[-1]
+        return out
+
+    def flush(self) -> list[Frame]:
+        return self._release(None) if self.pending else []
 
 
 class VideoReader:
     """Stream the frames of a video with their presentation timestamps.
 
-    Iterating yields :class:`Frame` objects in decode order.  Decoding is
-    FFmpeg's (through PyAV) with its frame and slice threads, which decode
-    ahead while the consumer works; only a handful of frames are alive at
-    any time whatever the video's length.
+    Iterating yields :class:`Frame` objects in presentation order.
+    Decoding is FFmpeg's (through PyAV) with its frame and slice threads,
+    which decode ahead while the consumer works; only a handful of frames
+    are alive at any time whatever the video's length.
 
     Parameters
     ----------
     path : str or Path
         The video file.
+    threads : int or None
+        Decoder threads; None lets FFmpeg choose (one per core, plus one).
+        Give a smaller number when several readers share the cores (batch
+        workers): ``threads=1`` decodes on one core.
+    keep_concealed : bool
+        Deliver the pixels of concealed frames (decoded after damage before
+        the next keyframe, see :class:`Frame`) with ``concealed=True``.  By
+        default they are delivered as placeholders (``damaged=True`` and
+        ``concealed=True``, no pixels): where the scene moved while frames
+        were lost, their pixels show it in the wrong place.
 
     Attributes
     ----------
     info : VideoInfo
         Container metadata (see :func:`probe`).
     frames_read : int
-        Frames delivered so far.
+        Frames delivered so far (placeholders included).
+    damaged_ranges : list of (int, int)
+        After iteration: inclusive ``(first, last)`` frame indices of the
+        placeholder (``damaged``) frames.
+    concealed_ranges : list of (int, int)
+        After iteration: inclusive ranges of ``concealed`` frames.
+    damage_warning : str or None
+        After iteration: one line saying which frames could not be decoded
+        or were concealed, None when every frame decoded cleanly.
     truncated : str or None
-        After iteration: None when the video decoded to its end, else a one-line
-        message saying where decoding stopped (a truncated or damaged file);
-        the frames before that point were delivered.
+        After iteration: None when the video reads to its end, else a one-line
+        message saying after which frame decoding stopped (a file cut short,
+        a read error, or a tail without decodable frames); every frame before
+        that point was delivered.
+    time_warning : str or None
+        After iteration: one line when some frame times had to be estimated
+        from the nominal frame rate (which frames, why), else None.
+
+    Notes
+    -----
+    What the reader guarantees: indices run 0, 1, 2 ... over all delivered
+    frames (decoded and placeholders, in presentation order); ``time_s``
+    starts at 0, is finite and strictly increasing; every sane PTS is kept;
+    every frame FFmpeg decodes is delivered (damage in the middle does not
+    end the video, the frames still in the decoder at the end of a cut file
+    are not lost).  See docs/video.md.
 
     Examples
     --------
     >>> for frame in VideoReader("video.mp4"):       # doctest: +SKIP
-    ...     print(frame.index, frame.time_s, frame.bgr().shape)
+    ...     if not frame.damaged:
+    ...         print(frame.index, frame.time_s, frame.bgr((0, 0, 64, 64)).shape)
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, threads: int | None = None, keep_concealed: bool = False) -> None:
         self.path = Path(path)
-        self.info = probe(self.path)
+        if threads is not None:
+            threads = int(check_number("threads", threads, ge=1, le=64, integer=True))
+        self.threads = threads
+        self.keep_concealed = bool(keep_concealed)
+        _check_file(self.path)
+        container = _open(self.path)
+        try:
+            self.info = _info(self.path, container)
+        except BaseException:
+            container.close()
+            raise
+        self._container = container   # opening costs 10-30 ms (stream probing): reused by the first iteration
+        self._reset()
+
+    def _reset(self) -> None:
         self.frames_read = 0
         self.truncated: str | None = None
         #: (first, last) frame indices of damaged placeholders, inclusive
         self.damaged_ranges: list[tuple[int, int]] = []
+        #: (first, last) frame indices of concealed frames, inclusive
+        self.concealed_ranges: list[tuple[int, int]] = []
         #: one line when some frame times had to be estimated, else None
         self.time_warning: str | None = None
+        #: packets the decoder refused (or the demuxer marked corrupt, or zeroed)
+        self.decode_errors = 0
+        #: frames that came out of the decoder after their place was given to a placeholder (dropped)
+        self.late_frames = 0
+
+    def close(self) -> None:
+        """Close the file if it is still open (an iteration closes it by itself)."""
+        if self._container is not None:
+            self._container.close()
+            self._container = None
+
+    def __enter__(self) -> "VideoReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def damage_warning(self) -> str | None:
+        """One line saying which frames could not be decoded or were concealed (None when all decoded cleanly)."""
+        if not self.damaged_ranges and not self.concealed_ranges:
+            return None
+        hidden = {i for a, b in self.concealed_ranges for i in range(a, b + 1)}
+        lost = _ranges([i for a, b in self.damaged_ranges for i in range(a, b + 1) if i not in hidden])
+        n = sum(b - a + 1 for a, b in lost)
+        m = len(hidden)
+        parts = []
+        if n:
+            parts.append(f"{n} frame{'s' * (n != 1)} could not be decoded (frames {_show_ranges(lost)})")
+        if m:
+            what = "may show wrong pixels" if self.keep_concealed else "were left without pixels"
+            parts.append(f"{m} frame{'s' * (m != 1)} decoded after the damage before the next keyframe are built on "
+                         f"lost frames and {what} (frames {_show_ranges(self.concealed_ranges)})")
+        return f"{self.path}: damaged video: " + "; ".join(parts)
 
     def __iter__(self) -> Iterator[Frame]:
         import av
 
-        container = av.open(str(self.path))
-        stream = container.streams.video[0]
-        stream.thread_type = "AUTO"
-        tb = stream.time_base
-        t0: float | None = None
-        last_t = -np.inf
-        error: str | None = None
+        self._reset()
+        info = self.info
+        container, self._container = self._container, None
+        if container is None:
+            container = _open(self.path)
+        size = (info.width, info.height)
+        src = str(self.path)
+        keep = self.keep_concealed
+        clock = _Clock(info.fps_nominal or _FALLBACK_FPS)
+        damaged: list[int] = []
+        concealed: list[int] = []
+        error: str | None = None          # the last decode/demux error (FFmpeg's reason)
+        read_error: str | None = None     # the demuxer failed before the end
+        n_decoded = 0
+        last_good = (-1, 0.0)             # index and time of the last decoded frame delivered
+        k = 0                             # the next frame index
+        pts0: int | None = None           # PTS of time 0
+        base = 0.0                        # time of pts0 (0 unless frames without PTS came first)
+        tbf = 0.0
+
+        armed = [False]   # after damage, until a clean keyframe: a gap in time means frames were lost
+
+        def place(rows: list) -> list[Frame]:
+            """Index ``rows`` [(frame, pts)], time them; the frames now ready, in order."""
+            nonlocal k, pts0, base
+            ready: list[Frame] = []
+            for fr, p in rows:
+                if p is None or not tbf:
+                    raw = None
+                else:
+                    if pts0 is None:
+                        pts0 = p
+                        base = clock.last + clock.step * (1 + len(clock.pending)) if clock.last is not None else 0.0
+                    raw = (p - pts0) * tbf + base
+                if armed[0] and raw is not None and clock.last is not None and not clock.pending \
+                        and raw - clock.last > 1.5 * clock.step:
+                    # frames the demuxer skipped while resynchronising (no packet, no PTS):
+                    # placeholders at the nominal rate across the gap
+                    n = min(int(round((raw - clock.last) / clock.step)) - 1, _MAX_GAP_FRAMES)
+                    for j in range(n):
+                        ph = Frame.placeholder(k, clock.last + (raw - clock.last) * (j + 1) / (n + 1), size,
+                                               time_estimated=True, source=src)
+                        k += 1
+                        damaged.append(ph.index)
+                        clock.estimated.append(ph.index)
+                        ready.append(ph)
+                    if n > 0:
+                        clock.last = ready[-1].time_s
+                fr.index = k
+                k += 1
+                if fr.damaged:
+                    damaged.append(fr.index)
+                if fr.concealed:
+                    concealed.append(fr.index)
+                elif not fr.damaged and fr._av.key_frame:
+                    armed[0] = False
+                ready += clock.push(fr, raw)
+            return ready
+
         try:
-            frames = container.decode(stream)
+            stream = container.streams.video[0]
+            stream.thread_type = "AUTO"
+            if self.threads is not None:
+                stream.codec_context.thread_count = self.threads
+            tbf = float(stream.time_base) if stream.time_base else 0.0
+            zero_check = info.codec in _ZERO_RUN_CODECS
+            heap: list[int] = []       # PTS of packets sent whose frame has not come out yet
+            damage = False             # damage seen: frames missing from the decoder's output are placeholders
+            # Concealment, in decode order: after damage every packet sent until the next keyframe
+            # packet is built on lost references, and so are the packets still in the decoder when an
+            # error surfaces (with frame threads an error can come out a few packets late).
+            tainted: set[int] = set()  # PTS of packets whose frames are concealed
+            sent: dict[int, tuple[int, bool]] = {}  # PTS -> (decode-order number, keyframe) of packets in the decoder
+            n_sent = 0
+            taint_send = False         # packets sent now are tainted
+            lead_below: int | None = None  # after that keyframe, packets with an earlier PTS still are
+            taint_frames = False       # the same in output order, for frames without PTS
+            last_pts: int | None = None    # the latest PTS that came out of the decoder
+            placed: set[int] = set()       # PTS given to placeholders
+            lost_unplaced = 0          # frames lost in packets without PTS (placed before the next frame)
+            packets = container.demux(stream)
+            retries = 0
             while True:
                 try:
-                    f = next(frames)
+                    packet = next(packets)
                 except StopIteration:
                     break
                 except av.error.FFmpegError as exc:
-                    error = getattr(exc, "strerror", None) or type(exc).__name__
-                    break
-                if f.pts is not None:
-                    t_abs = float(f.pts * tb)
-                elif f.time is not None:
-                    t_abs = float(f.time)
-                else:  # no timestamp at all: keep order, mark by a tiny step
-                    t_abs = (last_t + (t0 or 0.0) + 1e-6) if np.isfinite(last_t) else 0.0
-                if t0 is None:
-                    t0 = t_abs
-                t = t_abs - t0
-                if t <= last_t:  # broken PTS: keep order, nudge forward
-                    t = float(np.nextafter(last_t, np.inf))
-                last_t = t
-                yield Frame(self.frames_read, float(t), f)
+                    # a read error: go on from where the demuxer stopped, a few times
+                    error = read_error = _reason(exc)
+                    damage = taint_send = taint_frames = armed[0] = True
+                    lead_below = None
+                    retries += 1
+                    if retries > _DEMUX_RETRIES:
+                        break
+                    packets = container.demux(stream)
+                    continue
+                p = packet.pts
+                if packet.is_corrupt or (zero_check and _ZERO_RUN in bytes(packet)):
+                    # A packet the demuxer knows is incomplete (a cut file), or one holding a run of
+                    # zero bytes (zeroed sectors: H.264/HEVC payloads never hold one, their
+                    # emulation prevention forbids it) is not sent: it cannot decode right, and with
+                    # frame threads an undecodable packet takes frames still in flight with it.
+                    self.decode_errors += 1
+                    damage = taint_send = taint_frames = armed[0] = True
+                    lead_below = None
+                    if p is not None:
+                        heapq.heappush(heap, p)
+                    else:
+                        lost_unplaced += 1
+                    continue
+                if p is not None and packet.size and not packet.is_discard:
+                    heapq.heappush(heap, p)
+                    sent[p] = (n_sent, packet.is_keyframe)
+                    n_sent += 1
+                    if taint_send:
+                        if packet.is_keyframe:
+                            taint_send = False
+                            lead_below = p
+                        else:
+                            tainted.add(p)
+                    elif lead_below is not None and p < lead_below:
+                        tainted.add(p)
+                try:
+                    frames = packet.decode()
+                except av.error.FFmpegError as exc:
+                    error = _reason(exc)
+                    self.decode_errors += 1
+                    damage = taint_send = taint_frames = armed[0] = True
+                    lead_below = None
+                    tainted.update(heap)
+                    if p is None:
+                        lost_unplaced += 1
+                    continue
+                for f in frames:
+                    q = f.pts
+                    lost = None
+                    mine = None
+                    if q is not None:
+                        if placed and q in placed and (last_pts is None or q <= last_pts):
+                            # a frame out late (after damage) whose place was given to a placeholder
+                            placed.discard(q)
+                            self.late_frames += 1
+                            continue
+                        mine = sent.pop(q, None)
+                        if heap:
+                            h = heap[0]
+                            if h == q:
+                                heapq.heappop(heap)
+                            elif h < q:   # frames that never came out: placeholders if damage explains them
+                                lost = []
+                                while heap and heap[0] < q:
+                                    h = heapq.heappop(heap)
+                                    tainted.discard(h)
+                                    sent.pop(h, None)
+                                    if damage and (last_pts is None or h > last_pts):
+                                        lost.append((Frame.placeholder(0, 0.0, size, source=src), h))
+                                        placed.add(h)
+                                if heap and heap[0] == q:
+                                    heapq.heappop(heap)
+                        if last_pts is None or q > last_pts:
+                            last_pts = q
+                        hide = False
+                        if tainted and q in tainted:
+                            tainted.discard(q)
+                            hide = True
+                    else:
+                        if lost_unplaced:
+                            lost = [(Frame.placeholder(0, 0.0, size, source=src), None) for _ in range(lost_unplaced)]
+                            lost_unplaced = 0
+                            taint_frames = True
+                        hide = taint_frames and not f.key_frame
+                        if f.key_frame:
+                            taint_frames = False
+                    n_decoded += 1
+                    if f.is_corrupt:
+                        # the decoder concealed errors in this frame: the frames that follow it in
+                        # decode order, up to the next keyframe, are built on it
+                        hide = damage = taint_frames = armed[0] = True
+                        after = sorted((n, key, h) for h, (n, key) in sent.items() if mine is None or n > mine[0])
+                        restart = next((i for i, (n, key, h) in enumerate(after) if key), None)
+                        if restart is None:
+                            tainted.update(h for n, key, h in after)
+                            taint_send, lead_below = True, None
+                        else:   # the next keyframe is already in the decoder
+                            kp = after[restart][2]
+                            tainted.update(h for n, key, h in after[:restart])
+                            tainted.update(h for n, key, h in after[restart + 1:] if h < kp)
+                            if not taint_send:
+                                lead_below = kp
+                    if hide:
+                        if keep:
+                            fr = Frame(0, 0.0, f, concealed=True, source=src)
+                        else:
+                            fr = Frame.placeholder(0, 0.0, size, source=src)
+                            fr.concealed = True
+                    else:
+                        fr = Frame(0, 0.0, f, source=src)
+                    if lost or clock.pending or pts0 is None or q is None or armed[0]:
+                        for out in place(lost + [(fr, q)] if lost else [(fr, q)]):
+                            self.frames_read += 1
+                            if not out.damaged:
+                                last_good = (out.index, out.time_s)
+                            yield out
+                        continue
+                    # the common case: a frame with a sane PTS, nothing held back
+                    fr.index = k
+                    k += 1
+                    if hide:
+                        concealed.append(fr.index)
+                        if not keep:
+                            damaged.append(fr.index)
+                    raw = (q - pts0) * tbf + base
+                    if raw - clock.last > clock.eps and raw > clock.last_raw:
+                        fr.time_s = clock.last = clock.last_raw = raw
+                        ready = (fr,)
+                    else:
+                        ready = clock.push(fr, raw)
+                    for out in ready:
+                        self.frames_read += 1
+                        if not out.damaged:
+                            last_good = (out.index, out.time_s)
+                        yield out
+            # the end: frames the file holds that never came out of the decoder
+            rows = [(Frame.placeholder(0, 0.0, size, source=src), h)
+                    for h in sorted(h for h in heap if last_pts is None or h > last_pts)]
+            if n_decoded:
+                rows += [(Frame.placeholder(0, 0.0, size, source=src), None) for _ in range(lost_unplaced)]
+            for out in place(rows) + clock.flush():
                 self.frames_read += 1
+                if not out.damaged:
+                    last_good = (out.index, out.time_s)
+                yield out
         finally:
             container.close()
-        if self.frames_read == 0:
+        if n_decoded == 0:
             raise InputError(f"{self.path}: no frame could be decoded ({error or 'damaged or not a video'})")
-        self._check_complete(last_t, error)
+        self.damaged_ranges = _ranges(damaged)
+        self.concealed_ranges = _ranges(concealed)
+        if clock.estimated:
+            est = _ranges(sorted(clock.estimated))
+            n = len(clock.estimated)
+            rate = f"{fmt_g(info.fps_nominal)} frames/s" if info.fps_nominal else \
+                f"{fmt_g(_FALLBACK_FPS)} frames/s (assumed: the file declares no rate)"
+            self.time_warning = (
+                f"{self.path}: {n} frame time{'s' * (n != 1)} estimated from the nominal rate {rate} "
+                f"(frames {_show_ranges(est)}): the file's timestamps are {' or '.join(sorted(clock.why))}"
+            )
+        self._check_complete(last_good, read_error)
 
-    def _check_complete(self, last_t: float, error: str | None) -> None:
+    def _check_complete(self, last_good: tuple[int, float], read_error: str | None) -> None:
         info = self.info
         expected = info.n_frames
         if expected is None and info.duration_s and info.fps_nominal:
             expected = int(round(info.duration_s * info.fps_nominal))
         short = expected and self.frames_read < expected - max(2, int(0.01 * expected))
-        if short or error:
+        tail_lost = bool(self.damaged_ranges) and self.damaged_ranges[-1][1] == self.frames_read - 1
+        if short or read_error or tail_lost:
             of = f" of {expected} frames the container declares" if expected else ""
-            why = f" ({error})" if error else ""
+            why = f" ({read_error})" if read_error else ""
+            if tail_lost:
+                a, b = self.damaged_ranges[-1]
+                why += f"; frames {a}-{b} at the end have no pixels" if b > a else f"; frame {a} at the end has no pixels"
             self.truncated = (
-                f"{self.path}: decoding stopped after frame {self.frames_read - 1} "
-                f"(t = {max(last_t, 0):.3f} s){of}{why}; file truncated or damaged, the frames before were kept"
+                f"{self.path}: decoding stopped after frame {last_good[0]} "
+                f"(t = {last_good[1]:.3f} s){of}{why}; file truncated or damaged, the frames before were kept"
             )
