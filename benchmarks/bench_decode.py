@@ -11,12 +11,16 @@ limit        PyAV's threaded decode-only loop (``thread_type="AUTO"``, iterate
 cv2          the bare ``cv2.VideoCapture().read()`` loop (BGR of every frame)
 reader       ``VideoReader`` iteration alone (rotrack.tracker.video)
 track_video  ``track_video`` in-process (rotrack.tracker.track: decode, track, table)
+track_queued the same with the reader iterated in a background thread handing frames over
+             through a bounded queue (8 frames): does overlapping decode with the tracker's
+             Python work help beyond FFmpeg's own frame threads?  (an experiment)
 process      ``python -m rotrack track FILE --out DIR -q`` as a whole process
              (start-up, imports, CSV included)
 
 and prints, per file, the median wall time, frames/s, the ratio to the limit
 (limit time / its time: 1.0 = as fast as the limit), the median CPU time
-(user + system, all threads) and the peak memory of the process: the
+(user + system, all threads) and its ratio to the limit's (steadier than wall
+time on a loaded machine), and the peak memory of the process: the
 ``ru_maxrss`` of the ``rotrack track`` subprocess, taken with ``os.wait4``
 in a small spawner process forked before this script imported anything big
 (a child's ru_maxrss on Linux includes its parent's size at fork time).
@@ -51,6 +55,7 @@ for line in sys.stdin:
     _, status, ru = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t
     print(json.dumps({"rc": os.waitstatus_to_exitcode(status), "wall_s": wall, "maxrss_kB": ru.ru_maxrss,
+                      "cpu_s": ru.ru_utime + ru.ru_stime,
                       "out": out.decode(errors="replace"), "err": err.decode(errors="replace")[-2000:]}), flush=True)
 """
 
@@ -192,6 +197,48 @@ def in_process(path: Path) -> int:
     return len(df)
 
 
+class QueuedReader(VideoReader):
+    """Experiment: a VideoReader iterated in a background thread, frames handed over through a bounded queue."""
+
+    DEPTH = 8
+
+    def __iter__(self):
+        import queue
+        import threading
+
+        q: queue.Queue = queue.Queue(maxsize=self.DEPTH)
+        end = object()
+        failure: list[BaseException] = []
+
+        def produce():
+            try:
+                for fr in VideoReader.__iter__(self):
+                    q.put(fr)
+            except BaseException as exc:  # handed to the consumer
+                failure.append(exc)
+            q.put(end)
+
+        th = threading.Thread(target=produce, daemon=True)
+        th.start()
+        while (fr := q.get()) is not end:
+            yield fr
+        th.join()
+        if failure:
+            raise failure[0]
+
+
+def in_process_queued(path: Path) -> int:
+    import rotrack.tracker.track as T
+
+    saved = T.VideoReader
+    T.VideoReader = QueuedReader
+    try:
+        df, _ = track_video(path)
+    finally:
+        T.VideoReader = saved
+    return len(df)
+
+
 def process(path: Path, out: Path) -> dict:
     r = SPAWNER.run([sys.executable, "-m", "rotrack", "track", str(path), "--out", str(out), "-q"], ROOT)
     if r["rc"] not in (0, 3):
@@ -201,7 +248,7 @@ def process(path: Path, out: Path) -> dict:
     return r
 
 
-MODES = ("limit", "cv2", "reader", "track_video", "process")
+MODES = ("limit", "cv2", "reader", "track_video", "track_queued", "process")
 
 
 def measure(f: dict, repeats: int, out: Path, modes) -> dict:
@@ -212,15 +259,18 @@ def measure(f: dict, repeats: int, out: Path, modes) -> dict:
         for m in order:
             if m == "process":
                 r = process(path, out / "track_out")
-                runs[m].append({"wall_s": r["wall_s"], "frames": r["frames"], "maxrss_MiB": r["maxrss_kB"] / 1024})
+                runs[m].append({"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "frames": r["frames"],
+                                "maxrss_MiB": r["maxrss_kB"] / 1024})
                 continue
-            fn = {"limit": limit, "cv2": cv2_loop, "reader": reader, "track_video": in_process}[m]
+            fn = {"limit": limit, "cv2": cv2_loop, "reader": reader, "track_video": in_process,
+                  "track_queued": in_process_queued}[m]
             t, c = time.perf_counter(), _cpu()
             n = fn(path)
             runs[m].append({"wall_s": time.perf_counter() - t, "cpu_s": _cpu() - c, "frames": n})
         print(f"  round {k + 1}/{repeats}: " + ", ".join(f"{m} {runs[m][-1]['wall_s']:.2f} s" for m in modes), flush=True)
     res = {"file": f["describe"], "modes": {}}
     lim = statistics.median(r["wall_s"] for r in runs["limit"]) if "limit" in runs else None
+    lim_cpu = statistics.median(r["cpu_s"] for r in runs["limit"]) if "limit" in runs else None
     for m in modes:
         wall = statistics.median(r["wall_s"] for r in runs[m])
         row = {"wall_s": round(wall, 3), "frames": runs[m][0]["frames"],
@@ -228,7 +278,9 @@ def measure(f: dict, repeats: int, out: Path, modes) -> dict:
                "ratio_to_limit": round(lim / wall, 3) if lim else None,
                "runs_wall_s": [round(r["wall_s"], 3) for r in runs[m]]}
         if "cpu_s" in runs[m][0]:
-            row["cpu_s"] = round(statistics.median(r["cpu_s"] for r in runs[m]), 3)
+            cpu = statistics.median(r["cpu_s"] for r in runs[m])
+            row["cpu_s"] = round(cpu, 3)
+            row["cpu_ratio_to_limit"] = round(lim_cpu / cpu, 3) if lim_cpu else None
         if m == "process":
             row["peak_rss_MiB"] = round(max(r["maxrss_MiB"] for r in runs[m]), 1)
         res["modes"][m] = row
@@ -239,9 +291,11 @@ def table(results: list[dict]) -> str:
     lines = []
     for r in results:
         lines.append(f"\n{r['name']}: {r['file']}")
-        lines.append(f"  {'what':12s} {'wall s':>8s} {'frames/s':>9s} {'ratio':>6s} {'cpu s':>7s}  runs (wall s)")
+        lines.append(f"  {'what':12s} {'wall s':>8s} {'frames/s':>9s} {'ratio':>6s} {'cpu s':>7s} {'cpu ratio':>9s}"
+                     "  runs (wall s)")
         for m, row in r["modes"].items():
-            cpu = f"{row['cpu_s']:7.2f}" if "cpu_s" in row else "      -"
+            cpu = f"{row['cpu_s']:7.2f} {row['cpu_ratio_to_limit']:9.3f}" if row.get("cpu_ratio_to_limit") \
+                else "      -         -"
             extra = f"  peak RSS {row['peak_rss_MiB']} MiB" if "peak_rss_MiB" in row else ""
             ratio = f"{row['ratio_to_limit']:6.3f}" if row["ratio_to_limit"] is not None else "     -"
             lines.append(f"  {m:12s} {row['wall_s']:8.3f} {row['frames_per_s']:9.1f} {ratio} {cpu}  "

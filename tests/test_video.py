@@ -7,6 +7,7 @@ decode of the same file.
 
 from __future__ import annotations
 
+import hashlib
 import re
 from fractions import Fraction
 from pathlib import Path
@@ -78,11 +79,18 @@ def pyav_decode(path: Path) -> list[int]:
     return out
 
 
+def digest(img: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(img).tobytes(), digest_size=16).digest()
+
+
 def read(path: Path, **kw):
-    """(reader, rows): rows = [(index, time_s, damaged, concealed, time_estimated, BGR or None)]."""
+    """(reader, rows): rows = [(index, time_s, damaged, concealed, time_estimated, pixels digest or None)].
+
+    The digest is of the decoded planes (what every BGR box is converted from; cheaper than a whole BGR frame).
+    """
     r = VideoReader(path, **kw)
-    rows = [(f.index, f.time_s, f.damaged, f.concealed, f.time_estimated, None if f.damaged else f.bgr().copy())
-            for f in r]
+    rows = [(f.index, f.time_s, f.damaged, f.concealed, f.time_estimated,
+             None if f.damaged else digest(f._av.to_ndarray())) for f in r]
     return r, rows
 
 
@@ -120,7 +128,7 @@ def sample_rows():
 
 def same_pixels_where_clean(rows, ref_rows):
     """Indices of frames delivered with pixels, not concealed, that differ from the undamaged file's."""
-    return [r[0] for r in rows if r[5] is not None and not r[3] and not np.array_equal(r[5], ref_rows[r[0]][5])]
+    return [r[0] for r in rows if r[5] is not None and not r[3] and r[5] != ref_rows[r[0]][5]]
 
 
 # --------------------------------------------------------------------------
@@ -150,7 +158,7 @@ def test_zeroed_middle_goes_on_and_never_delivers_wrong_pixels(tmp_path, sample_
     assert len(with_pixels) == len(pyav_decode(bad)) == 359   # everything FFmpeg can decode
     assert same_pixels_where_clean(rows2, sample_rows) == []
     concealed = [x for x in with_pixels if x[3]]
-    assert sum(not np.array_equal(x[5], sample_rows[x[0]][5]) for x in concealed) > 100
+    assert sum(x[5] != sample_rows[x[0]][5] for x in concealed) > 100
     assert "may show wrong pixels" in r2.damage_warning
 
 
@@ -173,6 +181,8 @@ def test_zeroed_middle_resumes_at_the_next_keyframe(tmp_path):
     assert last + 1 in (60, 90, 120) and all(x[5] is not None for x in rows[last + 1:])
     assert r.truncated is None
     assert r.damage_warning.startswith(f"{bad}: damaged video: ")
+    for threads in (1, 2):   # the same rows whatever the decoder threads
+        assert read(bad, threads=threads)[1] == rows
 
 
 def test_zeroed_keyframe_in_matroska_is_caught(tmp_path, sample_rows):
@@ -185,7 +195,7 @@ def test_zeroed_keyframe_in_matroska_is_caught(tmp_path, sample_rows):
     assert len(rows) == 386
     assert same_pixels_where_clean(rows, sample_rows) == []   # ... but rotrack delivers no wrong pixels
     _, kept = read(bad, keep_concealed=True)
-    assert sum(x[3] and not np.array_equal(x[5], sample_rows[x[0]][5]) for x in kept if x[5] is not None) > 100
+    assert sum(x[3] and x[5] != sample_rows[x[0]][5] for x in kept if x[5] is not None) > 100
 
 
 def test_zeroed_mpegts_fills_the_resync_gap(tmp_path, sample_rows):
@@ -307,7 +317,7 @@ def test_variable_frame_rate_times_are_the_pts(tmp_path):
 @pytest.mark.parametrize("seed", range(20))
 def test_clock_keeps_times_increasing_whatever_the_pts(seed):
     """Random raw times (None, repeats, jumps back, NaN): released times are finite and strictly increasing,
-    and a raw time that is later than everything before it is kept exactly."""
+    and every time not marked estimated is the raw time."""
     from rotrack.tracker.video import Frame
 
     rng = np.random.default_rng(seed)
@@ -322,13 +332,26 @@ def test_clock_keeps_times_increasing_whatever_the_pts(seed):
     assert [f.index for f in out] == list(range(n))
     t = np.array([f.time_s for f in out])
     assert np.isfinite(t).all() and (np.diff(t) > 0).all()
-    best = -np.inf
-    for f, v in zip(out, vals):
-        if v is not None and np.isfinite(v) and v > best and v > (out[f.index - 1].time_s if f.index else -1):
-            if not f.time_estimated:
-                assert f.time_s == v
-        if not f.time_estimated:
-            best = max(best, f.time_s)
+    for f in out:   # a time not estimated is the raw time itself
+        assert f.time_estimated or f.time_s == vals[f.index]
+    assert 0 < sum(not f.time_estimated for f in out) < n
+
+
+def test_clock_isolated_glitches_cost_one_frame_each():
+    """A clean 30 frames/s sequence with a missing, a repeated, a backward and a NaN stamp: only those four
+    frames are estimated (at the nominal step, which fits), every other raw time is kept."""
+    from rotrack.tracker.video import Frame
+
+    vals: list = [k / 30 for k in range(60)]
+    vals[7], vals[20], vals[33], vals[47] = None, vals[19], vals[30], float("nan")
+    clock = _Clock(30.0)
+    out = []
+    for k, v in enumerate(vals):
+        out += clock.push(Frame.placeholder(k, 0.0, (4, 4)), v)
+    out += clock.flush()
+    assert [f.index for f in out if f.time_estimated] == [7, 20, 33, 47]
+    assert np.allclose([f.time_s for f in out], np.arange(60) / 30, atol=1e-12, rtol=0)
+    assert clock.why == {"missing", "repeated", "going back"}
 
 
 # --------------------------------------------------------------------------
@@ -350,10 +373,9 @@ def test_probe_names_the_codec_not_the_decoder(tmp_path):
 def test_threads_option(sample_rows):
     for threads in (1, 2):
         r = VideoReader(SAMPLE, threads=threads)
-        got = [(f.index, f.time_s, f.bgr((600, 300, 700, 400)).copy()) for f in r]
+        got = [(f.index, f.time_s, digest(f._av.to_ndarray())) for f in r]
         assert len(got) == 386
-        assert all(t == sample_rows[i][1] and np.array_equal(img, sample_rows[i][5][300:400, 600:700])
-                   for i, t, img in got)
+        assert all(t == sample_rows[i][1] and d == sample_rows[i][5] for i, t, d in got)
     for bad in (0, -1, 1.5, "x", True):
         with pytest.raises(InputError, match=r"^threads = .* is invalid: expected an integer >= 1"):
             VideoReader(SAMPLE, threads=bad)
@@ -437,3 +459,38 @@ def test_real_clips_read_like_pyav(parts):
     assert np.allclose([g[1] for g in got], (np.array(pts) - pts[0]) * tb, atol=1e-9, rtol=0)
     assert not any(g[2] or g[3] or g[4] for g in got)
     assert r.truncated is None and r.time_warning is None and r.damage_warning is None
+
+
+# --------------------------------------------------------------------------
+# bad input: one line naming the file
+# --------------------------------------------------------------------------
+
+def test_bad_inputs_one_line(tmp_path):
+    wav = tmp_path / "sound.wav"
+    with av.open(str(wav), "w") as c:
+        s = c.add_stream("pcm_s16le", rate=8000)
+        frame = av.AudioFrame.from_ndarray(np.zeros((1, 800), np.int16), format="s16", layout="mono")
+        frame.sample_rate = 8000
+        for p in s.encode(frame):
+            c.mux(p)
+        for p in s.encode(None):
+            c.mux(p)
+    (tmp_path / "empty.mp4").write_bytes(b"")
+    (tmp_path / "text.mp4").write_text("not a video\n")
+    with av.open(str(SAMPLE)) as c:
+        first = next(c.demux(c.streams.video[0]))
+    (tmp_path / "head.mp4").write_bytes(SAMPLE.read_bytes()[: first.pos + 200])   # the index, no whole frame
+    cases = {
+        tmp_path / "missing.mp4": "missing.mp4: no such file",
+        tmp_path: ": is a folder, expected a video file",
+        tmp_path / "empty.mp4": "empty.mp4: file is empty (0 bytes)",
+        tmp_path / "text.mp4": "text.mp4: not a readable video (",
+        wav: "sound.wav: no video stream in this file",
+    }
+    for path, msg in cases.items():
+        for fn in (probe, VideoReader):
+            with pytest.raises(InputError) as e:
+                fn(path)
+            assert msg in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(InputError, match=r"head\.mp4: no frame could be decoded"):
+        list(VideoReader(tmp_path / "head.mp4"))

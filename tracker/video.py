@@ -18,8 +18,8 @@ reader goes on demuxing, the decoder resumes by itself (cleanly at the next
 keyframe), and every frame the file holds but that could not be decoded is
 delivered as a placeholder (``Frame.damaged``: an index and a time, no
 pixels).  Frames decoded after damage but before the next keyframe are built
-on lost reference frames and are marked ``Frame.concealed``.  See
-docs/video.md.
+on lost reference frames: they are marked ``Frame.concealed`` and, unless
+asked for, delivered without their pixels too.  See docs/video.md.
 """
 
 from __future__ import annotations
@@ -53,9 +53,10 @@ class VideoInfo:
         FFmpeg's canonical codec name (``"h264"``, ``"hevc"``, ``"av1"``,
         ``"vp9"`` ...), whichever decoder reads it.
     fps_nominal : float
-        The stream's average frame rate (frames/s), 0.0 if the file gives
-        none; for information only (and for the frames whose timestamps
-        must be estimated), timestamps come from the PTS.
+        The stream's frame rate, frames/s: its average rate where FFmpeg's
+        own guess agrees within 5 %, else that guess (see docs/video.md);
+        0.0 if the file gives none.  For information only, and for the
+        frames whose timestamps must be estimated: times come from the PTS.
     n_frames : int or None
         Frame count the container declares (None if it does not say).
     duration_s : float or None
@@ -233,7 +234,7 @@ class Frame:
     """
 
     __slots__ = ("index", "time_s", "width", "height", "damaged", "concealed", "time_estimated",
-                 "_av", "_full", "_source")
+                 "_av", "_full", "_planes", "_source")
 
     def __init__(self, index: int, time_s: float, av_frame=None, *, image: np.ndarray | None = None,
                  damaged: bool = False, concealed: bool = False, time_estimated: bool = False,
@@ -248,6 +249,7 @@ class Frame:
         self.time_estimated = time_estimated
         self._av = av_frame
         self._full = image
+        self._planes = None
         self._source = source
         if image is not None:
             self.height, self.width = image.shape[:2]
@@ -297,58 +299,64 @@ class Frame:
                 f"{where}frame {self.index} (t = {self.time_s:.3f} s) is damaged: FFmpeg could not decode it, "
                 "it has no pixels"
             )
-        f = self._av
-        lay = _layout(f)
+        lay, planes = self._planes or self._views()
         if lay.kind is None:
-            self._full = f.to_ndarray(format="bgr24")
+            self._full = self._av.to_ndarray(format="bgr24")
             return self._full[y0:y1, x0:x1]
         if x1 <= x0 or y1 <= y0:
             return np.empty((y1 - y0, x1 - x0, 3), np.uint8)
-        w, h = self.width, self.height
-        if lay.kind == "gray":
-            g = _plane(f, 0, lay.dtype, w, h)[y0:y1, x0:x1]
-            if lay.bits > 8:
-                g = np.rint(g * (255.0 / ((1 << lay.bits) - 1))).astype(np.uint8)
-            return cv2.cvtColor(np.ascontiguousarray(g), cv2.COLOR_GRAY2BGR)
         if lay.kind == "i420":
-            return self._i420(x0, y0, x1, y1)
+            return _i420_box(planes, x0, y0, x1, y1)
+        y = planes[0][y0:y1, x0:x1]
+        if lay.kind == "gray":
+            if lay.bits > 8:
+                y = np.rint(y * (255.0 / ((1 << lay.bits) - 1))).astype(np.uint8)
+            return cv2.cvtColor(np.ascontiguousarray(y), cv2.COLOR_GRAY2BGR)
         sx, sy = lay.sx, lay.sy
-        cw, ch = -((-w) >> sx), -((-h) >> sy)
-        y = _plane(f, 0, lay.dtype, w, h)[y0:y1, x0:x1]
         cx0, cx1 = x0 >> sx, ((x1 - 1) >> sx) + 1
         cy0, cy1 = y0 >> sy, ((y1 - 1) >> sy) + 1
         uv = []
-        for k in (1, 2):
-            c = _plane(f, k, lay.dtype, cw, ch)[cy0:cy1, cx0:cx1]
+        for c in planes[1:3]:
+            c = c[cy0:cy1, cx0:cx1]
             if sx or sy:  # nearest-neighbour upsampling of the box's chroma, then crop to the box
                 c = np.repeat(np.repeat(c, 1 << sy, axis=0), 1 << sx, axis=1)
                 c = c[y0 - (cy0 << sy): y1 - (cy0 << sy), x0 - (cx0 << sx): x1 - (cx0 << sx)]
             uv.append(c)
         return _ycbcr_to_bgr(y, uv[0], uv[1], lay)
 
-    def _i420(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
-        """OpenCV's I420 conversion of an even-aligned box covering the request (odd frame edges padded)."""
+    def _views(self) -> tuple:
+        """(layout, plane views): what :meth:`bgr` reads, made once per frame."""
         f = self._av
-        w, h = self.width, self.height
-        cw, ch = (w + 1) // 2, (h + 1) // 2
-        ex0, ey0 = x0 & ~1, y0 & ~1
-        ex1, ey1 = (x1 + 1) & ~1, (y1 + 1) & ~1   # may pass an odd frame's last column/row by one
-        bw, bh = ex1 - ex0, ey1 - ey0
-        yp = _plane(f, 0, np.uint8, w, h)
-        u = _plane(f, 1, np.uint8, cw, ch)[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
-        v = _plane(f, 2, np.uint8, cw, ch)[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
-        # I420 layout as OpenCV wants it: bh rows of Y, then the U and V planes packed bw wide
-        buf = np.empty((bh * 3 // 2, bw), np.uint8)
-        ys = yp[ey0:ey1, ex0:ex1]
-        if ys.shape != (bh, bw):   # odd-sized frame: repeat the last column/row into the padding
-            ys = np.pad(ys, ((0, bh - ys.shape[0]), (0, bw - ys.shape[1])), mode="edge")
-        buf[:bh] = ys
-        q = bh // 2
-        flat = buf[bh:].reshape(-1)
-        flat[: q * bw // 2] = u.reshape(-1)
-        flat[q * bw // 2:] = v.reshape(-1)
-        out = cv2.cvtColor(buf, cv2.COLOR_YUV2BGR_I420)
-        return out[y0 - ey0: y1 - ey0, x0 - ex0: x1 - ex0]
+        lay = _layout(f)
+        planes: tuple = ()
+        if lay.kind is not None:
+            w, h = self.width, self.height
+            planes = (_plane(f, 0, lay.dtype, w, h),)
+            if lay.kind != "gray":
+                cw, ch = -((-w) >> lay.sx), -((-h) >> lay.sy)
+                planes += (_plane(f, 1, lay.dtype, cw, ch), _plane(f, 2, lay.dtype, cw, ch))
+        self._planes = (lay, planes)
+        return self._planes
+
+
+def _i420_box(planes: tuple, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    """OpenCV's I420 conversion of an even-aligned box covering the request (odd frame edges padded)."""
+    yp, up, vp = planes
+    ex0, ey0 = x0 & ~1, y0 & ~1
+    ex1, ey1 = (x1 + 1) & ~1, (y1 + 1) & ~1   # may pass an odd frame's last column/row by one
+    bw, bh = ex1 - ex0, ey1 - ey0
+    # I420 layout as OpenCV wants it: bh rows of Y, then the U and V planes packed bw wide
+    buf = np.empty((bh * 3 // 2, bw), np.uint8)
+    ys = yp[ey0:ey1, ex0:ex1]
+    if ys.shape != (bh, bw):   # odd-sized frame: repeat the last column/row into the padding
+        ys = np.pad(ys, ((0, bh - ys.shape[0]), (0, bw - ys.shape[1])), mode="edge")
+    buf[:bh] = ys
+    n = (bh // 2) * (bw // 2)
+    flat = buf[bh:].reshape(-1)
+    flat[:n].reshape(bh // 2, bw // 2)[:] = up[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
+    flat[n:].reshape(bh // 2, bw // 2)[:] = vp[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
+    out = cv2.cvtColor(buf, cv2.COLOR_YUV2BGR_I420)
+    return out[y0 - ey0: y1 - ey0, x0 - ex0: x1 - ex0]
 
 
 # --------------------------------------------------------------------------
@@ -928,7 +936,7 @@ class VideoReader:
                         yield out
             # the end: frames the file holds that never came out of the decoder
             rows = [(Frame.placeholder(0, 0.0, size, source=src), h)
-                    for h in sorted(h for h in heap if last_pts is None or h > last_pts)]
+                    for h in sorted(h for h in heap if last_pts is not None and h > last_pts)]
             if n_decoded:
                 rows += [(Frame.placeholder(0, 0.0, size, source=src), None) for _ in range(lost_unplaced)]
             for out in place(rows) + clock.flush():
