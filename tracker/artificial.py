@@ -14,8 +14,10 @@ lab and knows exactly where everything is:
   (fast spin and flight out of the frame, with motion blur), optical blur and
   sensor noise;
 
-and writes real H.264 / AV1 MP4 files (constant or variable frame rate) with
-a truth table of θ, the centre and every dot per frame.
+with a truth table of θ, the centre and every dot per frame.  Frames are
+rendered here; :func:`render_video` hands them to
+:func:`rotrack.tracker.video.write_video`, which encodes real H.264 / HEVC /
+AV1 MP4 files (constant or variable frame rate).
 
 Image coordinates, the sense of θ and units follow ``docs/conventions.md``
 (x right, y down, pixel centres at integers, θ counter-clockwise on screen
@@ -25,29 +27,30 @@ positive, degrees).  The generator itself is described in
 
 from __future__ import annotations
 
-import contextlib
-import datetime as _dt
 import functools
 import math
 import os
 from dataclasses import dataclass
-from fractions import Fraction
-from typing import Iterable, Iterator, Sequence
+from typing import Iterator, Sequence
 
 import cv2
 import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_path
+from rotrack.tracker.video import check_frame_times, write_video
+from rotrack.validate import check_number, show
 
 __all__ = [
     "SceneSpec",
+    "LookAlike",
+    "Texture",
+    "TEXTURES",
+    "lookalike_positions",
     "marker_positions",
     "render_frame",
     "render_frames",
     "render_video",
-    "write_video",
     "smooth_step_theta",
     "flyout",
 ]
@@ -79,36 +82,14 @@ _MOTION_BLUR_THRESHOLD_PX = 1.5
 _NOISE_POOL_SLACK = 1 << 21
 _NOISE_POOL_SEED = 0x5EED_A871
 
-_H264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium",
-                 "slow", "slower", "veryslow", "placebo")
-#: x264 preset names mapped onto SVT-AV1 presets (0 slowest .. 13 fastest).
-_AV1_PRESET_FROM_X264 = {"ultrafast": 13, "superfast": 12, "veryfast": 10, "faster": 9,
-                         "fast": 8, "medium": 6, "slow": 5, "slower": 4, "veryslow": 2,
-                         "placebo": 0}
-_CODECS = {"h264": "libx264", "av1": "libsvtav1"}
-
 
 # --------------------------------------------------------------------------
 # parameters
 # --------------------------------------------------------------------------
 
-def _bad(name: str, value, expected: str) -> InputError:
-    return InputError(f"{name}: got {value!r}, expected {expected}")
-
-
-def _check_int(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
-        raise _bad(name, value, f"an integer in [{lo}, {hi}]")
-    return int(value)
-
-
-def _check_float(name: str, value, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _bad(name, value, f"a number in {'(' if lo_open else '['}{lo}, {hi}]")
-    v = float(value)
-    if not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
-        raise _bad(name, value, f"a finite number in {'(' if lo_open else '['}{lo}, {hi}]")
-    return v
+def _bad(name: str, value: str, expected: str) -> InputError:
+    """One line in :func:`rotrack.validate.check_number`'s words (``value`` already shown)."""
+    return InputError(f"{name} = {value} is invalid: expected {expected}")
 
 
 def _check_bgr(name: str, value) -> tuple[int, int, int]:
@@ -119,8 +100,115 @@ def _check_bgr(name: str, value) -> tuple[int, int, int]:
     if len(t) != 3 or not all(
         isinstance(c, (int, np.integer)) and not isinstance(c, bool) and 0 <= c <= 255 for c in t
     ):
-        raise _bad(name, value, "a (b, g, r) tuple of 3 integers in [0, 255]")
+        raise _bad(name, show(value), "a (b, g, r) tuple of 3 integers in [0, 255]")
     return tuple(int(c) for c in t)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class LookAlike:
+    """A blob that looks like a marker dot but is not one (a scene feature).
+
+    Same size and colour as the dots unless told otherwise.  Placed like a
+    dot: ``distance_px`` from a centre in direction ``angle_deg``
+    (counter-clockwise from +x on screen, at θ = 0).
+
+    Parameters
+    ----------
+    distance_px : float
+        Distance from the disc centre (``attached``) or from the grip centre
+        (the disc centre of frame 0, where the fingers are), px, >= 0.
+    angle_deg : float
+        Direction at θ = 0, degrees CCW on screen.  An attached look-alike
+        turns with the object (direction ``angle_deg + θ``); a fixed one stays.
+        The stick points at ``SceneSpec.stick_angle_deg``: a look-alike at a
+        dot's distance and another angle is the classic confusion.
+    attached : bool
+        True: printed on the object (turns and drifts with it, hidden by
+        nothing).  False: fixed in the frame (a sticker on the rig), drawn
+        behind the object, which covers it when it passes over it.
+    radius_px : float, optional
+        Blob radius, px; default the marker radius.
+    bgr : (b, g, r), optional
+        Colour; default the marker colour.
+    shown_s : (float, float), optional
+        Shown only for frame times ``first <= t <= last`` (s, relative to
+        frame 0); default always.  E.g. while a dot is occluded: a look-alike
+        appearing when the real dot is hidden.
+    """
+
+    distance_px: float
+    angle_deg: float
+    attached: bool = True
+    radius_px: float | None = None
+    bgr: tuple[int, int, int] | None = None
+    shown_s: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        put = functools.partial(object.__setattr__, self)
+        put("distance_px", check_number("LookAlike.distance_px", self.distance_px, ge=0.0, le=1e5))
+        put("angle_deg", check_number("LookAlike.angle_deg", self.angle_deg, ge=-1e6, le=1e6))
+        if not isinstance(self.attached, (bool, np.bool_)):
+            raise _bad("LookAlike.attached", show(self.attached), "True or False")
+        put("attached", bool(self.attached))
+        if self.radius_px is not None:
+            put("radius_px", check_number("LookAlike.radius_px", self.radius_px, ge=1.0, le=1000.0))
+        if self.bgr is not None:
+            put("bgr", _check_bgr("LookAlike.bgr", self.bgr))
+        if self.shown_s is not None:
+            try:
+                a, b = (float(v) for v in self.shown_s)
+            except (TypeError, ValueError):
+                raise _bad("LookAlike.shown_s", show(self.shown_s), "(first_s, last_s)") from None
+            if not (math.isfinite(a) and math.isfinite(b) and a <= b):
+                raise _bad("LookAlike.shown_s", show(self.shown_s), "finite (first_s, last_s) with first <= last")
+            put("shown_s", (a, b))
+
+    def shown(self, time_s: float) -> bool:
+        """Whether the look-alike is in the frame shown at ``time_s`` (s, relative to frame 0)."""
+        return self.shown_s is None or self.shown_s[0] <= time_s <= self.shown_s[1]
+
+
+#: Kinds of :class:`Texture`.
+TEXTURES = ("brick", "random")
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A textured static background (a scene feature), in place of the flat colour.
+
+    Its mean colour is ``SceneSpec.background_bgr``.
+
+    Parameters
+    ----------
+    kind : {"brick", "random"}
+        ``"brick"``: a running-bond brick wall -- rows ``scale_px`` high of
+        bricks ``2.2 * scale_px`` long, every other row shifted by half a
+        brick, each brick its own shade (uniform within ``± contrast / 2``
+        grey levels), light mortar joints ``0.12 * scale_px`` wide.
+        ``"random"``: smooth random blotches about ``scale_px`` across
+        (Gaussian noise on a grid of ``scale_px`` cells, bicubically
+        upsampled), amplitude ``contrast`` grey levels (peak to peak about
+        2 contrast), slightly different per channel.
+    contrast : float
+        Grey levels, 0..255.
+    scale_px : float
+        Brick height / blotch size, px (>= 2).
+    seed : int
+        Seed of the shades (the texture is static: the same in every frame).
+    """
+
+    kind: str = "brick"
+    contrast: float = 40.0
+    scale_px: float = 40.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.kind not in TEXTURES:
+            raise _bad("Texture.kind", show(self.kind), f"one of {', '.join(map(repr, TEXTURES))}")
+        put = functools.partial(object.__setattr__, self)
+        put("contrast", check_number("Texture.contrast", self.contrast, ge=0.0, le=255.0))
+        put("scale_px", check_number("Texture.scale_px", self.scale_px, ge=2.0, le=1e4))
+        put("seed", check_number("Texture.seed", self.seed, ge=0, integer=True))
 
 
 @dataclass(frozen=True)
@@ -151,6 +239,14 @@ class SceneSpec:
         Colour of the two pneumatic fingers gripping the disc, or no fingers.
     distractors : bool
         Draw a red tape strip (lower left) and a red cable (lower right).
+    distractor_bgr : (b, g, r), optional
+        Colour of the tape and cable (the cable's highlight is lighter);
+        default the red of the lab's tape, (40, 45, 205) and (35, 35, 185).
+    lookalikes : tuple of LookAlike
+        Blobs that look like dots (see :class:`LookAlike`).
+    texture : Texture, optional
+        A textured background (brick wall, random blotches) of mean colour
+        ``background_bgr``; default flat.
     noise_sigma : float
         Standard deviation of Gaussian sensor noise, grey levels, per channel
         and pixel (added after blur, then clipped to 0..255).
@@ -176,44 +272,55 @@ class SceneSpec:
     noise_sigma: float = 5.0
     blur_sigma_px: float = 0.0
     motion_blur_samples: int = 8
+    distractor_bgr: tuple[int, int, int] | None = None
+    lookalikes: tuple[LookAlike, ...] = ()
+    texture: Texture | None = None
 
     def __post_init__(self) -> None:
         put = functools.partial(object.__setattr__, self)
-        put("width", _check_int("SceneSpec.width", self.width, 32, 8192))
-        put("height", _check_int("SceneSpec.height", self.height, 32, 8192))
-        put("object_radius_px", _check_float("SceneSpec.object_radius_px", self.object_radius_px,
-                                             0.0, 10000.0, lo_open=True))
-        put("marker_radius_px", _check_float("SceneSpec.marker_radius_px", self.marker_radius_px,
-                                             1.0, 1000.0))
+        put("width", check_number("SceneSpec.width", self.width, ge=32, le=8192, integer=True))
+        put("height", check_number("SceneSpec.height", self.height, ge=32, le=8192, integer=True))
+        put("object_radius_px", check_number("SceneSpec.object_radius_px", self.object_radius_px, gt=0.0, le=10000.0))
+        put("marker_radius_px", check_number("SceneSpec.marker_radius_px", self.marker_radius_px, ge=1.0, le=1000.0))
         r, rm = self.object_radius_px, self.marker_radius_px
         offs = self.marker_offsets_px
         try:
             offs_t = tuple(float(d) for d in offs)
         except (TypeError, ValueError):
-            raise _bad("SceneSpec.marker_offsets_px", offs, "a tuple of numbers") from None
+            raise _bad("SceneSpec.marker_offsets_px", show(offs), "a tuple of numbers") from None
         if not offs_t or offs_t[0] != 0.0 or not all(map(math.isfinite, offs_t)):
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        "a non-empty tuple of finite distances starting with 0.0 (the centre dot)")
         if any(b - a < 2 * rm for a, b in zip(offs_t, offs_t[1:])):
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        f"strictly increasing distances at least 2*marker_radius_px = {2 * rm:g} apart")
         if offs_t[-1] + rm > r:
-            raise _bad("SceneSpec.marker_offsets_px", offs,
+            raise _bad("SceneSpec.marker_offsets_px", show(offs),
                        f"dots on the disc: last offset + marker_radius_px <= object_radius_px = {r:g}")
         put("marker_offsets_px", offs_t)
-        put("stick_angle_deg", _check_float("SceneSpec.stick_angle_deg", self.stick_angle_deg,
-                                            -1e6, 1e6))
+        put("stick_angle_deg", check_number("SceneSpec.stick_angle_deg", self.stick_angle_deg, ge=-1e6, le=1e6))
         for name in ("marker_bgr", "body_bgr", "stick_bgr", "background_bgr"):
             put(name, _check_bgr(f"SceneSpec.{name}", getattr(self, name)))
         if self.fingers not in ("red", "blue", None):
-            raise _bad("SceneSpec.fingers", self.fingers, "'red', 'blue' or None")
+            raise _bad("SceneSpec.fingers", show(self.fingers), "'red', 'blue' or None")
         if not isinstance(self.distractors, (bool, np.bool_)):
-            raise _bad("SceneSpec.distractors", self.distractors, "True or False")
+            raise _bad("SceneSpec.distractors", show(self.distractors), "True or False")
         put("distractors", bool(self.distractors))
-        put("noise_sigma", _check_float("SceneSpec.noise_sigma", self.noise_sigma, 0.0, 100.0))
-        put("blur_sigma_px", _check_float("SceneSpec.blur_sigma_px", self.blur_sigma_px, 0.0, 50.0))
-        put("motion_blur_samples", _check_int("SceneSpec.motion_blur_samples",
-                                              self.motion_blur_samples, 1, 256))
+        put("noise_sigma", check_number("SceneSpec.noise_sigma", self.noise_sigma, ge=0.0, le=100.0))
+        put("blur_sigma_px", check_number("SceneSpec.blur_sigma_px", self.blur_sigma_px, ge=0.0, le=50.0))
+        put("motion_blur_samples", check_number("SceneSpec.motion_blur_samples", self.motion_blur_samples,
+                                                ge=1, le=256, integer=True))
+        if self.distractor_bgr is not None:
+            put("distractor_bgr", _check_bgr("SceneSpec.distractor_bgr", self.distractor_bgr))
+        try:
+            looks = tuple(self.lookalikes)
+        except TypeError:
+            looks = (self.lookalikes,)
+        if not all(isinstance(la, LookAlike) for la in looks):
+            raise _bad("SceneSpec.lookalikes", show(self.lookalikes), "a tuple of LookAlike")
+        put("lookalikes", looks)
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise _bad("SceneSpec.texture", show(self.texture), "a Texture or None")
 
     @property
     def n_markers(self) -> int:
@@ -251,15 +358,15 @@ def marker_positions(spec: SceneSpec, theta_deg, centre_xy) -> np.ndarray:
     c = np.asarray(centre_xy, dtype=float)
     d = np.asarray(spec.marker_offsets_px, dtype=float)
     if th.ndim > 1:
-        raise _bad("theta_deg", f"array of shape {th.shape}", "a number or a 1-D array (T,)")
+        raise _bad("theta_deg", f"an array of shape {th.shape}", "a number or a 1-D array (T,)")
     a = np.radians(spec.stick_angle_deg + th)
     u = np.stack([np.cos(a), -np.sin(a)], axis=-1)  # (2,) or (T, 2)
     if th.ndim == 0:
         if c.shape != (2,):
-            raise _bad("centre_xy", f"array of shape {c.shape}", "shape (2,) for a scalar theta_deg")
+            raise _bad("centre_xy", f"an array of shape {c.shape}", "shape (2,) for a scalar theta_deg")
         return c + d[:, None] * u
     if c.shape not in ((2,), (th.shape[0], 2)):
-        raise _bad("centre_xy", f"array of shape {c.shape}", f"shape (2,) or ({th.shape[0]}, 2)")
+        raise _bad("centre_xy", f"an array of shape {c.shape}", f"shape (2,) or ({th.shape[0]}, 2)")
     c = np.broadcast_to(c, (th.shape[0], 2))
     return c[:, None, :] + d[None, :, None] * u[:, None, :]
 
@@ -407,7 +514,51 @@ def _finger_shapes(spec: SceneSpec, grip_xy, gap: float) -> list[tuple[str, np.n
     return shapes + mirrored
 
 
-def _draw_distractors(img: np.ndarray) -> None:
+def _distractor_colours(spec: SceneSpec) -> tuple[tuple, tuple, tuple]:
+    """(tape, cable, cable highlight) BGR."""
+    if spec.distractor_bgr is None:
+        return _TAPE_BGR, _CABLE_BGR, _CABLE_HIGHLIGHT_BGR
+    c = np.asarray(spec.distractor_bgr, float)
+    dark = tuple(int(v) for v in np.clip(0.88 * c, 0, 255))
+    light = tuple(int(v) for v in np.clip(c + 0.35 * (255 - c), 0, 255))
+    return tuple(int(v) for v in c), dark, light
+
+
+def _draw_texture(img: np.ndarray, spec: SceneSpec) -> None:
+    """Fill ``img`` with ``spec.texture`` around the mean colour ``spec.background_bgr``."""
+    tex = spec.texture
+    h, w = img.shape[:2]
+    rng = np.random.default_rng(tex.seed)
+    base = np.asarray(spec.background_bgr, np.float32)
+    if tex.kind == "brick":
+        bh = tex.scale_px
+        bl = 2.2 * bh
+        joint = max(1.0, 0.12 * bh)
+        mortar = np.clip(base + 0.5 * (255 - base) * 0.6, 0, 255)
+        out = np.empty((h, w, 3), np.float32)
+        out[:] = mortar
+        for row in range(int(math.ceil(h / bh)) + 1):
+            y0 = row * bh
+            shift = 0.5 * bl if row % 2 else 0.0
+            for col in range(-1, int(math.ceil(w / bl)) + 1):
+                x0 = col * bl + shift
+                shade = rng.uniform(-0.5, 0.5) * tex.contrast + rng.uniform(-0.08, 0.08, 3) * tex.contrast
+                pts = [(x0 + joint / 2, y0 + joint / 2), (x0 + bl - joint / 2, y0 + joint / 2),
+                       (x0 + bl - joint / 2, y0 + bh - joint / 2), (x0 + joint / 2, y0 + bh - joint / 2)]
+                colour = tuple(float(v) for v in np.clip(base + shade, 0, 255))
+                cv2.fillConvexPoly(out, _fix(pts), colour, cv2.LINE_AA, _SHIFT)
+        img[:] = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    else:  # "random": smooth blotches
+        gh, gw = int(math.ceil(h / tex.scale_px)) + 3, int(math.ceil(w / tex.scale_px)) + 3
+        common = rng.standard_normal((gh, gw, 1)).astype(np.float32)
+        own = rng.standard_normal((gh, gw, 3)).astype(np.float32)
+        grid = 0.9 * common + 0.2 * own
+        big = cv2.resize(grid, (int(gw * tex.scale_px), int(gh * tex.scale_px)), interpolation=cv2.INTER_CUBIC)
+        img[:] = np.clip(base + 0.5 * tex.contrast * big[:h, :w] + 0.5, 0, 255).astype(np.uint8)
+
+
+def _draw_distractors(img: np.ndarray, spec: SceneSpec) -> None:
+    tape, cable, highlight = _distractor_colours(spec)
     h, w = img.shape[:2]
     # Red tape strip, lower left, tilted 12° counter-clockwise on screen.
     c = np.array([0.14 * w, 0.86 * h])
@@ -415,14 +566,14 @@ def _draw_distractors(img: np.ndarray) -> None:
     u, n = np.array([math.cos(a), -math.sin(a)]), np.array([math.sin(a), math.cos(a)])
     hl, hw = 0.10 * w, max(3.0, 0.02 * h)
     _fill_convex(img, [c - hl * u - hw * n, c + hl * u - hw * n, c + hl * u + hw * n,
-                       c - hl * u + hw * n], _TAPE_BGR)
+                       c - hl * u + hw * n], tape)
     # Red cable, lower right: a thick wavy polyline with a highlight.
     s = np.linspace(0.0, 1.0, 80)
     pts = np.stack([w * (0.60 + 0.45 * s),
                     h * (1.03 - 0.30 * s) + 0.05 * h * np.sin(2 * math.pi * 1.3 * s)], axis=1)
     thick = max(5, round(0.022 * h))
-    _polyline(img, pts, _CABLE_BGR, thick)
-    _polyline(img, pts - [0, 0.22 * thick], _CABLE_HIGHLIGHT_BGR, max(1, thick // 4))
+    _polyline(img, pts, cable, thick)
+    _polyline(img, pts - [0, 0.22 * thick], highlight, max(1, thick // 4))
 
 
 def _blur_ksize(spec: SceneSpec) -> int:
@@ -441,9 +592,12 @@ def _blur(img_f32: np.ndarray, spec: SceneSpec) -> np.ndarray:
 def _base_images(spec: SceneSpec, grip_fixed: tuple[int, int], gap: float) -> tuple[np.ndarray, np.ndarray]:
     """(sharp, blurred) static background with fingers and distractors, read-only."""
     sharp = np.empty((spec.height, spec.width, 3), np.uint8)
-    sharp[:] = spec.background_bgr
+    if spec.texture is None:
+        sharp[:] = spec.background_bgr
+    else:
+        _draw_texture(sharp, spec)
     if spec.distractors:
-        _draw_distractors(sharp)
+        _draw_distractors(sharp, spec)
     grip = np.asarray(grip_fixed, float) / _ONE
     for kind, pts, bgr in _finger_shapes(spec, grip, gap):
         (_fill_poly if kind == "poly" else _fill_convex)(sharp, pts, bgr)
@@ -490,9 +644,50 @@ def _occluder_bgr(spec: SceneSpec) -> tuple[int, int, int]:
     return _OCCLUDER_GREY if spec.fingers is None else _FINGER_BGR[spec.fingers][0]
 
 
+def lookalike_positions(spec: SceneSpec, theta_deg, centre_xy, grip_xy) -> np.ndarray:
+    """Centres of ``spec.lookalikes`` for given poses.
+
+    An attached look-alike j is at ``centre + d_j (cos a, -sin a)``,
+    ``a = radians(angle_deg_j + θ)``; a fixed one at ``grip + d_j (cos a_j,
+    -sin a_j)`` whatever the pose.
+
+    Parameters
+    ----------
+    spec : SceneSpec
+    theta_deg : array_like, shape (T,)
+        θ, degrees.
+    centre_xy : array_like, shape (T, 2)
+        Disc centre per pose, px.
+    grip_xy : array_like, shape (2,)
+        Where the fingers grip (the disc centre of frame 0), px.
+
+    Returns
+    -------
+    ndarray, shape (T, L, 2), float64
+        (x, y) px; L = ``len(spec.lookalikes)``.
+    """
+    th = np.atleast_1d(np.asarray(theta_deg, dtype=float))
+    c = np.broadcast_to(np.asarray(centre_xy, dtype=float), (th.size, 2))
+    g = np.asarray(grip_xy, dtype=float)
+    out = np.empty((th.size, len(spec.lookalikes), 2))
+    for j, la in enumerate(spec.lookalikes):
+        a = np.radians(la.angle_deg + (th if la.attached else 0.0))
+        u = np.stack([np.cos(a), -np.sin(a)], axis=-1) * la.distance_px
+        out[:, j] = (c if la.attached else g) + u
+    return out
+
+
+def _look_style(spec: SceneSpec, la: LookAlike) -> tuple[float, tuple[int, int, int]]:
+    return (spec.marker_radius_px if la.radius_px is None else la.radius_px,
+            spec.marker_bgr if la.bgr is None else la.bgr)
+
+
 def _draw_object(img: np.ndarray, spec: SceneSpec, theta: float, centre: np.ndarray,
-                 markers: np.ndarray, occluders: list, offset: np.ndarray) -> None:
-    """Draw disc, stick, dots and occluders into ``img`` whose pixel (0, 0) is ``offset``."""
+                 markers: np.ndarray, occluders: list, offset: np.ndarray, looks=()) -> None:
+    """Draw disc, stick, dots, attached look-alikes and occluders into ``img`` whose pixel (0, 0) is ``offset``.
+
+    ``looks``: (j, (x, y)) of the attached look-alikes shown in this pose.
+    """
     c = centre - offset
     r = spec.object_radius_px
     _fill_convex(img, _circle_pts(c, r), spec.body_bgr)
@@ -507,22 +702,67 @@ def _draw_object(img: np.ndarray, spec: SceneSpec, theta: float, centre: np.ndar
     _fill_convex(img, [c + hw * nrm, end + hw * nrm, end - hw * nrm, c - hw * nrm], spec.stick_bgr)
     for x, y in markers - offset:
         _blend_disc(img, x, y, spec.marker_radius_px, spec.marker_bgr)
+    _draw_looks(img, spec, looks, offset)
     if occluders:
         bgr = _occluder_bgr(spec)
         for p0, p1, rad in occluders:
             _fill_convex(img, _capsule_pts(p0 - offset, p1 - offset, rad), bgr)
 
 
+def _draw_looks(img: np.ndarray, spec: SceneSpec, looks, offset: np.ndarray) -> None:
+    for j, xy in looks:
+        rad, bgr = _look_style(spec, spec.lookalikes[j])
+        _blend_disc(img, xy[0] - offset[0], xy[1] - offset[1], rad, bgr)
+
+
+def _render_region(out: np.ndarray, sharp: np.ndarray, spec: SceneSpec, lo, hi, draw, m: int) -> None:
+    """Redraw the box ``lo..hi`` (px) of ``out``: ``draw(tmp, j, offset)`` for each of m sub-poses over
+    the sharp background, averaged (motion blur), then optical blur."""
+    h, w = spec.height, spec.width
+    x0, y0 = max(0, math.floor(lo[0])), max(0, math.floor(lo[1]))
+    x1, y1 = min(w, math.ceil(hi[0]) + 1), min(h, math.ceil(hi[1]) + 1)
+    if not (x0 < x1 and y0 < y1):
+        return
+    kr = _blur_ksize(spec) // 2
+    if m == 1 and kr == 0:
+        np.copyto(out[y0:y1, x0:x1], sharp[y0:y1, x0:x1])
+        draw(out[y0:y1, x0:x1], 0, np.array([x0, y0], float))
+        return
+    px0, py0 = max(0, x0 - kr), max(0, y0 - kr)
+    px1, py1 = min(w, x1 + kr), min(h, y1 + kr)
+    off = np.array([px0, py0], float)
+    acc = np.zeros((py1 - py0, px1 - px0, 3), np.float32)
+    tmp = np.empty(acc.shape, np.uint8)
+    for j in range(m):
+        np.copyto(tmp, sharp[py0:py1, px0:px1])
+        draw(tmp, j, off)
+        acc += tmp
+    if m > 1:
+        acc *= np.float32(1.0 / m)
+    if kr:
+        acc = _blur(acc, spec)
+    inner = acc[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
+    out[y0:y1, x0:x1] = np.clip(inner + 0.5, 0, 255).astype(np.uint8)
+
+
 def _compose(spec: SceneSpec, thetas: np.ndarray, centres: np.ndarray, occluded: tuple[int, ...],
-             grip_xy: np.ndarray, gap: float, rng: np.random.Generator | None) -> np.ndarray:
-    """Render one frame from M sub-frame poses (M = 1: no motion blur)."""
+             grip_xy: np.ndarray, gap: float, rng: np.random.Generator | None,
+             shown: tuple[int, ...] = ()) -> np.ndarray:
+    """Render one frame from M sub-frame poses (M = 1: no motion blur); ``shown``: look-alikes in it."""
     grip_fixed = (int(round(grip_xy[0] * _ONE)), int(round(grip_xy[1] * _ONE)))
     sharp, blurred = _base_images(spec, grip_fixed, float(gap))
-    h, w = spec.height, spec.width
     out = blurred.copy()
     m = len(thetas)
     pos = marker_positions(spec, thetas, centres)                    # (M, N, 2)
     occs = [[_occluder(spec, pos[j, i], grip_xy[0]) for i in occluded] for j in range(m)]
+    lpos = lookalike_positions(spec, thetas, centres, grip_xy)       # (M, L, 2)
+    fixed = [(j, lpos[0, j]) for j in shown if not spec.lookalikes[j].attached]
+    attached = [j for j in shown if spec.lookalikes[j].attached]
+    # Fixed look-alikes first, each in its own small box (the object may cover them below).
+    for j, xy in fixed:
+        rad = _look_style(spec, spec.lookalikes[j])[0] + 2.0
+        _render_region(out, sharp, spec, xy - rad, xy + rad,
+                       lambda img, _k, off, one=((j, xy),): _draw_looks(img, spec, one, off), 1)
     # Region touched by the object in any sub-pose.
     r = spec.object_radius_px + 2.0
     lo = (centres - r).min(axis=0)
@@ -531,29 +771,17 @@ def _compose(spec: SceneSpec, thetas: np.ndarray, centres: np.ndarray, occluded:
         for p0, p1, rad in row:
             lo = np.minimum(lo, np.minimum(p0, p1) - rad - 2.0)
             hi = np.maximum(hi, np.maximum(p0, p1) + rad + 2.0)
-    x0, y0 = max(0, math.floor(lo[0])), max(0, math.floor(lo[1]))
-    x1, y1 = min(w, math.ceil(hi[0]) + 1), min(h, math.ceil(hi[1]) + 1)
-    if x0 < x1 and y0 < y1:
-        kr = _blur_ksize(spec) // 2
-        if m == 1 and kr == 0:
-            _draw_object(out[y0:y1, x0:x1], spec, float(thetas[0]), centres[0], pos[0], occs[0],
-                         np.array([x0, y0], float))
-        else:
-            px0, py0 = max(0, x0 - kr), max(0, y0 - kr)
-            px1, py1 = min(w, x1 + kr), min(h, y1 + kr)
-            off = np.array([px0, py0], float)
-            acc = np.zeros((py1 - py0, px1 - px0, 3), np.float32)
-            tmp = np.empty(acc.shape, np.uint8)
-            for j in range(m):
-                np.copyto(tmp, sharp[py0:py1, px0:px1])
-                _draw_object(tmp, spec, float(thetas[j]), centres[j], pos[j], occs[j], off)
-                acc += tmp
-            if m > 1:
-                acc *= np.float32(1.0 / m)
-            if kr:
-                acc = _blur(acc, spec)
-            inner = acc[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
-            out[y0:y1, x0:x1] = np.clip(inner + 0.5, 0, 255).astype(np.uint8)
+    for j in attached:   # a look-alike may sit beyond the disc's rim
+        rad = _look_style(spec, spec.lookalikes[j])[0] + 2.0
+        lo = np.minimum(lo, lpos[:, j].min(axis=0) - rad)
+        hi = np.maximum(hi, lpos[:, j].max(axis=0) + rad)
+
+    def draw(img, k, off):
+        _draw_looks(img, spec, fixed, off)
+        _draw_object(img, spec, float(thetas[k]), centres[k], pos[k], occs[k], off,
+                     [(j, lpos[k, j]) for j in attached])
+
+    _render_region(out, sharp, spec, lo, hi, draw, m)
     if spec.noise_sigma > 0:
         out = _add_noise(out, spec.noise_sigma, np.random.default_rng(rng))
     return out
@@ -563,16 +791,16 @@ def _check_occluded(spec: SceneSpec, occluded) -> tuple[int, ...]:
     try:
         idx = tuple(occluded)
     except TypeError:
-        raise _bad("occluded", occluded, "a sequence of marker indices") from None
+        raise _bad("occluded", show(occluded), "a sequence of marker indices") from None
     for i in idx:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < spec.n_markers:
-            raise _bad("occluded", occluded, f"marker indices in [0, {spec.n_markers - 1}]")
+            raise _bad("occluded", show(occluded), f"marker indices in [0, {spec.n_markers - 1}]")
     return tuple(sorted(set(int(i) for i in idx)))
 
 
 def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[int] = (),
                  rng: np.random.Generator | int | None = None, finger_gap_px: float = 0.0,
-                 grip_xy=None) -> np.ndarray:
+                 grip_xy=None, time_s: float = 0.0) -> np.ndarray:
     """Render one frame of the scene.
 
     The static part (background, distractors, fingers) is drawn once per
@@ -602,6 +830,9 @@ def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[in
     grip_xy : array_like, shape (2,), optional
         Disc centre the fingers are placed around (they are fixed in the
         frame).  Default: the (first) ``centre_xy``.
+    time_s : float
+        The frame's time, s: which look-alikes are shown
+        (:attr:`LookAlike.shown_s`).
 
     Returns
     -------
@@ -610,165 +841,20 @@ def render_frame(spec: SceneSpec, theta_deg, centre_xy, *, occluded: Sequence[in
     """
     th = np.atleast_1d(np.asarray(theta_deg, dtype=float))
     if th.ndim != 1 or th.size == 0 or not np.isfinite(th).all():
-        raise _bad("theta_deg", theta_deg, "a finite number or a 1-D array of sub-frame poses")
+        raise _bad("theta_deg", show(theta_deg), "a finite number or a 1-D array of sub-frame poses")
     c = np.asarray(centre_xy, dtype=float)
     if c.shape == (2,):
         c = np.broadcast_to(c, (th.size, 2))
     if c.shape != (th.size, 2) or not np.isfinite(c).all():
-        raise _bad("centre_xy", centre_xy, f"finite (x, y) px of shape (2,) or ({th.size}, 2)")
-    gap = _check_float("finger_gap_px", finger_gap_px, 0.0, 1e4)
+        raise _bad("centre_xy", show(centre_xy), f"finite (x, y) px of shape (2,) or ({th.size}, 2)")
+    gap = check_number("finger_gap_px", finger_gap_px, ge=0.0, le=1e4)
     grip = c[0] if grip_xy is None else np.asarray(grip_xy, dtype=float)
     if grip.shape != (2,) or not np.isfinite(grip).all():
-        raise _bad("grip_xy", grip_xy, "finite (x, y) px")
+        raise _bad("grip_xy", show(grip_xy), "finite (x, y) px")
+    t = check_number("time_s", time_s)
+    shown = tuple(j for j, la in enumerate(spec.lookalikes) if la.shown(t))
     return _compose(spec, th, np.ascontiguousarray(c), _check_occluded(spec, occluded),
-                    grip, gap, rng)
-
-
-# --------------------------------------------------------------------------
-# video
-# --------------------------------------------------------------------------
-
-def _check_times(times_s, n: int | None, name: str = "times_s") -> np.ndarray:
-    t = np.asarray(times_s, dtype=float)
-    if t.ndim != 1 or (n is not None and t.shape[0] != n):
-        raise _bad(name, f"array of shape {t.shape}", f"a 1-D array of {n if n is not None else 'T'} times, s")
-    if not np.isfinite(t).all() or (t.size and t[0] < 0):
-        raise _bad(name, "non-finite or negative times", "finite times >= 0 s")
-    if t.size > 1 and not (np.diff(t) > 0).all():
-        i = int(np.argmin(np.diff(t) > 0))
-        raise _bad(name, f"t[{i}] = {t[i]!r}, t[{i + 1}] = {t[i + 1]!r}", "strictly increasing times")
-    return t
-
-
-def _rate(fps: float) -> Fraction:
-    return Fraction(fps).limit_denominator(100000)
-
-
-@contextlib.contextmanager
-def _quiet_svt() -> Iterator[None]:
-    """SVT-AV1 logs its configuration to stderr unless SVT_LOG says otherwise."""
-    if "SVT_LOG" in os.environ:
-        yield
-        return
-    os.environ["SVT_LOG"] = "1"   # errors only
-    try:
-        yield
-    finally:
-        os.environ.pop("SVT_LOG", None)
-
-
-def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: float = 30.0,
-                times_s=None, codec: str = "h264", crf: int = 24,
-                preset: str | int = "veryfast", creation_time=None) -> None:
-    """Encode BGR frames to an MP4 file (H.264 or AV1, yuv420p), streaming.
-
-    Frames are consumed one at a time (memory stays flat).  The file appears
-    at ``path`` only when complete (written beside it, then renamed).
-
-    Parameters
-    ----------
-    path : path-like
-        Output ``.mp4``; its folder must exist.
-    frames : iterable of ndarray, shape (H, W, 3), uint8
-        BGR images, all the same size; H and W even (yuv420p).
-    fps : float
-        Nominal frame rate, frames/s.  Without ``times_s`` frame k is shown
-        at k / fps (constant frame rate, time base 1/fps).
-    times_s : array_like, shape (T,), optional
-        Presentation time of every frame, s (variable frame rate): written as
-        pts = round(t * 90000) in a 1/90000 s time base, so times are exact to
-        1/90000 s.  Strictly increasing after rounding, >= 0; T must equal the
-        number of frames.  Readers such as OpenCV report times relative to the
-        first frame, so start at 0 to read back the same numbers.
-    codec : {"h264", "av1"}
-        libx264 or libsvtav1.
-    crf : int
-        Constant rate factor: 0..51 for H.264, 0..63 for AV1 (lower = better).
-    preset : str or int
-        x264 preset name.  For AV1 an SVT-AV1 preset 0..13, or an x264 name
-        mapped onto one (``"veryfast"`` -> 10).
-    creation_time : datetime, optional
-        Written as the container's ``creation_time`` tag (UTC, ISO 8601), as
-        cameras do; naive datetimes are taken as UTC.
-
-    Raises
-    ------
-    InputError (a ValueError)
-        Bad option, odd or inconsistent frame size, wrong dtype, or a frame
-        count different from ``len(times_s)``.
-    """
-    import av  # heavy import, only needed here
-
-    if codec not in _CODECS:
-        raise _bad("codec", codec, "'h264' or 'av1'")
-    fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
-    crf = _check_int("crf", crf, 0, 51 if codec == "h264" else 63)
-    if codec == "h264":
-        if preset not in _H264_PRESETS:
-            raise _bad("preset", preset, f"one of {', '.join(_H264_PRESETS)}")
-        preset_opt = str(preset)
-    elif isinstance(preset, str):
-        if preset not in _AV1_PRESET_FROM_X264:
-            raise _bad("preset", preset, f"0..13 or one of {', '.join(_AV1_PRESET_FROM_X264)}")
-        preset_opt = str(_AV1_PRESET_FROM_X264[preset])
-    else:
-        preset_opt = str(_check_int("preset", preset, 0, 13))
-    pts = None
-    if times_s is not None:
-        t = _check_times(times_s, None)
-        pts = np.rint(t * 90000.0).astype(np.int64)
-        if pts.size > 1 and not (np.diff(pts) > 0).all():
-            raise _bad("times_s", "times closer than 1/90000 s", "times distinct at 90 kHz")
-    rate = _rate(fps)
-    it = iter(frames)
-    first = next(it, None)
-    if first is None:
-        raise _bad("frames", "no frames", "at least one frame")
-
-    def check(img, k: int, shape) -> np.ndarray:
-        a = np.asarray(img)
-        if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
-            raise _bad(f"frames[{k}]", f"{a.dtype} array of shape {a.shape}", "uint8 BGR of shape (H, W, 3)")
-        if shape is not None and a.shape != shape:
-            raise _bad(f"frames[{k}]", f"shape {a.shape}", f"the size of frame 0, {shape}")
-        return np.ascontiguousarray(a)
-
-    first = check(first, 0, None)
-    hgt, wid = first.shape[:2]
-    if hgt % 2 or wid % 2:
-        raise _bad("frames", f"size {wid}x{hgt}", "even width and height (yuv420p)")
-    quiet = _quiet_svt() if codec == "av1" else contextlib.nullcontext()
-    with atomic_path(path) as tmp, quiet:
-        # faststart: the index (moov) goes first, as in most phone files, so a
-        # file cut short still opens and decodes up to the cut
-        with av.open(str(tmp), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
-            if creation_time is not None:
-                ct = creation_time if creation_time.tzinfo else creation_time.replace(tzinfo=_dt.timezone.utc)
-                container.metadata["creation_time"] = ct.astimezone(_dt.timezone.utc).strftime(
-                    "%Y-%m-%dT%H:%M:%S.%fZ")
-            stream = container.add_stream(_CODECS[codec], rate=rate)
-            stream.width, stream.height, stream.pix_fmt = wid, hgt, "yuv420p"
-            stream.options = {"crf": str(crf), "preset": preset_opt}
-            tb = Fraction(1, 90000) if pts is not None else 1 / rate
-            stream.time_base = tb
-            stream.codec_context.time_base = tb
-            k = 0
-            img = first
-            while img is not None:
-                if pts is not None and k >= pts.size:
-                    raise _bad("times_s", f"{pts.size} times", "one time per frame (more frames given)")
-                vf = av.VideoFrame.from_ndarray(img, format="bgr24")
-                vf.pts = int(pts[k]) if pts is not None else k
-                vf.time_base = tb
-                for packet in stream.encode(vf):
-                    container.mux(packet)
-                k += 1
-                nxt = next(it, None)
-                img = None if nxt is None else check(nxt, k, first.shape)
-            if pts is not None and k != pts.size:
-                raise _bad("times_s", f"{pts.size} times", f"one time per frame ({k} frames given)")
-            for packet in stream.encode(None):
-                container.mux(packet)
+                    grip, gap, rng, shown)
 
 
 # --------------------------------------------------------------------------
@@ -777,15 +863,15 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], *, fps: f
 
 def _frame_times(n: int, fps: float, times_s) -> np.ndarray:
     if times_s is None:
-        fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
+        fps = check_number("fps", fps, gt=0.0, le=10000.0)
         return np.arange(n) / fps
-    return _check_times(times_s, n)
+    return check_frame_times(times_s, n)
 
 
 def _check_theta(theta_deg) -> np.ndarray:
     th = np.asarray(theta_deg, dtype=float)
     if th.ndim != 1 or th.size == 0 or not np.isfinite(th).all():
-        raise _bad("theta_deg", f"array of shape {th.shape}" if th.ndim != 1 or th.size == 0
+        raise _bad("theta_deg", f"an array of shape {th.shape}" if th.ndim != 1 or th.size == 0
                    else "non-finite values", "a finite 1-D array (T,), degrees")
     return th
 
@@ -795,7 +881,7 @@ def _check_centres(centre_xy, n: int, default) -> np.ndarray:
     if c.shape == (2,):
         c = np.broadcast_to(c, (n, 2))
     if c.shape != (n, 2) or not np.isfinite(c).all():
-        raise _bad("centre_xy", f"array of shape {c.shape}", f"finite px of shape (2,) or ({n}, 2)")
+        raise _bad("centre_xy", f"an array of shape {c.shape}", f"finite px of shape (2,) or ({n}, 2)")
     return np.array(c, dtype=float)
 
 
@@ -805,12 +891,12 @@ def _check_occlusions(spec: SceneSpec, occlusions, n: int) -> np.ndarray:
     try:
         items = [tuple(o) for o in occlusions]
     except TypeError:
-        raise _bad("occlusions", occlusions, "a sequence of (marker_index, first_frame, last_frame)") from None
+        raise _bad("occlusions", show(occlusions), "a sequence of (marker_index, first_frame, last_frame)") from None
     for o in items:
         ok = (len(o) == 3 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in o)
               and 0 <= o[0] < spec.n_markers and 0 <= o[1] <= o[2] < n)
         if not ok:
-            raise _bad("occlusions", o, f"(marker_index in [0, {spec.n_markers - 1}], first_frame, "
+            raise _bad("occlusions", show(o), f"(marker_index in [0, {spec.n_markers - 1}], first_frame, "
                                         f"last_frame) with 0 <= first <= last < {n}")
         mask[o[1]:o[2] + 1, o[0]] = True
     return mask
@@ -833,16 +919,16 @@ class _Scene:
     def __init__(self, spec, theta_deg, times_s, fps, centre_xy, occlusions, seed, finger_gap_px,
                  release_frame=None):
         if not isinstance(spec, SceneSpec):
-            raise _bad("spec", type(spec).__name__, "a SceneSpec")
+            raise _bad("spec", f"a {type(spec).__name__}", "a SceneSpec")
         self.spec = spec
         self.theta = _check_theta(theta_deg)
         n = self.theta.size
-        self.fps = _check_float("fps", fps, 0.0, 10000.0, lo_open=True)
+        self.fps = check_number("fps", fps, gt=0.0, le=10000.0)
         self.times = _frame_times(n, self.fps, times_s)
         self.centres = _check_centres(centre_xy, n, ((spec.width - 1) / 2, (spec.height - 1) / 2))
         self.occ = _check_occlusions(spec, occlusions, n)
         self.seed = seed
-        self.gap = _check_float("finger_gap_px", finger_gap_px, 0.0, 1e4)
+        self.gap = check_number("finger_gap_px", finger_gap_px, ge=0.0, le=1e4)
         self.grip = self.centres[0].copy()
         self.markers = marker_positions(spec, self.theta, self.centres)   # (T, N, 2)
         # Motion blur where the fastest dot moves > threshold to a neighbouring frame.
@@ -852,7 +938,12 @@ class _Scene:
             step[1:] = d
             step[:-1] = np.maximum(step[:-1], d)
         self.blurred = (step > _MOTION_BLUR_THRESHOLD_PX) & (spec.motion_blur_samples > 1)
-        self.release = None if release_frame is None else _check_int("release_frame", release_frame, 0, n - 1)
+        self.release = (None if release_frame is None
+                        else check_number("release_frame", release_frame, ge=0, le=n - 1, integer=True))
+        rel = self.times - self.times[0]
+        self.shown = np.array([[la.shown(t) for la in spec.lookalikes] for t in rel], bool).reshape(
+            n, len(spec.lookalikes))                                      # (T, L)
+        self.looks = lookalike_positions(spec, self.theta, self.centres, self.grip)   # (T, L, 2)
 
     def visibility(self) -> np.ndarray:
         spec, pos = self.spec, self.markers
@@ -882,6 +973,14 @@ class _Scene:
             cols[f"m{i}_visible"] = vis[:, i]
         cx, cy = self.centres[:, 0], self.centres[:, 1]
         cols["in_frame"] = (cx >= -0.5) & (cx < spec.width - 0.5) & (cy >= -0.5) & (cy < spec.height - 0.5)
+        for j, la in enumerate(spec.lookalikes):
+            rad = _look_style(spec, la)[0]
+            x, y = self.looks[:, j, 0], self.looks[:, j, 1]
+            vis = (self.shown[:, j] & (x >= rad - 0.5) & (x <= spec.width - 0.5 - rad)
+                   & (y >= rad - 0.5) & (y <= spec.height - 0.5 - rad))
+            if not la.attached:   # behind the object: hidden where the disc overlaps it
+                vis &= np.hypot(x - cx, y - cy) >= spec.object_radius_px + rad
+            cols[f"l{j}_x_px"], cols[f"l{j}_y_px"], cols[f"l{j}_visible"] = x, y, vis
         return pd.DataFrame(cols)
 
     def frames(self) -> Iterator[np.ndarray]:
@@ -900,7 +999,8 @@ class _Scene:
                 th, c = _interp_pose(tq, self.times, self.theta, self.centres)
             else:
                 th, c = self.theta[k:k + 1], self.centres[k:k + 1]
-            yield _compose(spec, th, np.ascontiguousarray(c), occluded, self.grip, self.gap, rng)
+            shown = tuple(int(j) for j in np.flatnonzero(self.shown[k]))
+            yield _compose(spec, th, np.ascontiguousarray(c), occluded, self.grip, self.gap, rng, shown)
 
 
 def render_frames(theta_deg, *, spec: SceneSpec = SceneSpec(), times_s=None, fps: float = 30.0,
@@ -975,7 +1075,11 @@ def render_video(path: str | os.PathLike, theta_deg, *, spec: SceneSpec = SceneS
           the frame time) and ``m{i}_visible`` (bool: not hidden by an
           occluder and the whole dot inside the frame, i.e. its centre at
           least ``marker_radius_px`` from the border);
-        - ``in_frame`` (bool): the disc centre is inside the frame.
+        - ``in_frame`` (bool): the disc centre is inside the frame;
+        - for each look-alike j (``spec.lookalikes``): ``l{j}_x_px``,
+          ``l{j}_y_px`` (centre, px) and ``l{j}_visible`` (shown at the
+          frame time, wholly inside the frame and, if fixed, not overlapped
+          by the disc).
 
     Notes
     -----
@@ -1022,16 +1126,16 @@ def smooth_step_theta(n_frames: int, *, steps: Sequence[tuple[float, float]], fp
     ndarray, shape (T,), float64
         θ per frame, degrees.
     """
-    n = _check_int("n_frames", n_frames, 1, 10**8)
+    n = check_number("n_frames", n_frames, ge=1, le=10**8, integer=True)
     t = _frame_times(n, fps, times_s)
-    tau = _check_float("tau_s", tau_s, 0.0, 1e6, lo_open=True)
+    tau = check_number("tau_s", tau_s, gt=0.0, le=1e6)
     try:
         st = [(float(a), float(b)) for a, b in steps]
     except (TypeError, ValueError):
-        raise _bad("steps", steps, "a sequence of (t_s, theta_deg) pairs") from None
+        raise _bad("steps", show(steps), "a sequence of (t_s, theta_deg) pairs") from None
     if any(not (math.isfinite(a) and math.isfinite(b)) for a, b in st) or any(
             b[0] < a[0] for a, b in zip(st, st[1:])):
-        raise _bad("steps", steps, "finite (t_s, theta_deg) pairs with non-decreasing t_s")
+        raise _bad("steps", show(steps), "finite (t_s, theta_deg) pairs with non-decreasing t_s")
     theta = np.zeros(n)
     prev = 0.0
     for tj, thj in st:
@@ -1083,11 +1187,11 @@ def flyout(theta_deg, centre_xy, *, start_frame: int, fps: float = 30.0, times_s
     th = _check_theta(theta_deg).copy()
     n = th.size
     c = _check_centres(centre_xy, n, None)
-    k0 = _check_int("start_frame", start_frame, 0, n - 1)
+    k0 = check_number("start_frame", start_frame, ge=0, le=n - 1, integer=True)
     t = _frame_times(n, fps, times_s)
-    v = _check_float("speed_px_per_s", speed_px_per_s, 0.0, 1e9)
-    d = math.radians(_check_float("direction_deg", direction_deg, -1e6, 1e6))
-    w = _check_float("spin_deg_per_s", spin_deg_per_s, -1e9, 1e9)
+    v = check_number("speed_px_per_s", speed_px_per_s, ge=0.0, le=1e9)
+    d = math.radians(check_number("direction_deg", direction_deg, ge=-1e6, le=1e6))
+    w = check_number("spin_deg_per_s", spin_deg_per_s, ge=-1e9, le=1e9)
     dt = t[k0:] - t[k0]
     th[k0:] = th[k0] + w * dt
     c[k0:] = c[k0] + (v * dt)[:, None] * np.array([math.cos(d), -math.sin(d)])
