@@ -9,18 +9,21 @@ measures, alternating (the order rotates every round), ``--repeats`` times:
 limit        PyAV's threaded decode-only loop (``thread_type="AUTO"``, iterate
              ``container.decode(stream)``, touch nothing): the limit
 cv2          the bare ``cv2.VideoCapture().read()`` loop (BGR of every frame)
-reader       ``VideoReader`` iteration alone (rotrack.tracker.video)
+reader       ``VideoReader`` iteration alone (rotrack.tracker.video; by default it decodes
+             in a background thread, 4 frames ahead)
+reader0      the same with ``prefetch=0`` (decoding in the consumer's thread)
 track_video  ``track_video`` in-process (rotrack.tracker.track: decode, track, table)
-track_queued the same with the reader iterated in a background thread handing frames over
-             through a bounded queue (8 frames): does overlapping decode with the tracker's
-             Python work help beyond FFmpeg's own frame threads?  (an experiment)
+track0       the same with the reader's ``prefetch=0``: what decoding ahead in a background
+             thread gains beyond FFmpeg's own frame threads
 process      ``python -m rotrack track FILE --out DIR -q`` as a whole process
              (start-up, imports, CSV included)
 
 and prints, per file, the median wall time, frames/s, the ratio to the limit
 (limit time / its time: 1.0 = as fast as the limit), the median CPU time
 (user + system, all threads) and its ratio to the limit's (steadier than wall
-time on a loaded machine), and the peak memory of the process: the
+time on a loaded machine), the CPU time of the main (Python) thread alone
+(``main s``: what the reader adds to the limit loop shows there, whatever the
+load), and the peak memory of the process: the
 ``ru_maxrss`` of the ``rotrack track`` subprocess, taken with ``os.wait4``
 in a small spawner process forked before this script imported anything big
 (a child's ru_maxrss on Linux includes its parent's size at fork time).
@@ -79,6 +82,7 @@ class Spawner:
 
 SPAWNER = Spawner() if __name__ == "__main__" else None
 
+import functools  # noqa: E402
 import platform  # noqa: E402
 import resource  # noqa: E402
 import statistics  # noqa: E402
@@ -110,24 +114,6 @@ def _theta(n: int, fps: float) -> np.ndarray:
     return A.smooth_step_theta(n, steps=steps, fps=fps, tau_s=0.35)
 
 
-def _write_hevc(path: Path, frames, *, fps: int, crf: int = 26) -> None:
-    """H.265 through PyAV/libx265 (rotrack's own writer does H.264/AV1 only)."""
-    tmp = path.with_suffix(".part.mp4")
-    with av.open(str(tmp), "w", options={"movflags": "+faststart"}) as c:
-        s = c.add_stream("libx265", rate=fps)
-        first = next(frames)
-        s.width, s.height, s.pix_fmt = first.shape[1], first.shape[0], "yuv420p"
-        s.options = {"crf": str(crf), "preset": "ultrafast", "x265-params": "log-level=error"}
-        img = first
-        while img is not None:
-            for p in s.encode(av.VideoFrame.from_ndarray(img, format="bgr24")):
-                c.mux(p)
-            img = next(frames, None)
-        for p in s.encode(None):
-            c.mux(p)
-    tmp.replace(path)
-
-
 def make_files(work: Path, quick: bool) -> list[dict]:
     work.mkdir(parents=True, exist_ok=True)
     s1080, s4k = (2.0, 1.0) if quick else (20.0, 10.0)
@@ -142,8 +128,7 @@ def make_files(work: Path, quick: bool) -> list[dict]:
     if not p.exists():
         print(f"rendering {p.name} ...", flush=True)
         n = int(s4k * 30)
-        _, frames = A.render_frames(_theta(n, 30.0), spec=_spec(2.0), fps=30.0, seed=2)
-        _write_hevc(p, frames, fps=30)
+        A.render_video(p, _theta(n, 30.0), spec=_spec(2.0), fps=30.0, crf=26, codec="hevc", preset="ultrafast", seed=2)
     files.append({"name": "4K30 H.265", "path": p})
     files.append({"name": "720p sample", "path": ROOT / "videos" / "sample" / "video.mp4"})
     for f in files:
@@ -197,41 +182,19 @@ def in_process(path: Path) -> int:
     return len(df)
 
 
-class QueuedReader(VideoReader):
-    """Experiment: a VideoReader iterated in a background thread, frames handed over through a bounded queue."""
-
-    DEPTH = 8
-
-    def __iter__(self):
-        import queue
-        import threading
-
-        q: queue.Queue = queue.Queue(maxsize=self.DEPTH)
-        end = object()
-        failure: list[BaseException] = []
-
-        def produce():
-            try:
-                for fr in VideoReader.__iter__(self):
-                    q.put(fr)
-            except BaseException as exc:  # handed to the consumer
-                failure.append(exc)
-            q.put(end)
-
-        th = threading.Thread(target=produce, daemon=True)
-        th.start()
-        while (fr := q.get()) is not end:
-            yield fr
-        th.join()
-        if failure:
-            raise failure[0]
+def reader_no_prefetch(path: Path) -> int:
+    n = 0
+    for _ in VideoReader(path, prefetch=0):
+        n += 1
+    return n
 
 
-def in_process_queued(path: Path) -> int:
+def in_process_no_prefetch(path: Path) -> int:
+    """track_video with a reader that decodes in the tracker's thread (prefetch=0)."""
     import rotrack.tracker.track as T
 
     saved = T.VideoReader
-    T.VideoReader = QueuedReader
+    T.VideoReader = functools.partial(VideoReader, prefetch=0)
     try:
         df, _ = track_video(path)
     finally:
@@ -248,7 +211,7 @@ def process(path: Path, out: Path) -> dict:
     return r
 
 
-MODES = ("limit", "cv2", "reader", "track_video", "track_queued", "process")
+MODES = ("limit", "cv2", "reader", "reader0", "track_video", "track0", "process")
 
 
 def measure(f: dict, repeats: int, out: Path, modes) -> dict:
@@ -262,11 +225,12 @@ def measure(f: dict, repeats: int, out: Path, modes) -> dict:
                 runs[m].append({"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "frames": r["frames"],
                                 "maxrss_MiB": r["maxrss_kB"] / 1024})
                 continue
-            fn = {"limit": limit, "cv2": cv2_loop, "reader": reader, "track_video": in_process,
-                  "track_queued": in_process_queued}[m]
-            t, c = time.perf_counter(), _cpu()
+            fn = {"limit": limit, "cv2": cv2_loop, "reader": reader, "reader0": reader_no_prefetch,
+                  "track_video": in_process, "track0": in_process_no_prefetch}[m]
+            t, c, tc = time.perf_counter(), _cpu(), time.thread_time()
             n = fn(path)
-            runs[m].append({"wall_s": time.perf_counter() - t, "cpu_s": _cpu() - c, "frames": n})
+            runs[m].append({"wall_s": time.perf_counter() - t, "cpu_s": _cpu() - c,
+                            "main_thread_cpu_s": time.thread_time() - tc, "frames": n})
         print(f"  round {k + 1}/{repeats}: " + ", ".join(f"{m} {runs[m][-1]['wall_s']:.2f} s" for m in modes), flush=True)
     res = {"file": f["describe"], "modes": {}}
     lim = statistics.median(r["wall_s"] for r in runs["limit"]) if "limit" in runs else None
@@ -281,6 +245,8 @@ def measure(f: dict, repeats: int, out: Path, modes) -> dict:
             cpu = statistics.median(r["cpu_s"] for r in runs[m])
             row["cpu_s"] = round(cpu, 3)
             row["cpu_ratio_to_limit"] = round(lim_cpu / cpu, 3) if lim_cpu else None
+        if "main_thread_cpu_s" in runs[m][0]:
+            row["main_thread_cpu_s"] = round(statistics.median(r["main_thread_cpu_s"] for r in runs[m]), 4)
         if m == "process":
             row["peak_rss_MiB"] = round(max(r["maxrss_MiB"] for r in runs[m]), 1)
         res["modes"][m] = row
@@ -292,13 +258,14 @@ def table(results: list[dict]) -> str:
     for r in results:
         lines.append(f"\n{r['name']}: {r['file']}")
         lines.append(f"  {'what':12s} {'wall s':>8s} {'frames/s':>9s} {'ratio':>6s} {'cpu s':>7s} {'cpu ratio':>9s}"
-                     "  runs (wall s)")
+                     f" {'main s':>7s}  runs (wall s)")
         for m, row in r["modes"].items():
             cpu = f"{row['cpu_s']:7.2f} {row['cpu_ratio_to_limit']:9.3f}" if row.get("cpu_ratio_to_limit") \
                 else "      -         -"
             extra = f"  peak RSS {row['peak_rss_MiB']} MiB" if "peak_rss_MiB" in row else ""
             ratio = f"{row['ratio_to_limit']:6.3f}" if row["ratio_to_limit"] is not None else "     -"
-            lines.append(f"  {m:12s} {row['wall_s']:8.3f} {row['frames_per_s']:9.1f} {ratio} {cpu}  "
+            main = f"{row['main_thread_cpu_s']:7.3f}" if "main_thread_cpu_s" in row else "      -"
+            lines.append(f"  {m:12s} {row['wall_s']:8.3f} {row['frames_per_s']:9.1f} {ratio} {cpu} {main}  "
                          f"{row['runs_wall_s']}{extra}")
         if "cv2" in r["modes"] and "process" in r["modes"]:
             lines.append(f"  rotrack track (process) / cv2 loop: "

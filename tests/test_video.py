@@ -363,8 +363,8 @@ def test_probe_names_the_codec_not_the_decoder(tmp_path):
     A.render_video(av1, ramp(6, 5.0), spec=TINY, codec="av1", seed=1)
     info = probe(av1)
     assert info.codec == "av1" and info.decoder in ("libdav1d", "av1", "libaom-av1")
-    _, frames = scene(6)
-    hevc = encode(tmp_path / "hevc.mp4", frames, codec="libx265", options={"x265-params": "log-level=error"})
+    hevc = tmp_path / "hevc.mp4"
+    A.render_video(hevc, ramp(6, 5.0), spec=TINY, codec="hevc", seed=1)
     assert probe(hevc).codec == "hevc"
     assert probe(SAMPLE).codec == "h264" and probe(SAMPLE).pixel_format == "yuv420p"
     assert len(list(VideoReader(av1))) == 6 and len(list(VideoReader(hevc))) == 6
@@ -494,3 +494,37 @@ def test_bad_inputs_one_line(tmp_path):
             assert msg in str(e.value) and "\n" not in str(e.value)
     with pytest.raises(InputError, match=r"head\.mp4: no frame could be decoded"):
         list(VideoReader(tmp_path / "head.mp4"))
+
+
+# --------------------------------------------------------------------------
+# decoding ahead in a background thread
+# --------------------------------------------------------------------------
+
+def test_prefetch_gives_the_same_frames_and_cleans_up(tmp_path, sample_rows):
+    import threading
+
+    def decoding_threads():
+        return [t for t in threading.enumerate() if t.name.startswith("rotrack-decode")]
+
+    for prefetch in (0, 1, 16):
+        assert read(SAMPLE, prefetch=prefetch)[1] == sample_rows
+    _, bad = short_gop_file(tmp_path)
+    assert read(bad, prefetch=0)[1] == read(bad, prefetch=3)[1]
+    # stopping early stops the decoding thread and closes the file
+    r = VideoReader(SAMPLE, prefetch=4)
+    for fr in r:
+        if fr.index == 10:
+            break
+    assert r.frames_read == 11
+    del fr
+    assert decoding_threads() == []
+    # an error in the decoding thread reaches the consumer
+    with av.open(str(SAMPLE)) as c:
+        first = next(c.demux(c.streams.video[0]))
+    head = tmp_path / "head.mp4"
+    head.write_bytes(SAMPLE.read_bytes()[: first.pos + 200])
+    with pytest.raises(InputError, match="no frame could be decoded"):
+        list(VideoReader(head, prefetch=4))
+    assert decoding_threads() == []
+    with pytest.raises(InputError, match=r"^prefetch = -1 is invalid"):
+        VideoReader(SAMPLE, prefetch=-1)

@@ -586,6 +586,19 @@ class _Clock:
         return self._release(None) if self.pending else []
 
 
+class _Failure:
+    """An exception raised in the decoding thread, carried to the consumer."""
+
+    __slots__ = ("exc",)
+
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
+
+#: Frames decoded ahead in a background thread by default (see ``VideoReader(prefetch=)``).
+PREFETCH = 4
+
+
 class VideoReader:
     """Stream the frames of a video with their presentation timestamps.
 
@@ -608,6 +621,12 @@ class VideoReader:
         default they are delivered as placeholders (``damaged=True`` and
         ``concealed=True``, no pixels): where the scene moved while frames
         were lost, their pixels show it in the wrong place.
+    prefetch : int
+        Frames decoded ahead in a background thread (0: decode in the
+        consumer's thread).  FFmpeg's frame threads decode only as far ahead
+        as packets are handed to them; the background thread keeps handing
+        them over while the consumer works on a frame.  Costs ``prefetch``
+        decoded frames of memory (12 MB each at 4K).
 
     Attributes
     ----------
@@ -648,11 +667,13 @@ class VideoReader:
     ...         print(frame.index, frame.time_s, frame.bgr((0, 0, 64, 64)).shape)
     """
 
-    def __init__(self, path: str | Path, *, threads: int | None = None, keep_concealed: bool = False) -> None:
+    def __init__(self, path: str | Path, *, threads: int | None = None, keep_concealed: bool = False,
+                 prefetch: int = PREFETCH) -> None:
         self.path = Path(path)
         if threads is not None:
             threads = int(check_number("threads", threads, ge=1, le=64, integer=True))
         self.threads = threads
+        self.prefetch = int(check_number("prefetch", prefetch, ge=0, le=256, integer=True))
         self.keep_concealed = bool(keep_concealed)
         _check_file(self.path)
         container = _open(self.path)
@@ -709,9 +730,59 @@ class VideoReader:
         return f"{self.path}: damaged video: " + "; ".join(parts)
 
     def __iter__(self) -> Iterator[Frame]:
+        self._reset()
+        frames = self._decode()
+        if self.prefetch:
+            yield from self._prefetched(frames)
+            return
+        for fr in frames:
+            self.frames_read += 1
+            yield fr
+
+    def _prefetched(self, frames: Iterator[Frame]) -> Iterator[Frame]:
+        """``frames`` decoded in a background thread, up to ``prefetch`` ahead of the consumer."""
+        import queue
+        import threading
+
+        q: queue.Queue = queue.Queue(maxsize=self.prefetch)
+        stop = threading.Event()
+        end = object()
+
+        def produce() -> None:
+            try:
+                for fr in frames:
+                    q.put(fr)
+                    if stop.is_set():
+                        break
+            except BaseException as exc:  # handed over to the consumer, raised there
+                q.put(_Failure(exc))
+                return
+            finally:
+                frames.close()   # an early stop closes the file
+            q.put(end)
+
+        th = threading.Thread(target=produce, name=f"rotrack-decode {self.path.name}", daemon=True)
+        th.start()
+        try:
+            while True:
+                fr = q.get()
+                if fr is end:
+                    break
+                if isinstance(fr, _Failure):
+                    raise fr.exc
+                self.frames_read += 1
+                yield fr
+        finally:
+            stop.set()
+            while th.is_alive():   # let a producer blocked on a full queue see the stop
+                try:
+                    q.get_nowait()
+                except queue.Empty:
+                    th.join(0.01)
+
+    def _decode(self) -> Iterator[Frame]:
         import av
 
-        self._reset()
         info = self.info
         container, self._container = self._container, None
         if container is None:
@@ -725,6 +796,7 @@ class VideoReader:
         error: str | None = None          # the last decode/demux error (FFmpeg's reason)
         read_error: str | None = None     # the demuxer failed before the end
         n_decoded = 0
+        n_rows = 0                        # frames delivered (placeholders included)
         last_good = (-1, 0.0)             # index and time of the last decoded frame delivered
         k = 0                             # the next frame index
         pts0: int | None = None           # PTS of time 0
@@ -911,7 +983,7 @@ class VideoReader:
                         fr = Frame(0, 0.0, f, source=src)
                     if lost or clock.pending or pts0 is None or q is None or armed[0]:
                         for out in place(lost + [(fr, q)] if lost else [(fr, q)]):
-                            self.frames_read += 1
+                            n_rows += 1
                             if not out.damaged:
                                 last_good = (out.index, out.time_s)
                             yield out
@@ -930,7 +1002,7 @@ class VideoReader:
                     else:
                         ready = clock.push(fr, raw)
                     for out in ready:
-                        self.frames_read += 1
+                        n_rows += 1
                         if not out.damaged:
                             last_good = (out.index, out.time_s)
                         yield out
@@ -940,7 +1012,7 @@ class VideoReader:
             if n_decoded:
                 rows += [(Frame.placeholder(0, 0.0, size, source=src), None) for _ in range(lost_unplaced)]
             for out in place(rows) + clock.flush():
-                self.frames_read += 1
+                n_rows += 1
                 if not out.damaged:
                     last_good = (out.index, out.time_s)
                 yield out
@@ -959,15 +1031,15 @@ class VideoReader:
                 f"{self.path}: {n} frame time{'s' * (n != 1)} estimated from the nominal rate {rate} "
                 f"(frames {_show_ranges(est)}): the file's timestamps are {' or '.join(sorted(clock.why))}"
             )
-        self._check_complete(last_good, read_error)
+        self._check_complete(last_good, read_error, n_rows)
 
-    def _check_complete(self, last_good: tuple[int, float], read_error: str | None) -> None:
+    def _check_complete(self, last_good: tuple[int, float], read_error: str | None, n_rows: int) -> None:
         info = self.info
         expected = info.n_frames
         if expected is None and info.duration_s and info.fps_nominal:
             expected = int(round(info.duration_s * info.fps_nominal))
-        short = expected and self.frames_read < expected - max(2, int(0.01 * expected))
-        tail_lost = bool(self.damaged_ranges) and self.damaged_ranges[-1][1] == self.frames_read - 1
+        short = expected and n_rows < expected - max(2, int(0.01 * expected))
+        tail_lost = bool(self.damaged_ranges) and self.damaged_ranges[-1][1] == n_rows - 1
         if short or read_error or tail_lost:
             of = f" of {expected} frames the container declares" if expected else ""
             why = f" ({read_error})" if read_error else ""
