@@ -218,6 +218,8 @@ def run_frames(tracker: _Updatable, reader, progress: Callable[[int, int | None]
     ``tracker.update``, calling ``progress(frames_done, frames_expected)`` every 16 frames and at the end."""
     expected = reader.info.n_frames
     for fr in reader:
+        if fr.damaged:   # no pixels: until the trackers record placeholders as lost rows, they get no row
+            continue
         tracker.update(fr)
         if progress is not None and fr.index % 16 == 0:
             progress(fr.index + 1, expected)

@@ -104,11 +104,11 @@ class _Layout:
 
     ``kind`` is ``"i420"`` (8-bit limited-range BT.601 4:2:0, OpenCV's
     conversion), ``"yuv"`` (any other planar YCbCr 4:2:0/4:2:2/4:4:0/4:4:4/4:1:1,
-    8 to 16 bit, converted with numpy), ``"gray"`` or ``None`` (not planar
+    8 to 16 bit, one ``cv2.transform`` by ``matrix``), ``"gray"`` or ``None`` (not planar
     YCbCr: FFmpeg converts the whole frame once).
     """
 
-    __slots__ = ("kind", "dtype", "bits", "sx", "sy", "krkb", "full")
+    __slots__ = ("kind", "dtype", "bits", "sx", "sy", "krkb", "full", "matrix")
 
     def __init__(self, av_frame) -> None:
         fmt = av_frame.format
@@ -143,6 +143,7 @@ class _Layout:
             self.kind = "i420"
         else:
             self.kind = "yuv"
+            self.matrix = _ycbcr_matrix(self.bits, self.full, self.krkb)
 
 
 def _subsampling(n: int, chroma_n: int) -> int | None:
@@ -169,26 +170,29 @@ def _plane(av_frame, k: int, dtype, width: int, height: int) -> np.ndarray:
     return a.reshape(-1, p.line_size // item)[:height, :width]
 
 
+def _ycbcr_matrix(bits: int, full: bool, krkb: tuple[float, float]) -> np.ndarray:
+    """The 3x4 affine map (float32) from (Y, Cb, Cr, 1) samples of ``bits`` bits to (B, G, R) in 0..255."""
+    s = float(1 << (bits - 8))
+    kr, kb = krkb
+    kg = 1.0 - kr - kb
+    ys, y0, cs = (1 / (255 * s), 0.0, 1 / (255 * s)) if full else (1 / (219 * s), 16 * s, 1 / (224 * s))
+    rcr, bcb = 2 * (1 - kr), 2 * (1 - kb)
+    m = 255.0 * np.array([[ys, bcb * cs, 0.0],
+                          [ys, -kb * bcb / kg * cs, -kr * rcr / kg * cs],
+                          [ys, 0.0, rcr * cs]])
+    offset = -m @ np.array([y0, 128 * s, 128 * s])
+    return np.hstack([m, offset[:, None]]).astype(np.float32)
+
+
 def _ycbcr_to_bgr(y: np.ndarray, u: np.ndarray, v: np.ndarray, lay: _Layout) -> np.ndarray:
-    """BGR uint8 (h, w, 3) of full-resolution Y, Cb, Cr samples (same shape) of ``lay.bits`` bits."""
-    s = float(1 << (lay.bits - 8))
-    kr, kb = lay.krkb
-    yf = y.astype(np.float32)
-    if lay.full:
-        yn = yf * (1.0 / (255.0 * s))
-        cscale = 1.0 / (255.0 * s)
-    else:
-        yn = (yf - 16.0 * s) * (1.0 / (219.0 * s))
-        cscale = 1.0 / (224.0 * s)
-    cb = (u.astype(np.float32) - 128.0 * s) * cscale
-    cr = (v.astype(np.float32) - 128.0 * s) * cscale
-    r = yn + 2.0 * (1.0 - kr) * cr
-    b = yn + 2.0 * (1.0 - kb) * cb
-    g = (yn - kr * r - kb * b) * (1.0 / (1.0 - kr - kb))
-    out = np.stack([b, g, r], axis=-1)
-    out *= 255.0
-    np.clip(out, 0.0, 255.0, out=out)
-    return np.rint(out).astype(np.uint8)
+    """BGR uint8 (h, w, 3) of full-resolution Y, Cb, Cr samples (same shape) of ``lay.bits`` bits.
+
+    One ``cv2.transform`` of the merged samples (rounded and saturated by OpenCV).
+    """
+    out = cv2.transform(cv2.merge([np.ascontiguousarray(c) for c in (y, u, v)]), lay.matrix)
+    if out.dtype != np.uint8:   # 9-16 bit samples: the result is in 0..255 already, saturated at 0
+        out = np.minimum(out, 255).astype(np.uint8)
+    return out
 
 
 class Frame:
@@ -227,8 +231,9 @@ class Frame:
     is converted with OpenCV's I420 conversion; every other planar YCbCr
     format (4:2:2, 4:4:4, 4:4:0, 4:1:1, full range ``yuvj*``, BT.709/BT.2020
     matrices as the frame is tagged, 9 to 16 bit such as the 10-bit HEVC of
-    phones) and grey are converted with numpy, box only, chroma upsampled by
-    repetition as OpenCV does; any other pixel format (RGB, packed or
+    phones) is converted box only, chroma upsampled by repetition as OpenCV
+    does, with one ``cv2.transform`` by the frame's matrix; grey is the box's
+    luma; any other pixel format (RGB, packed or
     semi-planar YUV, palettes) is converted whole by FFmpeg once and then
     cropped.
     """
