@@ -34,27 +34,11 @@ import rotrack.tracker.track as T  # noqa: E402
 from rotrack.tracker import artificial as A  # noqa: E402
 from rotrack.tracker.video import VideoReader  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "tests"))
+from test_video import damage as zeroed  # noqa: E402  (the tests' own damaging and plain-PyAV decoding)
+from test_video import pyav_decode  # noqa: E402
+
 SAMPLE = ROOT / "videos" / "sample" / "video.mp4"
-
-
-def zeroed(src: Path, dst: Path, lo: float = 0.45, hi: float = 0.55) -> Path:
-    data = bytearray(src.read_bytes())
-    a, b = int(lo * len(data)), int(hi * len(data))
-    data[a:b] = bytes(b - a)
-    dst.write_bytes(bytes(data))
-    return dst
-
-
-def pyav_resilient(path: Path) -> int:
-    n = 0
-    with av.open(str(path)) as c:
-        s = c.streams.video[0]
-        for p in c.demux(s):
-            try:
-                n += len(p.decode())
-            except av.error.FFmpegError:
-                pass
-    return n
 
 
 def pyav_threaded_plain(path: Path) -> int:
@@ -123,7 +107,7 @@ def main() -> None:
     print(f"{'file':32s} {'PyAV resilient':>14s} {'PyAV threaded':>13s}  rotrack rows / with pixels / concealed"
           " (default; keep_concealed)")
     for name, path in files(work):
-        row = {"pyav_resilient": pyav_resilient(path), "pyav_threaded_plain": pyav_threaded_plain(path),
+        row = {"pyav_resilient": len(pyav_decode(path)), "pyav_threaded_plain": pyav_threaded_plain(path),
                **rotrack_counts(path)}
         res["files"][name] = row
         d, k = row["default"], row["keep_concealed"]
