@@ -391,8 +391,13 @@ def render_overlay(
                 raise InputError(
                     f"theta table: frame {fr.index} is at t = {float(row['time_s']):.6f} s but {video} shows it at "
                     f"{fr.time_s:.6f} s; was the table tracked from another video?")
-            img = fr.bgr()
-            img = cv2.resize(img, (ow, oh), interpolation=cv2.INTER_AREA) if (ow, oh) != (sw, sh) else img.copy()
+            if fr.damaged:  # no pixels: a marked grey frame keeps the frame count and the timing
+                img = np.full((oh, ow, 3), 96, np.uint8)
+                cv2.putText(img, "DAMAGED FRAME (not decodable)", (10, oh // 2), cv2.FONT_HERSHEY_SIMPLEX,
+                            max(0.5, ow / 1280), (0, 0, 255), 2, cv2.LINE_AA)
+            else:
+                img = fr.bgr()
+                img = cv2.resize(img, (ow, oh), interpolation=cv2.INTER_AREA) if (ow, oh) != (sw, sh) else img.copy()
             srow = None if sync_rows is None or fr.index not in sync_rows.index else sync_rows.loc[fr.index]
             draw_overlay(img, row, ids=ids, scale=sx, ring_radius_px=ring, sync_row=srow, events=ev_frames,
                          frame_range=(first, stop - 1), strip=strip)

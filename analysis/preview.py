@@ -102,6 +102,8 @@ def frame_image(video: str | os.PathLike, n: int) -> np.ndarray:
     for fr in VideoReader(video):
         last = fr.index
         if fr.index == n:
+            if fr.damaged:
+                raise InputError(f"--frame: frame {n} of {video} is damaged (it could not be decoded); pick another frame")
             return fr.bgr().copy()
     raise InputError(f"--frame: {video} has no frame {n} (it decodes {last + 1} frames)")
 

@@ -180,6 +180,8 @@ def _jpeg_batches(path: Path, max_width: int, quality: int) -> Iterator[tuple[li
     times: list[float] = []
     with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
         for fr in reader:
+            if fr.damaged:  # a placeholder: no pixels to show at this time
+                continue
             img = fr.bgr()
             imgs.append(cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) if (w, h) != (w0, h0) else img.copy())
             times.append(fr.time_s)
