@@ -19,9 +19,19 @@ can be given instead (e.g. a ``ProcessPoolExecutor`` or a
 (``BrokenProcessPool``), the experiments that were running in it and all
 those not yet started are re-run in isolated processes.
 
-The test-only environment variable ``ROTRACK_TEST_CRASH=<experiment name>``
-makes the worker of that experiment call ``os._exit(3)`` (to test the crash
-handling); it is read in the calling process when a batch starts.
+What runs each experiment is pluggable: ``run_batch(..., worker=f)`` with
+``f(task) -> result`` (default :func:`process_task`; a test passes one that
+crashes for a chosen experiment).
+
+Every experiment's outputs are one set (:mod:`analysis.outputs`): an
+experiment is up to date when its folder's ``run.json`` lists all
+:data:`OUTPUT_FILES` with their sizes, the same inputs (size and mtime),
+the same rotrack version and a recording; its warnings (e.g. a truncated
+video) are shown again on the skipped row.  Before anything runs, every
+output folder is checked: ``--out`` a file, or a folder whose experiment
+outputs would overwrite that experiment's inputs, is an
+:class:`~rotrack.errors.InputError` for the whole batch; a ``results``
+path that is a file fails that experiment only.
 
 Format and rules: docs/batch.md.
 """
@@ -41,7 +51,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from rotrack.analysis.manifest import experiment_inputs
+from rotrack.analysis.outputs import (
+    RUN_RECORD,
+    STAGING_PREFIX,
+    OutputOverInput,
+    OutputSet,
+    RunRecord,
+    inputs_unchanged,
+    verify_outputs,
+)
 from rotrack.errors import InputError
+from rotrack.fileio import check_output_dir
+from rotrack.validate import check_number, one_line
 
 __all__ = [
     "OUTPUT_FILES",
@@ -51,14 +73,14 @@ __all__ = [
     "find_experiments",
     "experiment_inputs",
     "is_up_to_date",
+    "up_to_date_record",
+    "process_task",
     "run_batch",
 ]
 
 MANIFEST_NAME = "experiment.toml"
-#: The outputs of one experiment (all four must exist for it to be up to date).
-OUTPUT_FILES = ("theta.csv", "synced.csv", "events.json", "recording.rrd")
-#: Test-only: the experiment of this name crashes its worker (``os._exit(3)``).
-CRASH_ENV = "ROTRACK_TEST_CRASH"
+#: The outputs of one experiment (all must be in its run.json for it to be up to date).
+OUTPUT_FILES = ("theta.csv", "synced.csv", "events.json", "recording.rrd", "run.json")
 #: Exit status of :attr:`BatchReport.exit_code` when an experiment failed.
 EXIT_FAILED = 1
 
@@ -72,8 +94,9 @@ def find_experiments(root: str | os.PathLike) -> list[Path]:
     """Every ``experiment.toml`` under ``root`` (recursively), sorted.
 
     Manifests inside a folder named ``results`` (at any depth below
-    ``root``) are skipped: those are outputs, not experiments.  ``root`` may
-    also be a single manifest or an experiment folder.
+    ``root``) or inside a staging folder of a run in progress are skipped:
+    those are outputs, not experiments.  ``root`` may also be a single
+    manifest or an experiment folder.
 
     Raises
     ------
@@ -84,46 +107,45 @@ def find_experiments(root: str | os.PathLike) -> list[Path]:
     if root.is_file():
         return [Path(os.path.abspath(root))]
     if not root.is_dir():
-        raise InputError(f"{root}: no such folder")
+        raise InputError(f"{one_line(str(root))}: no such folder")
     root = Path(os.path.abspath(root))
     found = []
     for p in root.rglob(MANIFEST_NAME):
         if not p.is_file():
             continue
-        if "results" in p.relative_to(root).parts[:-1]:
+        parts = p.relative_to(root).parts[:-1]
+        if "results" in parts or any(q.startswith(STAGING_PREFIX) for q in parts):
             continue
         found.append(p)
     return sorted(found)
 
 
-def experiment_inputs(exp) -> list[Path]:
-    """The files an experiment's outputs depend on: manifest, video, logs, calibration files."""
-    files = [exp.manifest_path, exp.video]
-    if exp.pressure is not None:
-        files.append(exp.pressure.path)
-    if exp.force is not None:
-        files.append(exp.force.path)
-    for p in (exp.calibration.camera, exp.calibration.plane):
-        if p is not None:
-            files.append(p)
-    if isinstance(exp.markers.colour, Path):
-        files.append(exp.markers.colour)
-    if exp.model is not None and exp.model.finger_table is not None:
-        files.append(exp.model.finger_table)
-    return [Path(f) for f in files]
+def up_to_date_record(inputs: Iterable[Path], out_dir: Path) -> RunRecord | None:
+    """The run record of ``out_dir`` when its outputs are up to date, else None.
+
+    Up to date: ``run.json`` is there and lists every file of
+    :data:`OUTPUT_FILES` (so a run with ``--no-recording`` is not), each
+    with its recorded size; it was written by this rotrack version from
+    exactly ``inputs``, each with the recorded size and modification time.
+    Never raises for a missing or odd folder (a ``results`` that is a file
+    is "not up to date").
+    """
+    from rotrack import __version__
+
+    try:
+        rec = verify_outputs(out_dir) if Path(out_dir).is_dir() else None
+    except OSError:
+        return None
+    if rec is None or rec.command != "process" or rec.rotrack_version != __version__:
+        return None
+    if not set(OUTPUT_FILES) - {RUN_RECORD} <= set(rec.names):
+        return None
+    return rec if inputs_unchanged(rec, inputs) else None
 
 
 def is_up_to_date(inputs: Iterable[Path], out_dir: Path) -> bool:
-    """True when all :data:`OUTPUT_FILES` exist in ``out_dir`` and the oldest is newer than every input."""
-    try:
-        oldest_out = min((Path(out_dir) / f).stat().st_mtime_ns for f in OUTPUT_FILES)
-    except FileNotFoundError:
-        return False
-    try:
-        newest_in = max(Path(p).stat().st_mtime_ns for p in inputs)
-    except FileNotFoundError:
-        return False
-    return oldest_out > newest_in
+    """True when :func:`up_to_date_record` finds the outputs up to date."""
+    return up_to_date_record(inputs, out_dir) is not None
 
 
 # --------------------------------------------------------------------------
@@ -221,7 +243,7 @@ def _rel(p: Path, root: Path) -> str:
 
 
 def _one_line(s: str) -> str:
-    return " ".join(str(s).split()) or "(no message)"
+    return " ".join(one_line(str(s)).split()) or "(no message)"
 
 
 # --------------------------------------------------------------------------
@@ -229,16 +251,21 @@ def _one_line(s: str) -> str:
 # --------------------------------------------------------------------------
 
 
-def _process_one(task: dict) -> dict:
-    """Process one experiment (runs in a worker process); never raises for bad input."""
+def process_task(task: dict) -> dict:
+    """Process one experiment (runs in a worker process); never raises for bad input.
+
+    ``task``: ``name``, ``manifest``, ``out_dir``.  Returns ``{"status":
+    "done" | "failed", "reason": one line, "seconds"}``; a done row's
+    reason holds the run's warnings (``"warning: ..."``).
+    """
     t0 = time.perf_counter()
-    if task.get("crash") is not None and task.get("crash") == task["name"]:
-        os._exit(3)  # test-only hook (ROTRACK_TEST_CRASH), see the module docstring
     try:
         from rotrack.analysis.pipeline import process_experiment
 
         res = process_experiment(task["manifest"], out_dir=task["out_dir"], recording=True)
-        reason = f"warning: {_one_line(res.track.truncated)}" if res.track.truncated else ""
+        reason = "; ".join(f"warning: {_one_line(w)}" for w in getattr(res, "warnings", ()))
+        if not reason and res.track.truncated:
+            reason = f"warning: {_one_line(res.track.truncated)}"
         return {"status": "done", "reason": reason, "seconds": time.perf_counter() - t0}
     except InputError as exc:
         return {"status": "failed", "reason": _one_line(str(exc)), "seconds": time.perf_counter() - t0}
@@ -261,9 +288,9 @@ class WorkerCrashed(RuntimeError):
     """The process running an experiment died without returning (exit code or signal in the message)."""
 
 
-def _child(conn, task: dict) -> None:
+def _child(conn, worker: Callable[[dict], dict], task: dict) -> None:
     try:
-        out = (True, _process_one(task))
+        out = (True, worker(task))
     except BaseException as exc:  # noqa: BLE001 - KeyboardInterrupt, SystemExit: handed to the parent
         out = (False, f"{type(exc).__name__}: {exc}")
     conn.send(out)
@@ -291,7 +318,8 @@ def _mp_context():
     return mp.get_context("fork" if "fork" in methods else "spawn")
 
 
-def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Callable) -> None:
+def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Callable,
+                  worker: Callable[[dict], dict] = process_task) -> None:
     """Run every task in a fresh process of its own, at most ``n_workers`` at once.
 
     ``on_done(i, task, result_or_exception, seconds)``; a process that dies
@@ -313,7 +341,7 @@ def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Ca
             while queue and len(running) < n_workers:
                 i, task = queue.popleft()
                 recv, send = ctx.Pipe(duplex=False)
-                p = ctx.Process(target=_child, args=(send, task), name=f"rotrack-{task['name']}")
+                p = ctx.Process(target=_child, args=(send, worker, task), name=f"rotrack-{task['name']}")
                 t0 = time.perf_counter()
                 p.start()
                 send.close()
@@ -351,7 +379,8 @@ def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Ca
             recv.close()
 
 
-def _run_executor(ex, tasks, limit: int, on_done: Callable) -> list[tuple[int, dict]]:
+def _run_executor(ex, tasks, limit: int, on_done: Callable,
+                  worker: Callable[[dict], dict] = process_task) -> list[tuple[int, dict]]:
     """Run tasks on a given executor, at most ``limit`` in flight; returns those to re-run isolated.
 
     When the executor breaks (``BrokenProcessPool``), which task killed it is
@@ -366,7 +395,7 @@ def _run_executor(ex, tasks, limit: int, on_done: Callable) -> list[tuple[int, d
         while pending and not broken and len(inflight) < limit:
             i, task = pending.popleft()
             try:
-                f = ex.submit(_process_one, task)
+                f = ex.submit(worker, task)
             except BrokenExecutor:
                 broken = True
                 rerun.append((i, task))
@@ -423,6 +452,7 @@ def run_batch(
     executor: Any = None,
     scheduler: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    worker: Callable[[dict], dict] = process_task,
 ) -> BatchReport:
     """Process every experiment under ``root``, in parallel; one broken experiment never stops the others.
 
@@ -452,22 +482,37 @@ def run_batch(
     progress : callable or None
         ``progress(n_finished, total)``, called once with 0 at the start and
         after every experiment (skipped and failed ones included).
+    worker : callable
+        ``worker(task) -> {"status", "reason", "seconds"}`` run for each
+        experiment to process (default :func:`process_task`); it must be
+        picklable for a given executor.
 
     Returns
     -------
     BatchReport
+
+    Raises
+    ------
+    InputError
+        Before anything runs: ``root`` missing or holding no
+        ``experiment.toml``; ``out`` a file or not writable; an
+        experiment's folder under ``out`` would overwrite one of its
+        inputs (``out`` = the campaign folder itself); ``workers`` < 1.
     """
     from rotrack.analysis.manifest import load_experiment
 
     t_start = time.perf_counter()
     root = Path(root)
     manifests = find_experiments(root)
+    if not manifests:
+        raise InputError(f"{one_line(str(root))}: no {MANIFEST_NAME} under this folder (nothing to process)")
     root_abs = Path(os.path.abspath(root if root.is_dir() else root.parent))
-    n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
-    if n_workers < 1:
-        raise InputError(f"--workers {workers}: expected a whole number >= 1")
-    out_root = None if out is None else Path(os.path.abspath(out))
-    crash = os.environ.get(CRASH_ENV) or None
+    n_workers = os.cpu_count() or 1
+    if workers is not None:
+        n_workers = int(check_number("--workers", workers, integer=True, ge=1, le=100_000))
+    out_root = None
+    if out is not None:
+        out_root = Path(os.path.abspath(check_output_dir(out, what="--out")))
     total = len(manifests)
     rows: dict[int, BatchRow] = {}
 
@@ -489,36 +534,57 @@ def run_batch(
         else:
             report(i, row("failed", _one_line(f"{type(res).__name__}: {res}"), seconds))
 
-    if progress is not None:
-        progress(0, total)
+    # ---- plan in this process, before anything runs: manifests, output folders, up-to-date check
+    from rotrack.analysis.pipeline import PROCESS_OUTPUTS
 
-    # ---- plan in this process: manifests, output folders, up-to-date check
-    tasks: list[tuple[int, dict]] = []
+    planned: list[tuple[int, BatchRow | dict]] = []
     used: dict[Path, Path] = {}
     for i, mf in enumerate(manifests):
         try:
             exp = load_experiment(mf)
         except InputError as exc:
-            report(i, BatchRow(mf.parent.name, mf, "failed", 0.0, _one_line(str(exc))))
+            planned.append((i, BatchRow(mf.parent.name, mf, "failed", 0.0, _one_line(str(exc)))))
             continue
         od = exp.root / "results" if out_root is None else out_root / _safe_name(exp.name)
         if od in used:
-            report(i, BatchRow(exp.name, mf, "failed", 0.0,
-                               f"output folder {od} is also that of {used[od]}; give the experiments distinct names",
-                               od))
+            planned.append((i, BatchRow(exp.name, mf, "failed", 0.0,
+                                        f"output folder {od} is also that of {used[od]}; give the experiments "
+                                        "distinct names", od)))
             continue
         used[od] = mf
-        if not force and is_up_to_date(experiment_inputs(exp), od):
-            report(i, BatchRow(exp.name, mf, "skipped", 0.0, "up to date", od))
+        inputs = experiment_inputs(exp)
+        try:
+            OutputSet(od, names=PROCESS_OUTPUTS, inputs=inputs, command="process",
+                      what="--out" if out_root is not None else "output folder").check()
+        except OutputOverInput as exc:
+            if out_root is not None:  # e.g. --out ROOT: the option is wrong for every experiment
+                raise InputError(f"experiment {exp.name}: {exc}") from None
+            planned.append((i, BatchRow(exp.name, mf, "failed", 0.0, _one_line(str(exc)), od)))
             continue
-        tasks.append((i, {"name": exp.name, "manifest": str(mf), "out_dir": str(od), "crash": crash,
-                          "token": uuid.uuid4().hex}))
+        except InputError as exc:
+            planned.append((i, BatchRow(exp.name, mf, "failed", 0.0, _one_line(str(exc)), od)))
+            continue
+        rec = None if force else up_to_date_record(inputs, od)
+        if rec is not None:
+            why = "; ".join(["up to date"] + [f"warning: {_one_line(w)}" for w in rec.warnings])
+            planned.append((i, BatchRow(exp.name, mf, "skipped", 0.0, why, od)))
+            continue
+        planned.append((i, {"name": exp.name, "manifest": str(mf), "out_dir": str(od), "token": uuid.uuid4().hex}))
+
+    if progress is not None:
+        progress(0, total)
+    tasks: list[tuple[int, dict]] = []
+    for i, item in planned:
+        if isinstance(item, BatchRow):
+            report(i, item)
+        else:
+            tasks.append((i, item))
 
     # ---- run
     ex, to_close = _dask_executor(executor, scheduler)
     try:
         if ex is None:
-            _run_isolated(tasks, n_workers, on_done)
+            _run_isolated(tasks, n_workers, on_done, worker)
             used_workers = n_workers
         else:
             if type(ex).__name__ == "ClientExecutor":
@@ -526,9 +592,9 @@ def run_batch(
             else:
                 limit = n_workers if workers is not None else (getattr(ex, "_max_workers", None) or n_workers)
             used_workers = getattr(ex, "_max_workers", None) or limit
-            rerun = _run_executor(ex, tasks, limit, on_done)
+            rerun = _run_executor(ex, tasks, limit, on_done, worker)
             if rerun:
-                _run_isolated(rerun, n_workers, on_done)
+                _run_isolated(rerun, n_workers, on_done, worker)
     finally:
         for c in to_close:
             try:

@@ -37,8 +37,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rotrack.analysis.manifest import _FORMAT_KEYS, _log_format, _Table
+from rotrack.analysis.manifest import LIMITS, LOG_FORMAT_KEYS, TomlTable, log_format
 from rotrack.errors import InputError
+from rotrack.validate import one_line
 from rotrack.calibration.friction import FrictionParams
 from rotrack.calibration.stiffness import FtLogSpec, PressureLogSpec, StiffnessParams, TcpLogSpec
 
@@ -58,7 +59,7 @@ class CalibrationSpec:
     friction: FrictionParams
 
 
-def _params(t: _Table | None, cls):
+def _params(t: TomlTable | None, cls):
     if t is None:
         return cls()
     names = [f.name for f in dataclasses.fields(cls)]
@@ -73,47 +74,51 @@ def load_calibration_spec(path: str | Path) -> CalibrationSpec:
     """Read and check a ``calibration.toml`` (see the module docstring)."""
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"{p}: calibration spec not found")
+        raise InputError(f"{one_line(str(p))}: calibration spec not found")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8-sig"))
+        data = tomllib.loads(p.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{one_line(str(p))}: not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise InputError(f"{one_line(str(p))}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{p}: TOML syntax error: {' '.join(str(exc).split())}") from None
     mf, root = str(p), p.resolve().parent
-    top = _Table(mf, None, data, root)
+    top = TomlTable(mf, None, data, root)
     top.check_keys(("ft", "tcp", "pressure", "runs", "stiffness", "friction"))
     for k in ("ft", "tcp"):
         top.require(k)
 
     ft_t = top.sub("ft")
-    ft_t.check_keys(("path", "time", "normal", "channels", "time_offset_s") + _FORMAT_KEYS)
+    ft_t.check_keys(("path", "time", "normal", "channels", "time_offset_s") + LOG_FORMAT_KEYS)
     channels = None
     if "channels" in ft_t.data:
         ch = ft_t.sub("channels")
         channels = {k: ch.string(k) for k in ch.data}
     ft = FtLogSpec(ft_t.path("path", required=True), time=ft_t.string("time", required=True),
-                   channels=channels, normal=ft_t.string("normal", "fy"), fmt=_log_format(ft_t),
-                   time_offset_s=ft_t.number("time_offset_s", 0.0))
+                   channels=channels, normal=ft_t.string("normal", "fy"), fmt=log_format(ft_t),
+                   time_offset_s=ft_t.number("time_offset_s", 0.0, maximum=LIMITS["time_offset_s"], unit="s"))
 
     tcp_t = top.sub("tcp")
-    tcp_t.check_keys(("path", "time", "x", "y", "z", "unit", "time_offset_s") + _FORMAT_KEYS)
+    tcp_t.check_keys(("path", "time", "x", "y", "z", "unit", "time_offset_s") + LOG_FORMAT_KEYS)
     d = TcpLogSpec("")
     tcp = TcpLogSpec(tcp_t.path("path", required=True), time=tcp_t.string("time", d.time), x=tcp_t.string("x", d.x),
                      y=tcp_t.string("y", d.y), z=tcp_t.string("z", d.z), unit=tcp_t.choice("unit", ("m", "mm"), d.unit),
-                     fmt=_log_format(tcp_t) if any(k in tcp_t.data for k in _FORMAT_KEYS) else d.fmt,
-                     time_offset_s=tcp_t.number("time_offset_s", 0.0))
+                     fmt=log_format(tcp_t) if any(k in tcp_t.data for k in LOG_FORMAT_KEYS) else d.fmt,
+                     time_offset_s=tcp_t.number("time_offset_s", 0.0, maximum=LIMITS["time_offset_s"], unit="s"))
 
     pressure: PressureLogSpec | float | None = None
     if "pressure" in data:
         pt = top.sub("pressure")
-        pt.check_keys(("path", "time", "value", "bar", "time_offset_s") + _FORMAT_KEYS)
+        pt.check_keys(("path", "time", "value", "bar", "time_offset_s") + LOG_FORMAT_KEYS)
         if "bar" in pt.data:
             if "path" in pt.data:
                 raise InputError(f"{mf}: [pressure] give either path (a valve log) or bar (a constant), not both")
-            pressure = pt.number("bar", minimum=0)
+            pressure = pt.number("bar", minimum=0, maximum=1000.0, unit="bar")
         else:
             pressure = PressureLogSpec(pt.path("path", required=True), time=pt.string("time", required=True),
-                                       value=pt.string("value", required=True), fmt=_log_format(pt),
-                                       time_offset_s=pt.number("time_offset_s", 0.0))
+                                       value=pt.string("value", required=True), fmt=log_format(pt),
+                                       time_offset_s=pt.number("time_offset_s", 0.0, maximum=LIMITS["time_offset_s"], unit="s"))
     runs = None
     if "runs" in data:
         rt = top.sub("runs")

@@ -50,6 +50,9 @@ __all__ = [
     "plot_instabil_comparison",
     "plot_instabil_results",
     "run_campaign",
+    "campaign_dir",
+    "campaign_recommendations",
+    "CAMPAIGN_OUTPUTS",
 ]
 
 #: The columns of :func:`campaign_summary`, in order (units: docs/batch.md).
@@ -169,6 +172,11 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     ev_path, th_path, sy_path = out_dir / "events.json", out_dir / "theta.csv", out_dir / "synced.csv"
     if not ev_path.is_file():
         row["status"] = "no outputs" if status == "outputs" else status
+        return row
+    from rotrack.analysis.outputs import verify_outputs
+
+    if verify_outputs(out_dir) is None:  # no run.json: a run that never finished (analysis.outputs)
+        row["status"] = "incomplete outputs"
         return row
     events = json.loads(ev_path.read_text(encoding="utf-8"))
     on, fo, comp = events.get("onset"), events.get("flipout"), events.get("comparison") or {}
@@ -385,6 +393,50 @@ def plot_instabil_results(summary: pd.DataFrame, path: str | os.PathLike, *,
 # --------------------------------------------------------------------------
 
 
+#: The files ``run_campaign`` writes into the campaign folder (besides run.json and recommendation*.txt).
+CAMPAIGN_OUTPUTS = ("summary.csv", "instabil_comparison.png", "instabil_results.png", "campaign.rrd")
+
+
+def campaign_dir(root: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+    """The campaign folder: ``out``, or ``campaign/`` in ``root`` (in the manifest's folder when ``root`` is a manifest)."""
+    if out is not None:
+        return Path(out)
+    root = Path(root)
+    return (root.parent if root.is_file() else root) / "campaign"
+
+
+def campaign_recommendations(report: BatchReport) -> list[tuple[str, str]]:
+    """Grip recommendations for the finger tables the campaign's manifests use: (file name, text) pairs.
+
+    One per (finger table, radius, mu, axis) used by any experiment,
+    ``recommendation.txt`` when there is one, else ``recommendation_1.txt``
+    ... (sorted by table); experiments with model constants give none (the
+    recommendation needs the table over pressure and offset).  A table that
+    gives no recommendation says why in its text.
+    """
+    from rotrack.analysis.manifest import load_experiment
+    from rotrack.analysis.optimize import format_recommendation, recommend_grip
+
+    groups: dict[tuple, list[str]] = {}
+    for row in report.rows:
+        try:
+            exp = load_experiment(row.path)
+        except InputError:
+            continue
+        m = exp.model
+        if m is not None and m.finger_table is not None:
+            groups.setdefault((str(m.finger_table), exp.object.radius_mm, m.mu, m.axis), []).append(exp.name)
+    out = []
+    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items())):
+        try:
+            text = format_recommendation(recommend_grip(table, radius_mm=r, mu=mu, axis=axis))
+        except InputError as exc:
+            text = f"no recommendation for {table}: {exc}"
+        name = "recommendation.txt" if len(groups) == 1 else f"recommendation_{k + 1}.txt"
+        out.append((name, f"grip recommendation for {', '.join(names)}:\n{text}"))
+    return out
+
+
 def run_campaign(
     root: str | os.PathLike,
     *,
@@ -400,29 +452,52 @@ def run_campaign(
     """Batch-process every experiment under ``root`` and summarise the campaign.
 
     Writes ``out/summary.csv``, ``out/instabil_comparison.png``,
-    ``out/instabil_results.png`` and ``out/campaign.rrd`` (default ``out``:
-    ``ROOT/campaign/``).  ``batch_out`` is :func:`run_batch`'s ``out`` (the
-    experiments' outputs; default ``results/`` beside each manifest); the
-    other arguments are :func:`run_batch`'s.
+    ``out/instabil_results.png``, ``out/campaign.rrd`` and the grip
+    recommendations (:func:`campaign_recommendations`) as one output set
+    with its ``run.json`` (default ``out``: :func:`campaign_dir`).
+    ``batch_out`` is :func:`run_batch`'s ``out`` (the experiments' outputs;
+    default ``results/`` beside each manifest); the other arguments are
+    :func:`run_batch`'s.  The campaign folder is checked and locked before
+    the batch starts (a second campaign run into it at once is refused).
 
     Returns
     -------
     (BatchReport, DataFrame)
         The batch report and the summary (:func:`campaign_summary`).
     """
-    root = Path(root)
-    out = (root if root.is_dir() else root.parent) / "campaign" if out is None else Path(out)
-    report = run_batch(root, out=batch_out, workers=workers, force=force, executor=executor, scheduler=scheduler,
-                       progress=progress)
-    summary = campaign_summary(report)
-    out.mkdir(parents=True, exist_ok=True)
-    write_summary_csv(summary, out / "summary.csv")
-    plateaus = plateau_table(summary)
-    curves = theta_over_pressure(summary)
-    plot_instabil_comparison(summary, out / "instabil_comparison.png", plateaus=plateaus)
-    plot_instabil_results(summary, out / "instabil_results.png", curves=curves)
-    if recording:
-        from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
+    from rotrack.analysis.batch import find_experiments
+    from rotrack.analysis.manifest import experiment_inputs, load_experiment
+    from rotrack.analysis.outputs import OutputSet
 
-        write_campaign_recording(out / "campaign.rrd", summary, plateaus=plateaus, curves=curves)
+    root = Path(root)
+    out = campaign_dir(root, out)
+    inputs = []
+    for mf in find_experiments(root):
+        try:
+            inputs += experiment_inputs(load_experiment(mf))
+        except InputError:
+            inputs.append(mf)  # the batch reports it; its manifest is still an input here
+    params = {"root": os.path.abspath(root), "batch_out": None if batch_out is None else os.path.abspath(batch_out),
+              "force": force, "recording": recording}
+    with OutputSet(out, names=CAMPAIGN_OUTPUTS, inputs=inputs, command="batch", parameters=params,
+                   what="--campaign-out") as outset:
+        report = run_batch(root, out=batch_out, workers=workers, force=force, executor=executor, scheduler=scheduler,
+                           progress=progress)
+        summary = campaign_summary(report)
+        d = outset.dir
+        write_summary_csv(summary, d / "summary.csv")
+        plateaus = plateau_table(summary)
+        curves = theta_over_pressure(summary)
+        plot_instabil_comparison(summary, d / "instabil_comparison.png", plateaus=plateaus)
+        plot_instabil_results(summary, d / "instabil_results.png", curves=curves)
+        if recording:
+            from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
+
+            write_campaign_recording(d / "campaign.rrd", summary, plateaus=plateaus, curves=curves)
+        for name, text in campaign_recommendations(report):
+            with atomic_open(d / name, "w") as fh:
+                fh.write(text + "\n")
+        for r in report.rows:
+            if r.status == "failed":
+                outset.warn(f"{r.name}: failed: {r.reason}")
     return report, summary

@@ -1,30 +1,55 @@
 """The ``rotrack`` command line: parse arguments, build parameters, call a function.
 
 Exit codes: 0 success; 1 ``batch``: some experiment failed (the table says
-which); 2 bad input or usage (one line on stderr naming the
-file or option); 3 the video was truncated or damaged: the frames that
-decoded were processed and the outputs are complete for them, the warning
-says where decoding stopped.
+which); 2 bad input or usage (one line on stderr naming the file or option;
+nothing written, an earlier complete output set stays as it was); 3 the
+video was truncated or damaged: the frames that decoded were processed and
+the outputs are complete for them, the warning says where decoding stopped.
+
+Every command writes through :class:`analysis.outputs.OutputSet`: outputs
+checked against the inputs and locked before any work, written as a set,
+``run.json`` (or ``<name>.run.json`` beside a named output file) last.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import signal
 import sys
+import warnings
 from pathlib import Path
 
 from rotrack.errors import InputError
+from rotrack.validate import one_line
 
-EXIT_OK, EXIT_INPUT, EXIT_TRUNCATED = 0, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_TRUNCATED = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line (exit 2), like every other rotrack error."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def _finite(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):
+        raise ValueError(text)
+    return x
 
 
 def _roi(text: str) -> tuple[int, int, int, int]:
     try:
-        vals = tuple(int(round(float(v))) for v in text.split(","))
-    except ValueError:
+        vals = tuple(int(round(_finite(v))) for v in text.split(","))
+    except (ValueError, OverflowError):
         vals = ()
-    if len(vals) != 4 or vals[2] <= 0 or vals[3] <= 0:
-        raise argparse.ArgumentTypeError(f"got {text!r}, expected X,Y,W,H in px with W, H > 0 (e.g. 400,100,500,500)")
+    if len(vals) != 4 or vals[2] <= 0 or vals[3] <= 0 or min(vals[:2]) < 0 or max(vals) > 100_000:
+        raise argparse.ArgumentTypeError(
+            f"got {text!r}, expected X,Y,W,H in px with X, Y >= 0 and W, H > 0 (e.g. 400,100,500,500)"
+        )
     return vals  # type: ignore[return-value]
 
 
@@ -44,40 +69,49 @@ def _progress_bar(enabled: bool, desc: str):
     return update, bar.close
 
 
-def cmd_track(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import write_theta_csv
-    from rotrack.calibration.plane import load_point_map
-    from rotrack.tracker.colour import parse_colour
-    from rotrack.tracker.track import TrackParams, track_video
+def _parameters(args: argparse.Namespace) -> dict:
+    """The command's options as recorded in run.json (paths as given)."""
+    return {k: v for k, v in vars(args).items() if k not in ("func", "quiet") and not callable(v)}
 
-    params = TrackParams(
-        colour=parse_colour(args.colour),
+
+def _warn(lines) -> None:
+    for w in lines:
+        print(f"rotrack: warning: {one_line(w)}", file=sys.stderr)
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import OutputSet, write_theta_csv
+    from rotrack.calibration.plane import load_point_map
+    from rotrack.tracker.markers import choose_tracking, track_markers
+    from rotrack.tracker.track import TRACK_OPTIONS
+
+    tracking = choose_tracking(
+        seed=args.seed,
+        colour=args.colour,
         roi=args.roi,
         n_dots=args.dots,
         max_gap_frames=args.max_gap,
         point_map=load_point_map(args.camera, args.plane),
+        names={**TRACK_OPTIONS, "seed": "--seed"},
     )
     video = Path(args.video)
-    out = Path(args.out)
-    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
-    try:
-        if args.seed:
-            from rotrack.tracker.template import track_video_template
-
-            from rotrack.tracker.template import TemplateParams
-
-            tp = TemplateParams(max_gap_frames=args.max_gap, point_map=params.point_map)
-            df, summary = track_video_template(video, args.seed, params=tp, progress=progress)
-        else:
-            df, summary = track_video(video, params, progress=progress)
-    finally:
-        close()
-    out.mkdir(parents=True, exist_ok=True)
-    path = write_theta_csv(df, out / "theta.csv")
+    colour_file = [args.colour] if args.colour and Path(args.colour).is_file() else []
+    outset = OutputSet(args.out, names=("theta.csv",), inputs=[video, args.camera, args.plane, *colour_file],
+                       command="track", parameters=_parameters(args))
+    with outset:
+        progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
+        try:
+            df, summary = track_markers(video, tracking, progress=progress)
+        finally:
+            close()
+        if summary.truncated:
+            outset.status = "truncated"
+            outset.warn(summary.truncated)
+        write_theta_csv(df, outset.dir / "theta.csv")
     print(summary.text())
-    print(f"wrote {path}")
+    print(f"wrote {outset.final('theta.csv')}")
     if summary.truncated:
-        print(f"rotrack: warning: {summary.truncated}", file=sys.stderr)
+        _warn([summary.truncated])
         return EXIT_TRUNCATED
     return EXIT_OK
 
@@ -97,10 +131,8 @@ def cmd_process(args: argparse.Namespace) -> int:
     finally:
         close()
     print(res.text())
-    if res.track.truncated:
-        print(f"rotrack: warning: {res.track.truncated}", file=sys.stderr)
-        return EXIT_TRUNCATED
-    return EXIT_OK
+    _warn(res.warnings)
+    return EXIT_TRUNCATED if res.track.truncated else EXIT_OK
 
 
 def _sample_dir() -> Path:
@@ -127,17 +159,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_model(args: argparse.Namespace) -> int:
     from rotrack.model import FingerParams, format_report
+    from rotrack.validate import named
 
-    names = {"k_n_N_per_mm": "--k-n", "k_t_N_per_mm": "--k-t", "mu": "--mu", "radius_mm": "--radius-mm", "preload_N": "--preload"}
-    try:
+    names = {"k_n_N_per_mm": "--k-n", "k_t_N_per_mm": "--k-t", "mu": "--mu", "radius_mm": "--radius-mm",
+             "preload_N": "--preload"}
+    with named(names):
         p = FingerParams(args.k_n, args.k_t, args.mu, args.radius_mm)
         report = format_report(p, args.preload)
-    except InputError as exc:
-        msg = str(exc)
-        for field, opt in names.items():
-            if msg.startswith(field + " "):
-                msg = opt + msg[len(field):]
-        raise InputError(msg) from None
     print(report)
     return EXIT_OK
 
@@ -145,55 +173,53 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.validate import check_number
 
-    spec = replace(SAMPLE_SPEC, seed=args.seed, name=Path(args.out).name)
-    truth = simulate_experiment(args.out, spec)
+    seed = check_number("--seed", args.seed, integer=True, ge=0, le=2**63 - 1)
+    spec = replace(SAMPLE_SPEC, seed=seed, name=Path(os.path.abspath(args.out)).name)
+    names = ("video.mp4", "pressure.csv", "ft.csv", "experiment.toml", "truth.json")
+    with OutputSet(args.out, names=names, command="simulate", parameters=_parameters(args), what="DIR") as outset:
+        truth = simulate_experiment(outset.dir, spec)
+    angle = "n/a" if truth.flipout_theta_deg is None else f"{truth.flipout_theta_deg:.2f}"
     print(
         f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
         f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
-        f"(theta {truth.flipout_theta_deg if truth.flipout_theta_deg is None else round(truth.flipout_theta_deg, 2)} deg); "
-        f"truth in {Path(args.out) / 'truth.json'}"
+        f"(theta {angle} deg); truth in {Path(args.out) / 'truth.json'}"
     )
     return EXIT_OK
 
 
 def _xy(text: str) -> tuple[float, float]:
     try:
-        x, y = (float(v) for v in text.split(","))
+        x, y = (_finite(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"got {text!r}, expected X,Y in px (e.g. 640,360)") from None
     return x, y
 
 
-def _frame_at(video: Path, n: int):
-    from rotrack.tracker.video import VideoReader
-
-    if n < 0:
-        raise InputError(f"--frame: got {n}, expected a frame number >= 0")
-    for fr in VideoReader(video):
-        if fr.index == n:
-            return fr.bgr().copy()
-    raise InputError(f"--frame: {video} has no frame {n} (it decodes {fr.index + 1} frames)")
-
-
 def cmd_calibrate_colour(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.colour_learn import learn_colour, write_colour_file
     from rotrack.tracker.colour import ColourSpec
     from rotrack.tracker.detect import BlobGate, find_blobs
     from rotrack.tracker.pattern import find_pattern
+    from rotrack.tracker.video import read_frame
 
     video = Path(args.video)
-    img = _frame_at(video, args.frame)
-    learned = learn_colour(img, at_xy=args.at, name=args.name or f"{video.stem}-marker")
-    spec = ColourSpec(learned.name, learned.mode, learned.hsv_ranges, learned.contrast)
-    r = learned.marker_radius_px
-    blobs = find_blobs(img, spec, BlobGate(max(1.0, 0.5 * r), 2.0 * r + 1.0))
-    h, w = img.shape[:2]
-    idx = find_pattern(blobs, max_span_px=0.6 * min(h, w))
-    n_dots = 0 if idx is None else len(idx)
     out = Path(args.out)
-    write_colour_file(learned, out, extra={"video": str(video), "frame": args.frame, "pattern_dots": n_dots})
+    with OutputSet.for_files(out, inputs=[video], command="calibrate colour", parameters=_parameters(args)) as outset:
+        staged = outset.file(out)
+        img = read_frame(video, args.frame)
+        learned = learn_colour(img, at_xy=args.at, name=args.name or f"{video.stem}-marker")
+        spec = ColourSpec(learned.name, learned.mode, learned.hsv_ranges, learned.contrast)
+        r = learned.marker_radius_px
+        blobs = find_blobs(img, spec, BlobGate(max(1.0, 0.5 * r), 2.0 * r + 1.0))
+        h, w = img.shape[:2]
+        idx = find_pattern(blobs, max_span_px=0.6 * min(h, w))
+        n_dots = 0 if idx is None else len(idx)
+        write_colour_file(learned, staged, extra={"video": str(video), "frame": args.frame, "pattern_dots": n_dots})
     boxes = "; ".join(f"H {lo[0]}-{hi[0]}, S {lo[1]}-{hi[1]}, V {lo[2]}-{hi[2]}" for lo, hi in learned.hsv_ranges)
     print(
         f"learned '{learned.name}' from the dot at {args.at[0]:.0f},{args.at[1]:.0f} of frame {args.frame} "
@@ -212,19 +238,31 @@ def _board(text: str) -> tuple[int, int]:
     return c, r
 
 
+def _image_inputs(src: list[Path]) -> list[Path]:
+    """The files a camera calibration reads: the video, the image files, or the files in an image folder."""
+    files = []
+    for p in src:
+        files += sorted(q for q in p.iterdir() if q.is_file()) if p.is_dir() else [p]
+    return files
+
+
 def cmd_calibrate_camera(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.camera import calibrate_camera, frames_from_images, frames_from_video
 
     src = [Path(s) for s in args.source]
     for p in src:
         if not p.exists():
-            raise InputError(f"{p}: no such file or folder")
-    if len(src) == 1 and src[0].is_file() and src[0].suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
-        images, name = frames_from_video(src[0], max_frames=args.max_frames), str(src[0])
-    else:
-        images, name = frames_from_images(src[0] if len(src) == 1 and src[0].is_dir() else src), ", ".join(map(str, src))
-    cam = calibrate_camera(images, board=args.board, square_mm=args.square_mm, source=name)
-    cam.to_json(args.out)
+            raise InputError(f"{one_line(str(p))}: no such file or folder")
+    with OutputSet.for_files(args.out, inputs=_image_inputs(src), command="calibrate camera",
+                             parameters=_parameters(args)) as outset:
+        staged = outset.file(args.out)
+        if len(src) == 1 and src[0].is_file() and src[0].suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
+            images, name = frames_from_video(src[0], max_frames=args.max_frames), str(src[0])
+        else:
+            images, name = frames_from_images(src[0] if len(src) == 1 and src[0].is_dir() else src), ", ".join(map(str, src))
+        cam = calibrate_camera(images, board=args.board, square_mm=args.square_mm, source=name)
+        cam.to_json(staged)
     print(
         f"camera from {cam.n_views_used} views ({cam.n_views_skipped} without the board skipped): "
         f"fx {cam.fx:.1f}, fy {cam.fy:.1f}, cx {cam.cx:.1f}, cy {cam.cy:.1f} px, "
@@ -234,63 +272,79 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _read_points_csv(path: Path):
-    import pandas as pd
-
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    df = pd.read_csv(path)
-    need = ["image_x_px", "image_y_px", "plane_x_mm", "plane_y_mm"]
-    missing = [c for c in need if c not in df.columns]
-    if missing:
-        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; the file has {', '.join(map(str, df.columns))}")
-    try:
-        vals = df[need].astype(float).to_numpy()
-    except ValueError as exc:
-        raise InputError(f"{path}: a point is not a number ({exc})") from None
-    return vals[:, :2], vals[:, 2:]
+def _g(x, unit: str = "", fmt: str = ".3g") -> str:
+    """A value that may be absent (None/NaN) for a summary line."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return f"{x:{fmt}}" + (f" {unit}" if unit else "")
 
 
 def cmd_calibrate_plane(args: argparse.Namespace) -> int:
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.camera import CameraModel
-    from rotrack.calibration.plane import plane_from_ellipse, plane_from_points
+    from rotrack.calibration.plane import plane_from_ellipse, plane_from_points, read_plane_points
+    from rotrack.tracker.video import read_frame
 
-    cam = CameraModel.from_json(args.camera) if args.camera else None
-    if args.points:
-        img, mm = _read_points_csv(Path(args.points))
-        pl = plane_from_points(img, mm, camera=cam, source=str(args.points))
-    else:
-        if not args.video:
-            raise InputError("calibrate plane: give --points FILE, or --video VIDEO for the object's outline")
-        image = _frame_at(Path(args.video), args.frame)
-        pl = plane_from_ellipse(image, near_xy=args.near, radius_mm=args.radius_mm, centre_xy=args.centre, camera=cam,
-                                source=f"{args.video} frame {args.frame}")
-    pl.to_json(args.out)
+    if not args.points and not args.video:
+        raise InputError("calibrate plane: give --points FILE, or --video VIDEO for the object's outline")
+    inputs = [args.points or args.video, args.camera]
+    with OutputSet.for_files(args.out, inputs=inputs, command="calibrate plane", parameters=_parameters(args)) as outset:
+        staged = outset.file(args.out)
+        cam = CameraModel.from_json(args.camera) if args.camera else None
+        if args.points:
+            img, mm = read_plane_points(args.points)
+            pl = plane_from_points(img, mm, camera=cam, source=str(args.points))
+        else:
+            image = read_frame(Path(args.video), args.frame)
+            pl = plane_from_ellipse(image, near_xy=args.near, radius_mm=args.radius_mm, centre_xy=args.centre,
+                                    camera=cam, source=f"{args.video} frame {args.frame}")
+        pl.to_json(staged)
     print(
-        f"plane map ({pl.method}, {pl.n_points} points, units {pl.units}): tilt {pl.tilt_deg:.1f} deg, "
-        f"residual RMS {pl.residual_rms:.3g} {pl.units}"
+        f"plane map ({pl.method}, {pl.n_points} points, units {pl.units}): tilt {_g(pl.tilt_deg, 'deg', '.1f')}, "
+        f"residual RMS {_g(pl.residual_rms, pl.units)}"
     )
     print(f"wrote {args.out} (use: rotrack track VIDEO --plane {args.out})")
     return EXIT_OK
 
 
+def _spec_inputs(spec) -> list[Path]:
+    """The files a calibration.toml names (and the toml itself)."""
+    files = [spec.path, spec.ft.path, spec.tcp.path, spec.runs]
+    if hasattr(spec.pressure, "path"):
+        files.append(spec.pressure.path)
+    return [Path(f) for f in files if f is not None]
+
+
+def _png(path, what: str = "--png") -> Path:
+    p = Path(path)
+    if p.suffix.lower() != ".png":
+        raise InputError(f"{what} {one_line(str(p))}: expected a file name ending in .png")
+    return p
+
+
 def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_stiffness
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
 
     spec = load_calibration_spec(args.spec)
-    runs = read_stiffness_runs(spec.runs) if spec.runs else None
-    table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
-    png = Path(args.png) if args.png else Path(args.out).with_suffix(".png")
-    plot_stiffness(table, png)
-    written = [str(args.out), str(png)]
-    if args.rrd:
-        from rotrack.analysis.viewer import write_stiffness_recording
+    out = Path(args.out)
+    png = _png(args.png if args.png else out.with_suffix(".png"))
+    with OutputSet.for_files(out, inputs=_spec_inputs(spec), command="calibrate stiffness",
+                             parameters=_parameters(args)) as outset:
+        staged = {"table": outset.file(out), "png": outset.file(png, what="--png")}
+        if args.rrd:
+            staged["rrd"] = outset.file(args.rrd, what="--rrd")
+        runs = read_stiffness_runs(spec.runs) if spec.runs else None
+        table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+        plot_stiffness(table, staged["png"])
+        if args.rrd:
+            from rotrack.analysis.viewer import write_stiffness_recording
 
-        write_stiffness_recording(args.rrd, table)
-        written.append(str(args.rrd))
-    write_finger_table(table, args.out)
+            write_stiffness_recording(staged["rrd"], table)
+        write_finger_table(table, staged["table"])
+    written = [str(out), str(png)] + ([str(args.rrd)] if args.rrd else [])
     offs = sorted(table["offset_mm"].unique())
     print(
         f"finger table: {len(table)} rows, offsets {', '.join(f'{o:g}' for o in offs)} mm, "
@@ -307,17 +361,22 @@ def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
 def cmd_calibrate_friction(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_friction
+    from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.friction import measure_friction, read_friction_runs, write_friction_table
 
     spec = load_calibration_spec(args.spec)
-    runs = read_friction_runs(spec.runs) if spec.runs else None
-    per_run, summary = measure_friction(spec.ft, spec.tcp, params=spec.friction, pressure_log=spec.pressure, runs=runs)
     out = Path(args.out)
-    png = Path(args.png) if args.png else out.with_suffix(".png")
+    png = _png(args.png if args.png else out.with_suffix(".png"))
     runs_out = out.with_name(out.stem + "_runs.csv")
-    plot_friction(summary, png, reference_mu=None)
-    write_friction_table(per_run, runs_out)
-    write_friction_table(summary, out)
+    with OutputSet.for_files(out, inputs=_spec_inputs(spec), command="calibrate friction",
+                             parameters=_parameters(args)) as outset:
+        staged = {"table": outset.file(out), "runs": outset.file(runs_out), "png": outset.file(png, what="--png")}
+        runs = read_friction_runs(spec.runs) if spec.runs else None
+        per_run, summary = measure_friction(spec.ft, spec.tcp, params=spec.friction, pressure_log=spec.pressure,
+                                            runs=runs)
+        plot_friction(summary, staged["png"], reference_mu=None)
+        write_friction_table(per_run, staged["runs"])
+        write_friction_table(summary, staged["table"])
     print(
         f"friction: {len(per_run)} slide(s) in {len(summary)} parameter set(s); "
         f"mu {summary['mu'].min():.3f}-{summary['mu'].max():.3f}, "
@@ -327,42 +386,9 @@ def cmd_calibrate_friction(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _campaign_recommendations(report, campaign: Path) -> list[str]:
-    """Grip recommendations for the finger tables the campaign's manifests use (one per table, r, mu, axis).
-
-    Written to ``campaign/recommendation[_k].txt``; experiments with model
-    constants only give none (the recommendation needs the table over
-    pressure and offset).
-    """
-    from rotrack.analysis.manifest import load_experiment
-    from rotrack.analysis.optimize import format_recommendation, recommend_grip
-    from rotrack.fileio import atomic_open
-
-    groups: dict[tuple, list[str]] = {}
-    for row in report.rows:
-        try:
-            exp = load_experiment(row.path)
-        except InputError:
-            continue
-        m = exp.model
-        if m is not None and m.finger_table is not None:
-            groups.setdefault((str(m.finger_table), exp.object.radius_mm, m.mu, m.axis), []).append(exp.name)
-    texts = []
-    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items())):
-        try:
-            text = format_recommendation(recommend_grip(table, radius_mm=r, mu=mu, axis=axis))
-        except InputError as exc:
-            text = f"no recommendation for {table}: {exc}"
-        text = f"grip recommendation for {', '.join(names)}:\n{text}"
-        path = campaign / ("recommendation.txt" if len(groups) == 1 else f"recommendation_{k + 1}.txt")
-        with atomic_open(path, "w") as fh:
-            fh.write(text + "\n")
-        texts.append(text)
-    return texts
-
-
 def cmd_batch(args: argparse.Namespace) -> int:
-    from rotrack.analysis.campaign import run_campaign
+    from rotrack.analysis.campaign import campaign_dir, run_campaign
+    from rotrack.analysis.outputs import read_run_record
 
     progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, "experiments")
     try:
@@ -378,10 +404,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
     finally:
         close()
     print(report.table())
-    campaign = Path(args.campaign_out) if args.campaign_out else Path(args.root) / "campaign"
+    campaign = campaign_dir(args.root, args.campaign_out)
     print(f"campaign summary: {len(summary)} experiment(s) in {campaign / 'summary.csv'}; figures and campaign.rrd beside it")
-    for text in _campaign_recommendations(report, campaign):
-        print(text)
+    rec = read_run_record(campaign)
+    for name in [] if rec is None else [n for n in rec.names if n.startswith("recommendation")]:
+        print((campaign / name).read_text(encoding="utf-8").rstrip("\n"))
     if report.exit_code:
         print(f"rotrack: error: {report.n_failed} experiment(s) failed (see the table above)", file=sys.stderr)
     return report.exit_code
@@ -391,14 +418,25 @@ def cmd_compare_trk(args: argparse.Namespace) -> int:
     from rotrack.analysis.trk import format_stats, run_compare
     from rotrack.fileio import atomic_open
 
-    per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
+    from rotrack.analysis.outputs import OutputSet
+
+    outset = None
+    if args.out:  # checked and locked before the video is tracked
+        outset = OutputSet(args.out, names=("compare.csv",), inputs=[args.trk], command="compare-trk",
+                           parameters=_parameters(args))
+        outset.open()
+    try:
+        per_frame, stats = run_compare(args.trk, args.tracks, colour=args.colour, roi=args.roi)
+        if outset is not None:
+            with atomic_open(outset.dir / "compare.csv", "w", newline="") as fh:
+                per_frame.to_csv(fh, index=False, float_format="%.6f")
+            outset.commit()
+    finally:
+        if outset is not None:
+            outset.abort()  # nothing left to throw away after a commit
     print(format_stats(stats))
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        with atomic_open(out / "compare.csv", "w", newline="") as fh:
-            per_frame.to_csv(fh, index=False, float_format="%.6f")
-        print(f"wrote {out / 'compare.csv'}")
+    if outset is not None:
+        print(f"wrote {outset.final('compare.csv')}")
     if stats.get("n_common", 0) == 0:
         reason = stats.get("auto_error") or "rotrack and the .trk have no frame in common"
         raise InputError(f"{args.trk}: no comparison possible: {reason}")
@@ -406,14 +444,20 @@ def cmd_compare_trk(args: argparse.Namespace) -> int:
 
 
 def cmd_export_trk(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import read_theta_csv
+    from rotrack.analysis.outputs import OutputSet, read_theta_csv
     from rotrack.analysis.trk import write_tracker_txt, write_trk
 
-    theta = read_theta_csv(args.theta)
     out = Path(args.out)
-    written = [write_trk(out.with_suffix(".trk"), theta, video_path=args.video)]
-    written.append(write_tracker_txt(out.with_suffix(".txt"), theta, video_path=args.video))
-    print("wrote " + ", ".join(map(str, written)))
+    trk, txt = out.with_suffix(".trk"), out.with_suffix(".txt")
+    with OutputSet.for_files(trk, inputs=[args.theta, args.video], command="export-trk",
+                             parameters=_parameters(args)) as outset:
+        staged_trk, staged_txt = outset.file(trk), outset.file(txt)
+        theta = read_theta_csv(args.theta)
+        if not Path(args.video).is_file():
+            raise InputError(f"--video {one_line(str(args.video))}: file not found")
+        write_trk(staged_trk, theta, video_path=args.video)
+        write_tracker_txt(staged_txt, theta, video_path=args.video)
+    print(f"wrote {trk}, {txt}")
     return EXIT_OK
 
 
@@ -421,15 +465,20 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
     from rotrack.calibration.pull import load_pull_spec
 
+    from rotrack.analysis.outputs import OutputSet
+
+    if args.png and not args.pull:
+        raise InputError("--png: the pull-force figure needs measured pulls (--pull)")
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
         pull = load_pull_spec(args.pull)
         cmp = compare_with_pull(rec, pull)
         if args.png:
-            plot_pull(pull, args.png, recommendation=rec)
-    elif args.png:
-        raise InputError("--png: the pull-force figure needs measured pulls (--pull)")
+            png = _png(args.png)
+            with OutputSet.for_files(png, inputs=[args.table], command="optimize", parameters=_parameters(args),
+                                     what="--png") as outset:
+                plot_pull(pull, outset.file(png, what="--png"), recommendation=rec)
     print(format_recommendation(rec, cmp))
     if args.png:
         print(f"wrote {args.png}")
@@ -437,7 +486,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="rotrack",
         description="Track the rotation of a grasped object's marker pattern in lab video.",
         epilog="Exit status: 0 done; 1 a batch had failed experiments; 2 bad input (one line on stderr naming the "
@@ -464,7 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--colour",
         "--color",
-        default="red",
+        default=None,
         metavar="PRESET",
         help="marker appearance: red (default), blue, green, dark, white, "
         "'hsv:H0-H1,S0-S1,V0-V1[;...]' (OpenCV HSV, H 0-179) or a colour JSON file",
@@ -486,7 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed",
         metavar="X,Y[;X,Y...]",
         help="markers that are not coloured dots (a pinwheel, a print): points on them in the first frame start "
-        "the template tracker (docs/template-tracking.md); --colour/--roi/--dots are then not used",
+        "the template tracker (docs/template-tracking.md); not together with --colour/--roi/--dots",
     )
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_track)
@@ -669,17 +718,46 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C, so that no staged output is left behind
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; return its exit status (see the module docstring).
+
+    Usage errors raise :class:`SystemExit` with status 2 after one line on
+    stderr (argparse's convention; ``--help`` and ``--version`` exit 0).  Bad input (:class:`InputError`) and any :class:`OSError` (a full disk,
+    a permission) print one line ``rotrack: error: ...`` and give 2; a
+    numpy floating-point warning never reaches the user (values are range
+    checked where they are read).
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # --help, --version, a usage error (one line, exit 2): SystemExit as argparse does
+    old_term = None
     try:
-        return args.func(args)
+        old_term = signal.signal(signal.SIGTERM, _terminate)
+    except (ValueError, OSError):  # not the main thread
+        pass
+    try:
+        import numpy as np
+
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return args.func(args)
     except InputError as exc:
-        print(f"rotrack: error: {exc}", file=sys.stderr)
+        print(f"rotrack: error: {one_line(str(exc))}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as exc:
+        from rotrack.fileio import os_error_text
+
+        print(f"rotrack: error: {os_error_text(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("rotrack: interrupted; no partial output was written", file=sys.stderr)
         return 130
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":  # pragma: no cover

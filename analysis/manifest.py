@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import difflib
-import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from typing import Any
 import pandas as pd
 
 from rotrack.errors import InputError
+from rotrack.validate import check_number, one_line, show
 from rotrack.calibration.logs import (
     FT_CHANNELS,
     SEP_WHITESPACE,
@@ -50,6 +50,11 @@ __all__ = [
     "OnsetCfg",
     "Experiment",
     "load_experiment",
+    "experiment_inputs",
+    "TomlTable",
+    "log_format",
+    "LOG_FORMAT_KEYS",
+    "LIMITS",
 ]
 
 #: File name looked for when :func:`load_experiment` is given a folder.
@@ -63,6 +68,22 @@ SYNC_MODES = ("metadata", "auto")
 
 #: Default ``[onset] threshold_deg``.
 DEFAULT_ONSET_THRESHOLD_DEG = 5.0
+
+#: Plausible upper limits of manifest numbers (docs/experiment-manifest.md): a
+#: value beyond is a typo or a unit mix-up, refused in one line before any work
+#: (and never reaches the model as an overflow).
+LIMITS = {
+    "radius_mm": 1e4,        # 10 m
+    "k_n": 1e6, "k_t": 1e6,  # N/mm
+    "mu": 100.0,
+    "offset_mm": 1e4,
+    "threshold_deg": 180.0,
+    "video_start": 1e11,     # s (POSIX seconds up to the year ~5000)
+    "time_scale": 1e6,
+    "time_offset_s": 1e11,
+    "px": 1e5,               # roi and seed coordinates
+    "search_s": 1e11,
+}
 
 
 # --------------------------------------------------------------------------- #
@@ -299,13 +320,13 @@ class Experiment:
 # validation helpers
 
 _TOP_KEYS = ("name", "video", "notes", "markers", "calibration", "object", "pressure", "force", "sync", "model", "onset")
-_FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
+LOG_FORMAT_KEYS = ("sep", "decimal", "skip_rows", "comment", "time_format", "time_scale")
 _TABLE_KEYS = {
     "markers": ("colour", "roi", "dots", "seed"),
     "object": ("radius_mm",),
     "calibration": ("camera", "plane"),
-    "pressure": ("path", "time", "value") + _FORMAT_KEYS,
-    "force": ("path", "time", "normal", "channels") + _FORMAT_KEYS,
+    "pressure": ("path", "time", "value") + LOG_FORMAT_KEYS,
+    "force": ("path", "time", "normal", "channels") + LOG_FORMAT_KEYS,
     "sync": ("video_start", "search_s"),
     "model": ("k_n", "k_t", "mu", "finger_table", "offset_mm", "axis"),
     "onset": ("threshold_deg",),
@@ -314,13 +335,16 @@ _SEP_NAMES = {"auto": None, "tab": "\t", "\\t": "\t", SEP_WHITESPACE: SEP_WHITES
 
 
 def _fmt_value(v: Any) -> str:
+    """A TOML value as the user wrote it, on one line (no Python repr)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\t", "\\t") + '"'
+        return '"' + one_line(v.replace("\\", "\\\\").replace('"', '\\"')) + '"'
     if isinstance(v, dict):
         return "a table"
-    return repr(v) if not isinstance(v, (list, tuple)) else "[" + ", ".join(_fmt_value(x) for x in v) + "]"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
+    return show(v)
 
 
 def _type_name(v: Any) -> str:
@@ -341,7 +365,7 @@ def _type_name(v: Any) -> str:
     return type(v).__name__
 
 
-class _Table:
+class TomlTable:
     """One TOML table being validated; errors name the manifest, table and key."""
 
     def __init__(self, mf: str, name: str | None, data: dict, root: Path):
@@ -383,7 +407,10 @@ class _Table:
             raise self.fail(k, v, "expected a non-empty string")
         return v
 
-    def number(self, k: str, default=None, *, required=False, minimum=None, strict=False) -> float | None:
+    def number(self, k: str, default=None, *, required=False, minimum=None, strict=False, maximum=None,
+               unit: str = "") -> float | None:
+        """A number key: finite, ``>= minimum`` (``>`` with ``strict``), ``|v| <= maximum`` (or ``v <= maximum``
+        with a minimum); :func:`rotrack.validate.check_number` makes the message."""
         if required:
             self.require(k)
         if k not in self.data:
@@ -391,22 +418,18 @@ class _Table:
         v = self.data[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.expect(k, v, "a number")
-        v = float(v)
-        if not math.isfinite(v):
-            raise self.fail(k, v, "expected a finite number")
-        if minimum is not None and (v <= minimum if strict else v < minimum):
-            raise self.fail(k, v, f"expected a number {'>' if strict else '>='} {minimum:g}")
-        return v
+        lo = {"gt": minimum} if strict else {"ge": minimum}
+        if minimum is None and maximum is not None:
+            lo = {"ge": -maximum}
+        return float(check_number(f"{self.mf}: {self.key(k)}", v, le=maximum, unit=unit, **lo))
 
-    def integer(self, k: str, default=None, *, minimum=None) -> int | None:
+    def integer(self, k: str, default=None, *, minimum=None, maximum=None) -> int | None:
         if k not in self.data:
             return default
         v = self.data[k]
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.expect(k, v, "an integer")
-        if minimum is not None and v < minimum:
-            raise self.fail(k, v, f"expected an integer >= {minimum}")
-        return v
+        return int(check_number(f"{self.mf}: {self.key(k)}", v, ge=minimum, le=maximum, integer=True))
 
     def choice(self, k: str, choices, default=None, *, required=False) -> str | None:
         v = self.string(k, default, required=required)
@@ -421,24 +444,24 @@ class _Table:
         p = (self.root / p) if not p.is_absolute() else p
         p = Path(os.path.abspath(p))
         if not p.exists():
-            raise self.fail(k, v, f"file not found: {p}")
+            raise self.fail(k, v, f"file not found: {one_line(str(p))}")
         if not p.is_file():
-            raise self.fail(k, v, f"not a file: {p}")
+            raise self.fail(k, v, f"not a file: {one_line(str(p))}")
         return p
 
     def path(self, k: str, *, required=False) -> Path | None:
         v = self.string(k, required=required)
         return None if v is None else self.resolve(k, v)
 
-    def sub(self, k: str) -> "_Table":
+    def sub(self, k: str) -> "TomlTable":
         v = self.data[k]
         if not isinstance(v, dict):
             raise self.expect(k, v, "a table")
         name = f"{self.name}.{k}" if self.name else k
-        return _Table(self.mf, name, v, self.root)
+        return TomlTable(self.mf, name, v, self.root)
 
 
-def _log_format(t: _Table) -> LogFormat:
+def log_format(t: TomlTable) -> LogFormat:
     kw: dict[str, Any] = {}
     if "sep" in t.data:
         v = t.string("sep", nonempty=False)
@@ -460,7 +483,7 @@ def _log_format(t: _Table) -> LogFormat:
     if "time_format" in t.data:
         kw["time_format"] = t.choice("time_format", TIME_FORMATS)
     if "time_scale" in t.data:
-        kw["time_scale"] = t.number("time_scale", minimum=0, strict=True)
+        kw["time_scale"] = t.number("time_scale", minimum=0, strict=True, maximum=LIMITS["time_scale"])
     try:
         return LogFormat(**kw)
     except InputError as exc:  # combinations, e.g. sep equal to decimal
@@ -468,7 +491,7 @@ def _log_format(t: _Table) -> LogFormat:
         raise InputError(f"{t.mf}: [{t.name}] {msg}") from None
 
 
-def _markers(t: _Table) -> MarkersCfg:
+def _markers(t: TomlTable) -> MarkersCfg:
     t.check_keys(_TABLE_KEYS["markers"])
     colour = t.string("colour")
     if colour is not None and colour.lower() in COLOUR_PRESETS:
@@ -481,7 +504,7 @@ def _markers(t: _Table) -> MarkersCfg:
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise t.fail(
                 "colour", colour,
-                f"neither a preset ({', '.join(COLOUR_PRESETS)}) nor an existing colour file ({p}){hint}",
+                f"neither a preset ({', '.join(COLOUR_PRESETS)}) nor an existing colour file ({one_line(str(p))}){hint}",
             )
         colour = p
     roi = None
@@ -493,17 +516,18 @@ def _markers(t: _Table) -> MarkersCfg:
             or any(isinstance(x, bool) or not isinstance(x, int) for x in v)
         ):
             raise t.fail("roi", v, "expected an array of 4 integers [x, y, w, h] in px")
-        if v[0] < 0 or v[1] < 0 or v[2] <= 0 or v[3] <= 0:
-            raise t.fail("roi", v, "expected x, y >= 0 and w, h > 0 (px)")
+        if v[0] < 0 or v[1] < 0 or v[2] <= 0 or v[3] <= 0 or max(v) > LIMITS["px"]:
+            raise t.fail("roi", v, f"expected x, y >= 0 and w, h > 0, each <= {LIMITS['px']:g} (px)")
         roi = tuple(v)
-    dots = t.integer("dots", minimum=1)
+    dots = t.integer("dots", minimum=2, maximum=1000)  # the tracker needs >= 2 (a centre and a stick dot)
     seed = None
     if "seed" in t.data:
         v = t.data["seed"]
         ok = isinstance(v, list) and len(v) >= 1 and all(
-            isinstance(q, list) and len(q) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in q)
+            isinstance(q, list) and len(q) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) <= LIMITS["px"] for x in q)
             for q in v
-        )
+        )  # abs(nan) <= limit is False: NaN and inf are refused too
         if not ok:
             raise t.fail("seed", v, "expected an array of [x, y] points in px, e.g. [[640, 360]]")
         if colour is not None or roi is not None or dots is not None:
@@ -512,15 +536,15 @@ def _markers(t: _Table) -> MarkersCfg:
     return MarkersCfg(colour=colour, roi=roi, dots=dots, seed=seed)
 
 
-def _pressure(t: _Table) -> PressureCfg:
+def _pressure(t: TomlTable) -> PressureCfg:
     t.check_keys(_TABLE_KEYS["pressure"])
     path = t.path("path", required=True)
     time = t.string("time", required=True)
     value = t.string("value", required=True)
-    return PressureCfg(path=path, time=time.strip(), value=value.strip(), format=_log_format(t))
+    return PressureCfg(path=path, time=time.strip(), value=value.strip(), format=log_format(t))
 
 
-def _force(t: _Table) -> ForceCfg:
+def _force(t: TomlTable) -> ForceCfg:
     t.check_keys(_TABLE_KEYS["force"])
     path = t.path("path", required=True)
     time = t.string("time", required=True)
@@ -533,15 +557,17 @@ def _force(t: _Table) -> ForceCfg:
             col = ct.string(ch)
             if col is not None:
                 channels.append((ch, col.strip()))
-    return ForceCfg(path=path, time=time.strip(), normal=normal, channels=tuple(channels), format=_log_format(t))
+    return ForceCfg(path=path, time=time.strip(), normal=normal, channels=tuple(channels), format=log_format(t))
 
 
-def _sync(t: _Table) -> SyncCfg:
+def _sync(t: TomlTable) -> SyncCfg:
     t.check_keys(_TABLE_KEYS["sync"])
     search = None
     if "search_s" in t.data:
         w = t.data["search_s"]
-        ok = (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w)
+        ok = (isinstance(w, list) and len(w) == 2
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) <= LIMITS["search_s"]
+                      for x in w)
               and w[0] <= w[1])
         if not ok:
             raise t.fail("search_s", w, "expected [low, high] in s on the log clock, low <= high")
@@ -555,7 +581,7 @@ def _replace_search(cfg: SyncCfg, search) -> SyncCfg:
     return SyncCfg(video_start=cfg.video_start, search_s=search)
 
 
-def _sync_start(t: _Table) -> SyncCfg:
+def _sync_start(t: TomlTable) -> SyncCfg:
     if "video_start" not in t.data:
         return SyncCfg()
     v = t.data["video_start"]
@@ -563,11 +589,13 @@ def _sync_start(t: _Table) -> SyncCfg:
     if isinstance(v, bool):
         raise t.fail("video_start", v, expected)
     if isinstance(v, (int, float)):
-        return SyncCfg(video_start=t.number("video_start"))
+        return SyncCfg(video_start=t.number("video_start", maximum=LIMITS["video_start"], unit="s"))
     if isinstance(v, _dt.datetime):
         if v.tzinfo is None:
             v = v.replace(tzinfo=_dt.timezone.utc)
         return SyncCfg(video_start=v.timestamp())
+    if isinstance(v, (_dt.date, _dt.time)):
+        raise t.fail("video_start", v, f"{expected} (a date or a time of day alone is not a moment)")
     if isinstance(v, str):
         if v in SYNC_MODES:
             return SyncCfg(video_start=v)
@@ -580,13 +608,13 @@ def _sync_start(t: _Table) -> SyncCfg:
     raise t.fail("video_start", v, f"{expected}, got {_type_name(v)}")
 
 
-def _model(t: _Table) -> ModelCfg:
+def _model(t: TomlTable) -> ModelCfg:
     t.check_keys(_TABLE_KEYS["model"])
     table = t.path("finger_table")
-    k_n = t.number("k_n", required=table is None, minimum=0, strict=True)
-    k_t = t.number("k_t", required=table is None, minimum=0, strict=True)
-    mu = t.number("mu", required=True, minimum=0)
-    offset = t.number("offset_mm")
+    k_n = t.number("k_n", required=table is None, minimum=0, strict=True, maximum=LIMITS["k_n"], unit="N/mm")
+    k_t = t.number("k_t", required=table is None, minimum=0, strict=True, maximum=LIMITS["k_t"], unit="N/mm")
+    mu = t.number("mu", required=True, minimum=0, maximum=LIMITS["mu"])
+    offset = t.number("offset_mm", maximum=LIMITS["offset_mm"], unit="mm")
     axis = t.choice("axis", ("x", "z"))
     for k in ("offset_mm", "axis"):
         if k in t.data and table is None:
@@ -598,9 +626,10 @@ def _model(t: _Table) -> ModelCfg:
     return ModelCfg(k_n=k_n, k_t=k_t, mu=mu, finger_table=table, offset_mm=offset, axis=axis)
 
 
-def _onset(t: _Table) -> OnsetCfg:
+def _onset(t: TomlTable) -> OnsetCfg:
     t.check_keys(_TABLE_KEYS["onset"])
-    return OnsetCfg(threshold_deg=t.number("threshold_deg", DEFAULT_ONSET_THRESHOLD_DEG, minimum=0, strict=True))
+    return OnsetCfg(threshold_deg=t.number("threshold_deg", DEFAULT_ONSET_THRESHOLD_DEG, minimum=0, strict=True,
+                                           maximum=LIMITS["threshold_deg"], unit="deg"))
 
 
 # --------------------------------------------------------------------------- #
@@ -634,10 +663,12 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     if p.is_dir():
         p = p / MANIFEST_NAME
         if not p.is_file():
-            raise InputError(f"{path}: no {MANIFEST_NAME} in this folder")
+            raise InputError(f"{one_line(str(path))}: no {MANIFEST_NAME} in this folder")
     elif not p.exists():
-        raise InputError(f"{p}: manifest not found")
-    mf = str(p)
+        raise InputError(f"{one_line(str(p))}: manifest not found")
+    elif not p.is_file():
+        raise InputError(f"{one_line(str(p))}: not a file, expected an {MANIFEST_NAME}")
+    mf = one_line(str(p))
     try:
         text = p.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -651,7 +682,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
 
     manifest_path = Path(os.path.abspath(p))
     root = manifest_path.parent
-    top = _Table(mf, None, data, root)
+    top = TomlTable(mf, None, data, root)
     top.check_keys(_TOP_KEYS)
 
     name = top.string("name", root.name)
@@ -659,7 +690,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     notes = top.string("notes", nonempty=False)
 
     def table(k):
-        return top.sub(k) if k in data else _Table(mf, k, {}, root)
+        return top.sub(k) if k in data else TomlTable(mf, k, {}, root)
 
     markers = _markers(table("markers"))
     cal_t = table("calibration")
@@ -667,7 +698,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     calibration = CalibrationCfg(camera=cal_t.path("camera"), plane=cal_t.path("plane"))
     obj_t = table("object")
     obj_t.check_keys(_TABLE_KEYS["object"])
-    obj = ObjectCfg(radius_mm=obj_t.number("radius_mm", minimum=0, strict=True))
+    obj = ObjectCfg(radius_mm=obj_t.number("radius_mm", minimum=0, strict=True, maximum=LIMITS["radius_mm"], unit="mm"))
     pressure = _pressure(top.sub("pressure")) if "pressure" in data else None
     force = _force(top.sub("force")) if "force" in data else None
     sync = _sync(table("sync"))
@@ -698,3 +729,20 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
         notes=notes,
         calibration=calibration,
     )
+
+
+def experiment_inputs(exp: Experiment) -> list[Path]:
+    """The files an experiment's outputs are made from: manifest, video, logs, calibration and colour files, finger table."""
+    files = [exp.manifest_path, exp.video]
+    if exp.pressure is not None:
+        files.append(exp.pressure.path)
+    if exp.force is not None:
+        files.append(exp.force.path)
+    for p in (exp.calibration.camera, exp.calibration.plane):
+        if p is not None:
+            files.append(p)
+    if isinstance(exp.markers.colour, Path):
+        files.append(exp.markers.colour)
+    if exp.model is not None and exp.model.finger_table is not None:
+        files.append(exp.model.finger_table)
+    return [Path(f) for f in dict.fromkeys(files)]

@@ -14,7 +14,10 @@ Stages (each a plain function on DataFrames, see the modules named):
    → ``events.json``;
 7. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
 
-Every output is written atomically; the inputs are only read.
+The outputs are written as one set (:class:`analysis.outputs.OutputSet`):
+checked against the inputs and locked before any work, staged, moved into
+place together with ``run.json`` (files, sizes, sha256, inputs, version,
+parameters, warnings) last.  The inputs are only read.
 """
 
 from __future__ import annotations
@@ -30,21 +33,24 @@ import pandas as pd
 
 from rotrack.analysis import events as ev
 from rotrack import model as mdl
-from rotrack.analysis.manifest import Experiment, load_experiment
-from rotrack.analysis.outputs import write_theta_csv
+from rotrack.analysis.manifest import Experiment, experiment_inputs, load_experiment
+from rotrack.analysis.outputs import OutputSet, write_theta_csv
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
 from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
 from rotrack.fileio import atomic_open
+from rotrack.calibration.logs import coverage_warnings
 from rotrack.calibration.plane import load_point_map
-from rotrack.tracker.colour import PRESETS, parse_colour
+from rotrack.tracker.markers import SeededTracking, choose_tracking, track_markers
 from rotrack.tracker.series import TrackSummary
-from rotrack.tracker.track import TrackParams, track_video
+from rotrack.tracker.track import TrackParams
 from rotrack.tracker.video import probe
 
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
 
 EVENTS_KEYS = ("onset", "flipout", "rest_angles", "model", "comparison")
+#: The files ``process`` writes into its output folder (besides ``run.json``, see analysis.outputs).
+PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "events.json", "recording.rrd")
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,7 @@ class ProcessResult:
     video_start_s: float | None
     sync: SyncEstimate | None
     events: dict
+    warnings: tuple[str, ...] = ()
 
     def text(self) -> str:
         """A short summary for a person."""
@@ -98,12 +105,22 @@ def _fmt(x, unit: str) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g} {unit}"
 
 
-def tracker_params(exp: Experiment) -> TrackParams:
-    """Tracker settings from the manifest's ``[markers]``."""
-    m = exp.markers
-    colour = PRESETS["red"] if m.colour is None else parse_colour(str(m.colour))
-    cal = exp.calibration
-    return TrackParams(colour=colour, roi=m.roi, n_dots=m.dots, point_map=load_point_map(cal.camera, cal.plane))
+#: [markers] key of each tracker field (messages name the key the value came from).
+MARKER_KEYS = {"seed": "[markers] seed", "colour": "[markers] colour", "roi": "[markers] roi", "n_dots": "[markers] dots"}
+
+
+def tracker_params(exp: Experiment) -> TrackParams | SeededTracking:
+    """Tracker set-up from the manifest's ``[markers]`` and ``[calibration]`` (:func:`tracker.markers.choose_tracking`).
+
+    Raises
+    ------
+    InputError
+        Naming the manifest and the key, e.g. ``experiment.toml: [markers] dots = 1 is invalid: ...``.
+    """
+    m, cal = exp.markers, exp.calibration
+    return choose_tracking(seed=None if m.seed is None else list(m.seed), colour=m.colour, roi=m.roi, n_dots=m.dots,
+                           point_map=load_point_map(cal.camera, cal.plane), names=MARKER_KEYS,
+                           prefix=f"{exp.manifest_path}: ")
 
 
 def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[float | None, SyncEstimate | None]:
@@ -330,72 +347,92 @@ def process_experiment(
     Returns
     -------
     ProcessResult
+        ``warnings``: one line each (the video was truncated, a log covers
+        less than 90 % of the frames or is implausibly sparse); also kept in
+        ``run.json``.
 
     Raises
     ------
     InputError
-        Any bad input, one line naming file and field; nothing is written then.
+        Any bad input, one line naming file and field; nothing is written
+        then and an earlier complete output set in the folder stays as it
+        was.  Also: the output folder cannot be written, an output would
+        overwrite an input, or another run is writing into the folder.
     """
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
-    pressure = exp.pressure.read() if exp.pressure else None
-    ft = exp.force.read() if exp.force else None
-    if exp.markers.seed:
-        from rotrack.tracker.template import TemplateParams, track_video_template
-
-        tp = TemplateParams(point_map=tracker_params(exp).point_map)
-        theta, tsum = track_video_template(exp.video, list(exp.markers.seed), params=tp, progress=progress)
-    else:
-        theta, tsum = track_video(exp.video, tracker_params(exp), progress=progress)
-    video_start, sync_est = _video_start(exp, theta, pressure, ft)
-    if sync_est is not None:
-        say(
-            f"auto sync: video_start = {sync_est.video_start_s:.3f} s ± {sync_est.uncertainty_s:.3f} s "
-            f"(confidence {sync_est.confidence:.2f}, {sync_est.method})"
+    tracking = tracker_params(exp)  # every parameter checked before the output folder is touched
+    outset = OutputSet(out, names=PROCESS_OUTPUTS, inputs=experiment_inputs(exp), command="process",
+                       parameters={"manifest": exp, "recording": recording},
+                       what="--out" if out_dir is not None else "output folder")
+    with outset:  # checked, locked, staged; committed with run.json at the end of the block
+        pressure = exp.pressure.read() if exp.pressure else None
+        ft = exp.force.read() if exp.force else None
+        theta, tsum = track_markers(exp.video, tracking, progress=progress)
+        video_start, sync_est = _video_start(exp, theta, pressure, ft)
+        if sync_est is not None:
+            say(
+                f"auto sync: video_start = {sync_est.video_start_s:.3f} s ± {sync_est.uncertainty_s:.3f} s "
+                f"(confidence {sync_est.confidence:.2f}, {sync_est.method})"
+            )
+        synced = build_synced(
+            theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
         )
-    synced = build_synced(
-        theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
-    )
-    if video_start is None:
-        synced["log_time_s"] = np.nan
-    fingers = None if exp.model is None else _Fingers(exp)
-    if ft is None and fingers is not None and fingers.curve is not None:
-        # no F/T log: the preload comes from the finger calibration table
-        synced["preload_N"] = fingers.table_preload(synced["pressure_bar"].to_numpy(float))
-    onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
-    # a preload read off the finger table is no force measurement: the
-    # flip-out is then decided by the video alone
-    measured_force = synced if ft is not None else synced.assign(preload_N=np.nan)
-    flip = ev.detect_flipout(measured_force, markers=theta)
-    rest = []
-    if pressure is not None:
-        rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
-    events = {"onset": onset, "flipout": flip, "rest_angles": rest, "model": None, "comparison": None}
-    model, comparison, theta_r = model_section(exp, synced, events, fingers)
-    events["model"], events["comparison"] = model, comparison
+        warnings: list[str] = []
+        if video_start is not None:
+            lt = synced["log_time_s"].to_numpy(float)
+            if pressure is not None:
+                warnings += coverage_warnings(pressure, lt, np.isfinite(synced["pressure_bar"].to_numpy(float)),
+                                              name=f"[pressure] {exp.pressure.path}")
+            if ft is not None:
+                warnings += coverage_warnings(ft, lt, np.isfinite(synced["preload_N"].to_numpy(float)),
+                                              name=f"[force] {exp.force.path}")
+        if video_start is None:
+            synced["log_time_s"] = np.nan
+        fingers = None if exp.model is None else _Fingers(exp)
+        if ft is None and fingers is not None and fingers.curve is not None:
+            # no F/T log: the preload comes from the finger calibration table
+            synced["preload_N"] = fingers.table_preload(synced["pressure_bar"].to_numpy(float))
+        onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg)
+        # a preload read off the finger table is no force measurement: the
+        # flip-out is then decided by the video alone
+        measured_force = synced if ft is not None else synced.assign(preload_N=np.nan)
+        flip = ev.detect_flipout(measured_force, markers=theta)
+        rest = []
+        if pressure is not None:
+            rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
+        events = {"onset": onset, "flipout": flip, "rest_angles": rest, "model": None, "comparison": None}
+        model, comparison, theta_r = model_section(exp, synced, events, fingers)
+        events["model"], events["comparison"] = model, comparison
 
-    out.mkdir(parents=True, exist_ok=True)
-    rec_path = None
-    if recording:
-        from rotrack.analysis.viewer import write_recording  # the only module importing rerun
+        if tsum.truncated:
+            outset.status = "truncated"
+            warnings.insert(0, tsum.truncated)
+        for w in warnings:
+            outset.warn(w)
+        d = outset.dir  # every output is written here; the set moves into `out` on success
+        rec_path = None
+        if recording:
+            from rotrack.analysis.viewer import write_recording  # the only module importing rerun
 
-        info = probe(exp.video)
-        rec_path = write_recording(
-            out / "recording.rrd",
-            name=exp.name,
-            video_path=exp.video,
-            video_codec=info.codec,
-            theta_df=theta,
-            synced=synced,
-            pressure_log=pressure,
-            ft_log=ft,
-            video_start_s=video_start,
-            events=_clean(events),
-            model_theta_r=theta_r,
-        )
-    theta_csv = write_theta_csv(theta, out / "theta.csv")
-    synced_csv = out / "synced.csv"
-    with atomic_open(synced_csv, "w", newline="") as fh:
-        synced.to_csv(fh, index=False, float_format="%.6f")
-    events_json = write_events_json(events, out / "events.json")
-    return ProcessResult(exp, out, theta_csv, synced_csv, events_json, rec_path, tsum, video_start, sync_est, events)
+            info = probe(exp.video)
+            write_recording(
+                d / "recording.rrd",
+                name=exp.name,
+                video_path=exp.video,
+                video_codec=info.codec,
+                theta_df=theta,
+                synced=synced,
+                pressure_log=pressure,
+                ft_log=ft,
+                video_start_s=video_start,
+                events=_clean(events),
+                model_theta_r=theta_r,
+            )
+            rec_path = out / "recording.rrd"
+        write_theta_csv(theta, d / "theta.csv")
+        with atomic_open(d / "synced.csv", "w", newline="") as fh:
+            synced.to_csv(fh, index=False, float_format="%.6f")
+        write_events_json(events, d / "events.json")
+    return ProcessResult(exp, out, out / "theta.csv", out / "synced.csv", out / "events.json", rec_path, tsum,
+                         video_start, sync_est, events, tuple(warnings))

@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
+from rotrack.validate import one_line, show
 
 __all__ = [
     "LogFormat",
@@ -53,7 +54,9 @@ __all__ = [
     "read_table",
     "read_pressure_log",
     "read_ft_log",
+    "read_columns",
     "overlap_check",
+    "coverage_warnings",
     "parse_iso_time",
     "clean_column_name",
     "channel_key",
@@ -74,6 +77,17 @@ FT_CHANNELS: dict[str, str] = {
     "ty": "ty_Nm",
     "tz": "tz_Nm",
 }
+
+#: Plausible ranges of logged values (docs/log-formats.md): a value outside is a
+#: unit or column mix-up, refused with the line, never carried into the results.
+#: Pressure: gauge pressure cannot be below -1 bar (vacuum); 1000 bar is beyond
+#: any soft-robotics supply.  Forces and torques: 100 kN / 10 kN m is far beyond
+#: any 6-axis F/T sensor.  Times: |t| <= 1e11 s (year ~5000 as POSIX seconds;
+#: milliseconds since 1970 without time_scale = 0.001 are refused).
+PRESSURE_RANGE_BAR = (-1.0, 1000.0)
+FORCE_LIMIT_N = 1e5
+TORQUE_LIMIT_NM = 1e4
+TIME_LIMIT_S = 1e11
 
 # Separators tried by auto-detection, in order.
 _AUTO_SEPS = ("\t", ";", ",")
@@ -248,16 +262,34 @@ def _splitter(sep: str | None):
         return lambda lines: [ln.split() for ln in lines]
 
     def split(lines):
-        return [[f.strip() for f in row] for row in csv.reader(lines, delimiter=sep, quotechar='"')]
+        reader = csv.reader(lines, delimiter=sep, quotechar='"')
+        rows = []
+        for row in reader:
+            if reader.line_num != len(rows) + 1:  # a quote opened a field that ran over the end of its line
+                raise _OpenQuote(len(rows))
+            rows.append([f.strip() for f in row])
+        return rows
 
     return split
+
+
+class _OpenQuote(Exception):
+    """A ``"`` opens a quoted field that does not close on its line (index of the line in the split input)."""
+
+    def __init__(self, index: int) -> None:
+        super().__init__(index)
+        self.index = index
 
 
 def _detect_sep(header: str, sample: list[str], decimal: str) -> str | None:
     cands = [s for s in _AUTO_SEPS if s != decimal] + [SEP_WHITESPACE]
     counts = {}
     for s in cands:
-        rows = _splitter(s)([header] + sample)
+        lines = [header] + sample
+        try:
+            rows = _splitter(s)(lines)
+        except _OpenQuote as exc:  # judge on the lines before the stray quote (reported when read)
+            rows = _splitter(s)(lines[: exc.index]) if exc.index else [[]]
         counts[s] = [len(r) for r in rows]
     for s in cands:
         n = counts[s][0]
@@ -349,11 +381,19 @@ def read_table(path: str | os.PathLike, *, fmt: LogFormat = LogFormat()) -> pd.D
         sample = [ln for ln in data_lines if ln.strip()][:_SNIFF_LINES]
         sep = _detect_sep(header_text, sample, fmt.decimal)
     split = _splitter(sep)
+    open_quote = (
+        "a '\"' opens a quoted field that is not closed on that line (a stray quote in a cell?)"
+    )
     try:
         names = [clean_column_name(n) for n in split([header_text])[0]]
+    except _OpenQuote:
+        raise InputError(f"{path}: line {header_i + 1}: {open_quote}") from None
+    try:
         rows = split(data_lines)
     except csv.Error as exc:
-        raise InputError(f"{path}: cannot split the lines into fields ({exc})") from None
+        raise InputError(f"{path}: cannot split the lines into fields ({one_line(str(exc))})") from None
+    except _OpenQuote as exc:
+        raise InputError(f"{path}: line {data_nums[exc.index]}: {open_quote}") from None
 
     # drop trailing blank rows (lines that are empty or only separators)
     while rows and not any(rows[-1]):
@@ -530,6 +570,24 @@ def _parse_times(df: pd.DataFrame, col: str, path, fmt: LogFormat) -> np.ndarray
     return out
 
 
+def _check_range(values: np.ndarray, df: pd.DataFrame, col: str, path, lo: float, hi: float, unit: str,
+                 hint: str = "") -> None:
+    """Refuse the first value outside ``[lo, hi]`` (NaN = missing is allowed), naming line, column and value."""
+    with np.errstate(invalid="ignore"):
+        bad = (values < lo) | (values > hi)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(
+            f"{path}: line {df.index[i]}, column {col!r}: {show(df[col].iloc[i])} is outside the plausible "
+            f"range {lo:g} to {hi:g} {unit}{hint}"
+        )
+
+
+def _check_times(t: np.ndarray, df: pd.DataFrame, col: str, path, fmt: LogFormat) -> None:
+    hint = "" if fmt.time_scale != 1 else "; milliseconds? set time_scale = 0.001"
+    _check_range(t, df, col, path, -TIME_LIMIT_S, TIME_LIMIT_S, "s", hint)
+
+
 def _check_increasing(t: np.ndarray, df: pd.DataFrame, col: str, path) -> None:
     if len(t) < 2:
         return
@@ -593,6 +651,8 @@ def read_pressure_log(
     vcol = _find_column(df, value_col, path, "pressure value")
     t = _parse_times(df, tcol, path, fmt)
     p = _to_float(df, vcol, path, fmt, required=True, field="pressure value")
+    _check_times(t, df, tcol, path, fmt)
+    _check_range(p, df, vcol, path, *PRESSURE_RANGE_BAR, "bar")
     _check_increasing(t, df, tcol, path)
     out = pd.DataFrame({"log_time_s": t, "pressure_bar": p})
     out.attrs["source"] = str(path)
@@ -688,6 +748,9 @@ def read_ft_log(
         data[FT_CHANNELS[ch]] = _to_float(
             df, col, path, fmt, required=(ch == normal), field=f"channel {ch}"
         )
+        limit, unit = (FORCE_LIMIT_N, "N") if ch.startswith("f") else (TORQUE_LIMIT_NM, "N m")
+        _check_range(data[FT_CHANNELS[ch]], df, col, path, -limit, limit, unit)
+    _check_times(t, df, tcol, path, fmt)
     _check_increasing(t, df, tcol, path)
     ordered = {"log_time_s": data["log_time_s"]}
     for ch, out_name in FT_CHANNELS.items():
@@ -698,6 +761,37 @@ def read_ft_log(
     out.attrs["source"] = str(path)
     out.attrs["channels"] = dict(used)
     return out
+
+
+def read_columns(
+    path: str | os.PathLike,
+    columns: "list[str] | tuple[str, ...]",
+    *,
+    fmt: LogFormat = LogFormat(),
+) -> pd.DataFrame:
+    """Read named numeric columns of any delimited text table (e.g. known plane points) with the log readers' checks.
+
+    Returns
+    -------
+    pandas.DataFrame
+        float64 columns ``columns`` (names as given), one row per data row;
+        ``attrs["source"] = str(path)``.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_pressure_log`: missing file or column (the message
+        lists the columns), a cell that is not a finite number, an empty
+        cell, a stray quote, a binary file; each naming the line.
+    """
+    df = _load(path, fmt)
+    out = {}
+    for c in columns:
+        col = _find_column(df, c, path, c)
+        out[c] = _to_float(df, col, path, fmt, required=True, field=c)
+    res = pd.DataFrame(out)
+    res.attrs["source"] = str(path)
+    return res
 
 
 # --------------------------------------------------------------------------- #
@@ -746,3 +840,73 @@ def overlap_check(log_df: pd.DataFrame, t0_s: float, t1_s: float, *, name: str) 
             f"{t0_s:.3f} to {t1_s:.3f} s; no overlap (check [sync] video_start and the log's time column)"
         )
     return a, b
+
+
+#: A log with fewer samples than this inside the video's span is implausibly sparse.
+MIN_SAMPLES_IN_VIDEO = 3
+#: A log giving values to fewer than this fraction of the frames is warned about.
+MIN_FRAME_COVERAGE = 0.9
+
+
+def coverage_warnings(
+    log_df: pd.DataFrame,
+    frame_log_times_s: np.ndarray,
+    covered: np.ndarray | None = None,
+    *,
+    name: str,
+) -> list[str]:
+    """One-line warnings when a log cannot describe the video well (never an error: the run goes on).
+
+    Parameters
+    ----------
+    log_df : pandas.DataFrame
+        A log from :func:`read_pressure_log` / :func:`read_ft_log` (``log_time_s``).
+    frame_log_times_s : (n_frames,) array
+        The frames' times on the log clock (``video_start + time_s``), s.
+    covered : (n_frames,) bool array, optional
+        Which frames got a value from this log (e.g. ``synced["preload_N"]``
+        finite); default: the frames inside the log's time range.
+    name : str
+        What to call the log (``"[force] ft.csv"``).
+
+    Returns
+    -------
+    list of str
+        - *implausible spacing*: fewer than :data:`MIN_SAMPLES_IN_VIDEO`
+          samples inside the video's span although the log has more: every
+          frame would take its value from the same few samples (times in ms
+          without ``time_scale = 0.001`` do this);
+        - *coverage*: fewer than :data:`MIN_FRAME_COVERAGE` (90 %) of the
+          frames got a value.
+    """
+    t = np.asarray(log_df["log_time_s"], dtype=np.float64)
+    ft = np.asarray(frame_log_times_s, dtype=np.float64)
+    ft = ft[np.isfinite(ft)]
+    out: list[str] = []
+    if t.size == 0 or ft.size < 2:
+        return out
+    t0, t1 = float(ft.min()), float(ft.max())
+    span = t1 - t0
+    if span > 0 and t.size >= MIN_SAMPLES_IN_VIDEO:
+        inside = int(np.count_nonzero((t >= t0) & (t <= t1)))
+        if inside < MIN_SAMPLES_IN_VIDEO:
+            dt = float(np.median(np.diff(t))) if t.size > 1 else math.nan
+            hint = ""
+            if math.isfinite(dt) and dt > span / MIN_SAMPLES_IN_VIDEO and 1e-4 <= dt * 1e-3 <= 1.0:
+                hint = "; are its times in milliseconds? set time_scale = 0.001"
+            out.append(
+                f"{name}: only {inside} sample(s) within the video's {span:.3g} s on the log clock "
+                f"(median sample spacing {dt:.3g} s): every frame takes its value from the same few samples{hint}"
+            )
+    if covered is None:
+        covered = (ft >= float(t.min())) & (ft <= float(t.max()))
+    covered = np.asarray(covered, dtype=bool)
+    if covered.size:
+        frac = float(np.count_nonzero(covered)) / covered.size
+        if frac < MIN_FRAME_COVERAGE:
+            out.append(
+                f"{name}: gives values to only {100 * frac:.0f} % of the video's frames "
+                f"({int(np.count_nonzero(covered))} of {covered.size}; log {float(t.min()):.3f} to "
+                f"{float(t.max()):.3f} s, video {t0:.3f} to {t1:.3f} s on the log clock): check [sync] video_start"
+            )
+    return out

@@ -46,6 +46,8 @@ from rotrack.errors import InputError
 from rotrack.fileio import atomic_open
 
 __all__ = [
+    "POINT_COLUMNS",
+    "read_plane_points",
     "PlaneMap",
     "plane_from_points",
     "plane_from_ellipse",
@@ -758,3 +760,23 @@ def load_point_map(camera=None, plane=None):
     if cam is not None:
         return cam.undistort_points
     return None
+
+
+#: Columns of a known-points CSV (``rotrack calibrate plane --points``, docs/camera-plane.md).
+POINT_COLUMNS = ("image_x_px", "image_y_px", "plane_x_mm", "plane_y_mm")
+
+
+def read_plane_points(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Known points from a CSV with :data:`POINT_COLUMNS`: (image px (N, 2), plane mm (N, 2)).
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the line or column (via
+        :func:`calibration.logs.read_columns`).
+    """
+    from rotrack.calibration.logs import read_columns
+
+    df = read_columns(path, list(POINT_COLUMNS))
+    vals = df[list(POINT_COLUMNS)].to_numpy(np.float64)
+    return vals[:, :2], vals[:, 2:]

@@ -4,18 +4,24 @@ Every parameter class and reader of rotrack checks numbers with
 :func:`check_number` and shows values in messages with :func:`show`, so an
 error reads the same wherever it comes from and never carries a Python repr
 (``np.float64(inf)``, ``datetime.datetime(...)``) or a line break.
+
+Parameter classes name their *fields* (``n_dots = 1 is invalid: ...``);
+the caller that knows where a value came from renames the field to the
+option or manifest key the user typed with :func:`named`
+(``--dots = 1 is invalid: ...``, ``experiment.toml: [markers] dots = 1 ...``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import math
 import numbers
-from typing import Any
+from typing import Any, Iterator, Mapping
 
 from rotrack.errors import InputError
 
-__all__ = ["check_number", "show", "fmt_g", "one_line"]
+__all__ = ["check_number", "check_type", "show", "fmt_g", "one_line", "named", "rename_field"]
 
 
 def one_line(text: str) -> str:
@@ -86,7 +92,8 @@ def check_number(
         (``--max-gap``), a manifest key (``[markers] dots``) or a field
         (``radius_mm``).
     value : Any
-        The value received.  Booleans are refused (``True`` is no number).
+        The value received.  Booleans and text are refused (``True`` and
+        ``"3"`` are no numbers); numpy scalars are numbers.
     gt, ge, lt, le : float, optional
         Bounds: ``> gt``, ``>= ge``, ``< lt``, ``<= le``.
     integer : bool
@@ -116,7 +123,7 @@ def check_number(
     bounds = [f"{op} {fmt_g(b, 6)}" for op, b in ((">", gt), (">=", ge), ("<", lt), ("<=", le)) if b is not None]
     expected = " ".join([what, " and ".join(bounds)]).strip() + (f" ({unit})" if unit else "")
     bad = InputError(f"{name} = {show(value)} is invalid: expected {expected}")
-    if isinstance(value, bool) or value is None:
+    if isinstance(value, (bool, str, bytes)) or value is None or type(value).__name__ == "bool_":
         raise bad
     try:
         x = float(value)
@@ -133,3 +140,64 @@ def check_number(
     if (lt is not None and not x < lt) or (le is not None and not x <= le):
         raise bad
     return x
+
+
+def check_type(name: str, value: Any, types: type | tuple[type, ...], expected: str) -> Any:
+    """``value`` if it is an instance of ``types``, else :class:`InputError` naming ``name``.
+
+    >>> check_type("colour", "red", dict, "a ColourSpec (parse_colour('red'))")
+    Traceback (most recent call last):
+    ...
+    rotrack.errors.InputError: colour = 'red' is invalid: expected a ColourSpec (parse_colour('red')), got str
+    """
+    if not isinstance(value, types):
+        raise InputError(f"{name} = {show(value)} is invalid: expected {expected}, got {type(value).__name__}")
+    return value
+
+
+def rename_field(message: str, names: Mapping[str, str], *, prefix: str = "") -> str:
+    """``message`` with a leading field name replaced by where the value came from.
+
+    A message that starts with a field of ``names`` followed by ``" "`` or
+    ``":"`` gets that field replaced by its name in ``names`` and
+    ``prefix`` put in front; any other message is returned unchanged (it
+    already names its file or option).
+
+    >>> rename_field("n_dots = 1 is invalid: expected an integer >= 2", {"n_dots": "--dots"})
+    '--dots = 1 is invalid: expected an integer >= 2'
+    >>> rename_field("n_dots = 1 is invalid", {"n_dots": "[markers] dots"}, prefix="experiment.toml: ")
+    'experiment.toml: [markers] dots = 1 is invalid'
+    """
+    for field in sorted(names, key=len, reverse=True):
+        if message.startswith(field) and message[len(field):len(field) + 1] in (" ", ":"):
+            return prefix + names[field] + message[len(field):]
+    return message
+
+
+@contextlib.contextmanager
+def named(names: Mapping[str, str], *, prefix: str = "") -> Iterator[None]:
+    """Inside the block, an :class:`InputError` naming a field names the option or key instead.
+
+    Parameters
+    ----------
+    names : mapping
+        Field name -> the name the user gave the value under (``{"n_dots":
+        "--dots"}``, ``{"n_dots": "[markers] dots"}``).
+    prefix : str
+        Put before a renamed message (the manifest's path and ``": "``).
+
+    Examples
+    --------
+    >>> with named({"max_gap_frames": "--max-gap"}):
+    ...     check_number("max_gap_frames", -1, ge=0, integer=True)
+    Traceback (most recent call last):
+    ...
+    rotrack.errors.InputError: --max-gap = -1 is invalid: expected an integer >= 0
+    """
+    try:
+        yield
+    except InputError as exc:
+        renamed = rename_field(str(exc), names, prefix=prefix)
+        if renamed == str(exc):
+            raise
+        raise InputError(renamed) from None

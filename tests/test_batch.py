@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import time
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from rotrack.analysis.batch import OUTPUT_FILES, BatchReport, find_experiments, run_batch
+from rotrack.analysis.batch import OUTPUT_FILES, BatchReport, find_experiments, process_task, run_batch
 from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
 from rotrack.tracker import artificial as A
 
@@ -37,6 +38,18 @@ def campaign(generated, tmp_path) -> Path:
     root = tmp_path / "campaign"
     shutil.copytree(generated, root)
     return root
+
+
+def _crash_for(name: str, task: dict) -> dict:
+    """A batch worker that dies (os._exit(3), like a segfault) for experiment ``name`` and processes the others."""
+    if task["name"] == name:
+        os._exit(3)
+    return process_task(task)
+
+
+def crashing(name: str):
+    """The pluggable batch worker for the crash tests (picklable for a process pool)."""
+    return functools.partial(_crash_for, name)
 
 
 def _bump(path: Path, seconds: float = 5.0) -> None:
@@ -84,12 +97,11 @@ def test_process_skip_touch_force(campaign):
     assert [r.status for r in forced.rows] == ["done"] * 4
 
 
-def test_broken_manifest_bad_video_and_crashing_worker(campaign, monkeypatch):
+def test_broken_manifest_bad_video_and_crashing_worker(campaign):
     with open(campaign / "exp2" / "experiment.toml", "a", encoding="utf-8") as fh:
         fh.write("bogus = 1\n")
     (campaign / "exp3" / "video.mp4").write_bytes(b"this is not a video")  # InputError inside the worker
-    monkeypatch.setenv("ROTRACK_TEST_CRASH", "exp1")
-    rep = run_batch(campaign, workers=2)
+    rep = run_batch(campaign, workers=2, worker=crashing("exp1"))
     st = {r.name: r for r in rep.rows}
     assert st["exp0"].status == "done", rep.table()
     assert st["exp3"].status == "failed" and "video.mp4" in st["exp3"].reason and "\n" not in st["exp3"].reason
@@ -103,10 +115,9 @@ def test_broken_manifest_bad_video_and_crashing_worker(campaign, monkeypatch):
     assert not (campaign / "exp1" / "results").exists() and not (campaign / "exp3" / "results").exists()
 
 
-def test_crash_in_a_shared_process_pool_is_attributed(campaign, monkeypatch):
-    monkeypatch.setenv("ROTRACK_TEST_CRASH", "exp0")
+def test_crash_in_a_shared_process_pool_is_attributed(campaign):
     with ProcessPoolExecutor(2) as ex:
-        rep = run_batch(campaign, executor=ex)
+        rep = run_batch(campaign, executor=ex, worker=crashing("exp0"))
     st = {r.name: r for r in rep.rows}
     assert st["exp0"].reason == "worker crashed (exit code 3)", rep.table()
     assert [st[n].status for n in NAMES[1:]] == ["done"] * 3

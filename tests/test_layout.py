@@ -43,7 +43,6 @@ KNOWN_VIOLATIONS = {
     "rotrack.calibration.plane -> rotrack.calibration.camera",
     "rotrack.calibration.pull -> rotrack.calibration.stiffness",
     "rotrack.calibration.stiffness -> rotrack.calibration.logs",
-    "rotrack.analysis.calibspec -> rotrack.analysis.manifest",
     "rotrack.analysis.sync -> rotrack.analysis.events",
 }
 

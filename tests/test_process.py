@@ -49,7 +49,7 @@ def test_onset_flipout_and_rest_angles_match_truth(slip_experiment):
 def test_outputs_written_and_formats(slip_experiment):
     d, truth, res = slip_experiment
     out = d / "results"
-    assert sorted(p.name for p in out.iterdir()) == ["events.json", "recording.rrd", "synced.csv", "theta.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["events.json", "recording.rrd", "run.json", "synced.csv", "theta.csv"]
     events = json.loads((out / "events.json").read_text())
     assert tuple(events) == EVENTS_KEYS
     for key in ("frame", "time_s", "log_time_s", "theta_deg", "pressure_bar", "preload_N"):

@@ -47,6 +47,7 @@ import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
+from rotrack.validate import check_number, show
 from rotrack.tracker.pattern import rigid_fit, rotation_matrix
 from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
@@ -124,22 +125,24 @@ class TemplateParams:
     point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.template_px, (int, np.integer)) and 12 <= self.template_px <= 512):
-            raise ValueError(f"template_px: got {self.template_px!r}, expected an integer in [12, 512]")
-        if not self.search_px > 0:
-            raise ValueError(f"search_px: got {self.search_px!r}, expected > 0")
-        if not 0 < self.angle_step_deg <= 30:
-            raise ValueError(f"angle_step_deg: got {self.angle_step_deg!r}, expected in (0, 30]")
-        if self.angle_steps < 1:
-            raise ValueError(f"angle_steps: got {self.angle_steps!r}, expected >= 1")
-        if not 0 < self.min_score < 1:
-            raise ValueError(f"min_score: got {self.min_score!r}, expected in (0, 1)")
-        if self.max_gap_frames < 0:
-            raise ValueError(f"max_gap_frames: got {self.max_gap_frames!r}, expected >= 0")
-        if self.reacquire_every < 1:
-            raise ValueError(f"reacquire_every: got {self.reacquire_every!r}, expected >= 1")
-        if not self.max_residual_px > 0:
-            raise ValueError(f"max_residual_px: got {self.max_residual_px!r}, expected > 0")
+        def num(name, **bounds):
+            object.__setattr__(self, name, check_number(name, getattr(self, name), **bounds))
+
+        num("template_px", integer=True, ge=12, le=512, unit="px")
+        num("search_px", gt=0, le=1e5, unit="px")
+        num("angle_step_deg", gt=0, le=30, unit="deg")
+        num("angle_steps", integer=True, ge=1, le=1000)
+        num("min_score", gt=0, lt=1)
+        num("min_contrast", ge=0)
+        num("min_rotation_contrast", ge=0, lt=1)
+        num("max_residual_px", gt=0, unit="px")
+        num("max_gap_frames", integer=True, ge=0, le=1e9)
+        num("reacquire_every", integer=True, ge=1, le=1e9)
+        if self.reacquire_px is not None:
+            num("reacquire_px", gt=0, le=1e5, unit="px")
+        num("fine_sigma_px", ge=0, le=100, unit="px")
+        if self.point_map is not None and not callable(self.point_map):
+            raise InputError(f"point_map = {show(self.point_map)} is invalid: expected a function (N, 2) -> (N, 2) or None")
 
 
 _NUM = r"\s*[-+]?(?:\d+\.?\d*|\.\d+)\s*"

@@ -36,13 +36,14 @@ import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
 from rotrack.errors import InputError
+from rotrack.validate import check_number, check_type, show
 from rotrack.tracker.colour import PRESETS, ColourSpec
 from rotrack.tracker.detect import BlobGate, find_blobs, refine_centroid
 from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
 from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 
-__all__ = ["TrackParams", "PatternTracker", "track_video"]
+__all__ = ["TrackParams", "TRACK_OPTIONS", "MANIFEST_KEYS", "PatternTracker", "track_video"]
 
 @dataclass(frozen=True)
 class TrackParams:
@@ -105,19 +106,40 @@ class TrackParams:
     point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        if self.n_dots is not None and self.n_dots < 2:
-            raise ValueError(f"n_dots: got {self.n_dots!r}, expected None or an integer >= 2")
-        if self.max_gap_frames < 0:
-            raise ValueError(f"max_gap_frames: got {self.max_gap_frames!r}, expected >= 0")
-        if self.confirm_frames < 1:
-            raise ValueError(f"confirm_frames: got {self.confirm_frames!r}, expected >= 1")
-        if self.reacquire_every < 1:
-            raise ValueError(f"reacquire_every: got {self.reacquire_every!r}, expected >= 1")
-        if not self.max_residual_px > 0:
-            raise ValueError(f"max_residual_px: got {self.max_residual_px!r}, expected > 0")
+        # Fields are named as fields; the CLI and the manifest rename them to
+        # their option / key with rotrack.validate.named (TRACK_OPTIONS, MANIFEST_KEYS).
+        check_type("colour", self.colour, ColourSpec, "a ColourSpec (e.g. parse_colour('red'))")
         if self.roi is not None:
-            if len(self.roi) != 4 or self.roi[2] <= 0 or self.roi[3] <= 0:
-                raise ValueError(f"roi: got {self.roi!r}, expected (x, y, w, h) with w, h > 0")
+            roi = self.roi
+            if isinstance(roi, (str, bytes)) or not hasattr(roi, "__len__") or len(roi) != 4:
+                raise InputError(f"roi = {show(roi)} is invalid: expected (x, y, w, h) in px")
+            x, y = (check_number("roi", v, integer=True, ge=-1e5, le=1e5) for v in roi[:2])
+            w, h = (check_number("roi", v, integer=True, gt=0, le=1e5) for v in roi[2:])
+            object.__setattr__(self, "roi", (x, y, w, h))
+        if self.n_dots is not None:
+            object.__setattr__(self, "n_dots", check_number("n_dots", self.n_dots, integer=True, ge=2, le=1000))
+        for name, lo in (("min_radius_px", 0.0), ("max_radius_px", 0.0), ("max_span_px", 0.0)):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, float(check_number(name, v, gt=lo, le=1e5, unit="px")))
+        object.__setattr__(self, "max_elongation", float(check_number("max_elongation", self.max_elongation, ge=1)))
+        object.__setattr__(self, "min_fill", float(check_number("min_fill", self.min_fill, gt=0, le=1)))
+        object.__setattr__(self, "max_residual_px",
+                           float(check_number("max_residual_px", self.max_residual_px, gt=0, unit="px")))
+        object.__setattr__(self, "max_gap_frames",
+                           check_number("max_gap_frames", self.max_gap_frames, integer=True, ge=0, le=1e9))
+        object.__setattr__(self, "reacquire_every",
+                           check_number("reacquire_every", self.reacquire_every, integer=True, ge=1, le=1e9))
+        object.__setattr__(self, "confirm_frames",
+                           check_number("confirm_frames", self.confirm_frames, integer=True, ge=1, le=1e9))
+        if self.point_map is not None and not callable(self.point_map):
+            raise InputError(f"point_map = {show(self.point_map)} is invalid: expected a function (N, 2) -> (N, 2) or None")
+
+
+#: TrackParams field -> the ``rotrack track`` option that sets it (for messages, see rotrack.validate.named).
+TRACK_OPTIONS = {"colour": "--colour", "roi": "--roi", "n_dots": "--dots", "max_gap_frames": "--max-gap"}
+#: TrackParams field -> the experiment.toml key that sets it.
+MANIFEST_KEYS = {"colour": "[markers] colour", "roi": "[markers] roi", "n_dots": "[markers] dots"}
 
 
 def _wrap(a: float) -> float:

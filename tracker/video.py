@@ -24,7 +24,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 
-__all__ = ["VideoInfo", "Frame", "probe", "VideoReader"]
+__all__ = ["VideoInfo", "Frame", "probe", "VideoReader", "read_frame"]
 
 
 @dataclass(frozen=True)
@@ -320,3 +320,25 @@ class VideoReader:
                 f"{self.path}: decoding stopped after frame {self.frames_read - 1} "
                 f"(t = {max(last_t, 0):.3f} s){of}{why}; file truncated or damaged, the frames before were kept"
             )
+
+
+def read_frame(path: str | Path, index: int, *, what: str = "--frame") -> np.ndarray:
+    """Frame ``index`` (decode order, from 0) of a video as a BGR uint8 array (H, W, 3).
+
+    Raises
+    ------
+    InputError
+        ``index`` is not a whole number >= 0 (named ``what``), the video
+        cannot be read, or it has fewer frames (the message says how many).
+    """
+    from rotrack.validate import check_number
+
+    n = check_number(what, index, integer=True, ge=0)
+    last = -1
+    for fr in VideoReader(path):
+        if fr.index == n:
+            if getattr(fr, "damaged", False):
+                raise InputError(f"{what}: frame {n} of {path} is damaged (it did not decode); choose another frame")
+            return fr.bgr().copy()
+        last = fr.index
+    raise InputError(f"{what}: {path} has no frame {n} (it decodes {last + 1} frames)")

@@ -1,0 +1,124 @@
+"""Which tracker follows the markers: decided in one place for ``rotrack track`` and ``rotrack process``.
+
+- coloured dots (the default): :class:`tracker.track.TrackParams` and
+  :func:`tracker.track.track_video`;
+- points given on markers that are not dots (``--seed`` / ``[markers]
+  seed``): :class:`SeededTracking` and
+  :func:`tracker.template.track_video_template`.
+
+A seed given together with a colour, a region or a dot count is refused
+(the template tracker uses none of them), and an empty seed is an error,
+not a silent fall back to the dot tracker.
+
+>>> choose_tracking(n_dots=3).n_dots
+3
+>>> choose_tracking(seed="320,240", names={"seed": "--seed"}).seeds.tolist()
+[[320.0, 240.0]]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from rotrack.errors import InputError
+from rotrack.tracker.colour import PRESETS, ColourSpec, parse_colour
+from rotrack.tracker.series import TrackSummary
+from rotrack.tracker.template import TemplateParams, parse_seeds, track_video_template
+from rotrack.tracker.track import TrackParams, track_video
+from rotrack.validate import named, show
+
+__all__ = ["SeededTracking", "choose_tracking", "track_markers"]
+
+
+@dataclass(frozen=True)
+class SeededTracking:
+    """The template tracker's set-up: seed points (N, 2) px on the first frame and its parameters."""
+
+    seeds: np.ndarray
+    params: TemplateParams
+
+
+def choose_tracking(
+    *,
+    seed=None,
+    colour: str | Path | ColourSpec | None = None,
+    roi: tuple[int, int, int, int] | None = None,
+    n_dots: int | None = None,
+    max_gap_frames: int | None = None,
+    point_map: Callable[[np.ndarray], np.ndarray] | None = None,
+    template: TemplateParams | None = None,
+    names: Mapping[str, str] | None = None,
+    prefix: str = "",
+) -> TrackParams | SeededTracking:
+    """The tracker set-up for the given marker options.
+
+    Parameters
+    ----------
+    seed : str, (N, 2) array_like or None
+        Points on markers that are not dots (``"X,Y[;X,Y...]"`` or pairs),
+        px on the first frame: the template tracker.  None: the dot tracker.
+    colour, roi, n_dots
+        The dot tracker's marker colour (preset, ``hsv:...``, colour file or
+        :class:`ColourSpec`; None = red), region (x, y, w, h) px and dot
+        count; must be None with ``seed``.
+    max_gap_frames : int or None
+        Longest run of lost frames filled by interpolation (both trackers;
+        None = their default).
+    point_map : callable or None
+        Image px -> the object's plane (both trackers).
+    template : TemplateParams or None
+        Further template-tracker settings (``seed`` only).
+    names : mapping, optional
+        Field -> where the user gave it (``{"n_dots": "--dots", "seed":
+        "--seed"}`` or manifest keys), for the messages.
+    prefix : str
+        Put before renamed messages (the manifest's path and ``": "``).
+
+    Raises
+    ------
+    InputError
+        One line naming the option or key: a bad value, an empty seed, a
+        seed with colour/roi/dots.
+    """
+    names = dict(names or {})
+    shown = {**{"seed": "seed", "colour": "colour", "roi": "roi", "n_dots": "n_dots"}, **names}
+    # the seed and colour parsers name their CLI option; rename that too
+    with named({**names, "--seed": shown["seed"], "--colour": shown["colour"]}, prefix=prefix):
+        if seed is not None:
+            given = [shown[k] for k, v in (("colour", colour), ("roi", roi), ("n_dots", n_dots)) if v is not None]
+            if given:
+                raise InputError(
+                    f"{prefix}{shown['seed']} = {show(seed)} is invalid: the template tracker uses no "
+                    f"{', '.join(given)}; give the seed alone"
+                )
+            seeds = parse_seeds(seed)
+            params = template if template is not None else TemplateParams()
+            change = {"point_map": point_map}
+            if max_gap_frames is not None:
+                change["max_gap_frames"] = max_gap_frames
+            return SeededTracking(seeds, replace(params, **change))
+        if colour is None:
+            spec = PRESETS["red"]
+        elif isinstance(colour, ColourSpec):
+            spec = colour
+        else:
+            spec = parse_colour(str(colour))
+        kw = {} if max_gap_frames is None else {"max_gap_frames": max_gap_frames}
+        return TrackParams(colour=spec, roi=roi, n_dots=n_dots, point_map=point_map, **kw)
+
+
+def track_markers(
+    video: str | Path,
+    tracking: TrackParams | SeededTracking,
+    *,
+    progress: Callable[[int, int | None], None] | None = None,
+) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track ``video`` with the set-up from :func:`choose_tracking`: the theta table and its summary."""
+    if isinstance(tracking, SeededTracking):
+        return track_video_template(video, tracking.seeds, params=tracking.params, progress=progress)
+    return track_video(video, tracking, progress=progress)
