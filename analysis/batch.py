@@ -11,7 +11,7 @@ One broken experiment never stops the others: bad input
 and a worker process that dies (``os._exit``, a segfault in a native
 library, the OOM killer) becomes ``failed: worker crashed (...)`` for that
 experiment only.  By default every experiment runs in a fresh process of
-its own (``fork`` where available, else ``spawn``), at most ``workers`` at
+its own (forked from a clean fork server, else ``spawn``), at most ``workers`` at
 once, so a crash is attributed exactly (exit code or signal) and loses
 nothing else.  Any :class:`concurrent.futures.Executor`
 can be given instead (e.g. a ``ProcessPoolExecutor`` or a
@@ -288,7 +288,12 @@ class WorkerCrashed(RuntimeError):
     """The process running an experiment died without returning (exit code or signal in the message)."""
 
 
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt  # terminate() of an unfinished batch: unwind, so the output set is discarded cleanly
+
+
 def _child(conn, worker: Callable[[dict], dict], task: dict) -> None:
+    signal.signal(signal.SIGTERM, _interrupted)
     try:
         out = (True, worker(task))
     except BaseException as exc:  # noqa: BLE001 - KeyboardInterrupt, SystemExit: handed to the parent
@@ -308,14 +313,29 @@ def _describe_exit(code: int | None) -> str:
     return f"exit code {code}"
 
 
-def _mp_context():
-    """``fork`` where the platform has it (cheap, and no re-import of the caller's ``__main__``), else ``spawn``.
+#: Imported once by the fork server, so that every worker starts with them loaded.
+PRELOAD = ["rotrack.analysis.pipeline", "rotrack.analysis.viewer"]
 
-    The processes are started from the calling thread; rotrack starts no
-    thread of its own in this process.
+
+def _mp_context():
+    """``forkserver`` where the platform has it, else ``spawn``.
+
+    Not ``fork`` of the calling process: by the time a batch starts, that
+    process may have written a rerun recording, used OpenCV's or OpenBLAS's
+    thread pools, or run a dask cluster (a notebook, the test suite), and a
+    child forked from such a process can crash in native code (seen: a
+    SIGSEGV in a worker writing its recording).  The fork server is a fresh
+    interpreter that only imports :data:`PRELOAD`; workers fork from it, as
+    cheaply as from the caller.  Its ``__main__`` is never re-run (the
+    caller's ``__main__`` is not loaded there), so ``python -m rotrack batch``
+    is safe.
     """
     methods = mp.get_all_start_methods()
-    return mp.get_context("fork" if "fork" in methods else "spawn")
+    if "forkserver" in methods:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(PRELOAD)
+        return ctx
+    return mp.get_context("spawn")
 
 
 def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Callable,
@@ -330,9 +350,6 @@ def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Ca
     if not tasks:
         return
     ctx = _mp_context()
-    if ctx.get_start_method() == "fork":
-        import rotrack.analysis.pipeline  # noqa: F401  imported once here, inherited by every child
-        import rotrack.analysis.viewer  # noqa: F401  (rerun: imported, no recording stream in this process)
 
     queue = collections.deque(tasks)
     running: dict[int, tuple] = {}  # sentinel -> (process, connection, i, task, t0)
@@ -471,8 +488,9 @@ def run_batch(
     force : bool
         Re-process experiments whose outputs are up to date.
     executor : concurrent.futures.Executor, dask.distributed.Client or None
-        None: each experiment in a fresh process of its own (``fork``
-        where available, else ``spawn``), at most ``workers`` at once.  A
+        None: each experiment in a fresh process of its own (forked from a
+        fork server where available, else ``spawn``), at most ``workers`` at
+        once.  A
         given executor is used as it is and not shut down; if it breaks,
         the experiments it had not finished are re-run in processes of their
         own.

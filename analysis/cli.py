@@ -161,8 +161,18 @@ def cmd_model(args: argparse.Namespace) -> int:
     from rotrack.model import FingerParams, format_report
     from rotrack.validate import named
 
+    from rotrack.analysis.manifest import LIMITS
+    from rotrack.calibration.logs import FORCE_LIMIT_N
+    from rotrack.validate import check_number
+
     names = {"k_n_N_per_mm": "--k-n", "k_t_N_per_mm": "--k-t", "mu": "--mu", "radius_mm": "--radius-mm",
              "preload_N": "--preload"}
+    # the manifest's plausible ranges: 1e308 mm is a typo, not a finger (and would overflow)
+    for opt, v, hi in (("--k-n", args.k_n, LIMITS["k_n"]), ("--k-t", args.k_t, LIMITS["k_t"]),
+                       ("--mu", args.mu, LIMITS["mu"]), ("--radius-mm", args.radius_mm, LIMITS["radius_mm"]),
+                       ("--preload", args.preload, FORCE_LIMIT_N)):
+        if v is not None and math.isfinite(v) and abs(v) > hi:
+            check_number(opt, v, le=hi)
     with named(names):
         p = FingerParams(args.k_n, args.k_t, args.mu, args.radius_mm)
         report = format_report(p, args.preload)
@@ -490,7 +500,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rotrack",
         description="Track the rotation of a grasped object's marker pattern in lab video.",
         epilog="Exit status: 0 done; 1 a batch had failed experiments; 2 bad input (one line on stderr naming the "
-        "file or option, nothing written); 3 the video was truncated (the frames that decoded were processed).",
+        "file or option, nothing written); 3 the video was truncated (the frames that decoded were processed). "
+        "Outputs never overwrite inputs; they are written as a set, run.json last (docs/process.md).",
     )
     from rotrack import __version__
 

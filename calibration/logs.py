@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
-from rotrack.validate import one_line, show
+from rotrack.validate import check_number, one_line, show
 
 __all__ = [
     "LogFormat",
@@ -160,8 +160,9 @@ class LogFormat:
             raise InputError(f"LogFormat.decimal: got {self.decimal!r}, expected '.' or ','")
         if sep == self.decimal:
             raise InputError(f"LogFormat.sep: {sep!r} is also the decimal separator")
-        if isinstance(self.skip_rows, bool) or not isinstance(self.skip_rows, int) or self.skip_rows < 0:
-            raise InputError(f"LogFormat.skip_rows: got {self.skip_rows!r}, expected an integer >= 0")
+        if not isinstance(self.skip_rows, (int, np.integer)):
+            raise InputError(f"LogFormat.skip_rows = {show(self.skip_rows)} is invalid: expected an integer >= 0")
+        object.__setattr__(self, "skip_rows", check_number("LogFormat.skip_rows", self.skip_rows, integer=True, ge=0))
         c = self.comment
         if c is not None and not (isinstance(c, str) and len(c) == 1 and not c.isspace() and c != '"'):
             raise InputError(f"LogFormat.comment: got {c!r}, expected None or one non-blank character")
@@ -172,9 +173,8 @@ class LogFormat:
                 f"LogFormat.time_format: got {self.time_format!r}, expected one of "
                 + ", ".join(repr(t) for t in TIME_FORMATS)
             )
-        ts = self.time_scale
-        if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not math.isfinite(ts) or ts <= 0:
-            raise InputError(f"LogFormat.time_scale: got {ts!r}, expected a finite number > 0")
+        ts = check_number("LogFormat.time_scale", self.time_scale, gt=0, le=1e6)
+        object.__setattr__(self, "time_scale", float(ts))
         if self.time_format == "iso" and ts != 1:
             raise InputError("LogFormat.time_scale: must be 1 with time_format='iso' (timestamps are already seconds)")
 
