@@ -260,9 +260,16 @@ def process_task(task: dict) -> dict:
     """
     t0 = time.perf_counter()
     try:
+        import warnings
+
+        import numpy as np
+
         from rotrack.analysis.pipeline import process_experiment
 
-        res = process_experiment(task["manifest"], out_dir=task["out_dir"], recording=True)
+        # as in the CLI: values are range-checked where they are read; no numpy warning reaches the terminal
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = process_experiment(task["manifest"], out_dir=task["out_dir"], recording=True)
         reason = "; ".join(f"warning: {_one_line(w)}" for w in getattr(res, "warnings", ()))
         if not reason and res.track.truncated:
             reason = f"warning: {_one_line(res.track.truncated)}"
