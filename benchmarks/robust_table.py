@@ -125,6 +125,18 @@ CASES = [
 ]
 
 
+#: what to look at after a case, beside exit status and stderr
+POST = {
+    "set-1": lambda e, t: "old recording.rrd left beside the new results: "
+    + ("YES" if (e / "results" / "recording.rrd").exists() else "no"),
+    "set-2": lambda e, t: "results: " + ", ".join(sorted(p.name for p in (e / "results").iterdir())),
+    "over-4": lambda e, t: "out/theta.csv is " + ("still the symlink" if (t / "out" / "theta.csv").is_symlink()
+                                                  else "a file now" if (t / "out" / "theta.csv").exists() else "absent"),
+    "tb-6": lambda e, t: "tracker used: " + ("dots (the seed was ignored)" if (t / "o" / "theta.csv").exists() else "none"),
+    "tb-18": lambda e, t: "plane.json written: " + ("yes" if (t / "plane.json").exists() else "no"),
+}
+
+
 def _experiment(folder: Path) -> None:
     sys.path.insert(0, str(HERE))
     from dataclasses import replace
@@ -151,7 +163,8 @@ def _run(tree: Path, cmd: str, e: Path, t: Path) -> tuple[int, str, str]:
         if part in ("&&", "&"):
             shell += f" {part} "
         else:
-            shell += f"({sys.executable} -m rotrack {part} -q; echo \"exit[{k // 2}]=$?\" >&2)"
+            quiet = " -q" if part.split()[0] in ("track", "process", "demo", "batch") else ""
+            shell += f"({sys.executable} -m rotrack {part}{quiet}; echo \"exit[{k // 2}]=$?\" >&2)"
     r = subprocess.run(["bash", "-c", shell + "; wait"], cwd=tree, env=env, capture_output=True, text=True)
     codes = re.findall(r"exit\[\d+\]=(\d+)", r.stderr)
     err = re.sub(r"exit\[\d+\]=\d+\n?", "", r.stderr)
@@ -168,8 +181,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="rotrack-cases-") as tmp:
         src = Path(tmp) / "src"
         _experiment(src)
-        print("| case | what | exit | stderr (last line, shortened) | traceback / >1 line / warning | inputs changed |")
-        print("| --- | --- | --- | --- | --- | --- |")
+        print("| case | what | exit | stderr (last line, shortened) | traceback / >1 line / warning | inputs changed | "
+              "seen after |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
         for cid, what, setup, cmd in CASES:
             if a.only and cid not in a.only:
                 continue
@@ -195,7 +209,8 @@ def main() -> None:
                     last = (rows[-1][:150] + " / " + last).replace(str(t), "T").replace("|", "\\|")
             flags = ", ".join(f for f, on in (("traceback", "Traceback" in err), (">1 line", len(lines) > 1 and code == 2),
                                               ("numpy warning", "RuntimeWarning" in err)) if on) or "–"
-            print(f"| {cid} | {what} | {code} | {last[:160]} | {flags} | {', '.join(changed) or 'no'} |")
+            seen = POST[cid](e, t).replace(str(t), "T") if cid in POST else ""
+            print(f"| {cid} | {what} | {code} | {last[:160]} | {flags} | {', '.join(changed) or 'no'} | {seen} |")
 
 
 if __name__ == "__main__":
