@@ -184,17 +184,24 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from rotrack.analysis.outputs import OutputSet
-    from rotrack.analysis.simulate import SAMPLE_SPEC, simulate_experiment
+    from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, simulate_experiment
     from rotrack.validate import check_number
 
     seed = check_number("--seed", args.seed, integer=True, ge=0, le=2**63 - 1)
-    spec = replace(SAMPLE_SPEC, seed=seed, name=Path(os.path.abspath(args.out)).name)
+    name = Path(os.path.abspath(args.out)).name
+    if args.vary:
+        spec = ExperimentSpec.random(seed, name=name)
+        what = (f"varied experiment (seed {seed}: {spec.scene.width}x{spec.scene.height}, {spec.fps:g} fps, "
+                f"{spec.codec}, {spec.scene.n_markers} {spec.markers_colour} dots, sync {spec.sync})")
+    else:
+        spec = replace(SAMPLE_SPEC, seed=seed, name=name)
+        what = "generated experiment"
     names = ("video.mp4", "pressure.csv", "ft.csv", "experiment.toml", "truth.json")
     with OutputSet(args.out, names=names, command="simulate", parameters=_parameters(args), what="DIR") as outset:
         truth = simulate_experiment(outset.dir, spec)
     angle = "n/a" if truth.flipout_theta_deg is None else f"{truth.flipout_theta_deg:.2f}"
     print(
-        f"wrote a generated experiment to {args.out}: {truth.n_frames} frames, "
+        f"wrote a {what} to {args.out}: {truth.n_frames} frames, "
         f"onset frame {truth.onset_frame}, flip-out frame {truth.flipout_frame} "
         f"(theta {angle} deg); truth in {Path(args.out) / 'truth.json'}"
     )
@@ -336,7 +343,8 @@ def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
     from rotrack.analysis.calibspec import load_calibration_spec
     from rotrack.analysis.figures import plot_stiffness
     from rotrack.analysis.outputs import OutputSet
-    from rotrack.calibration.stiffness import measure_stiffness, read_stiffness_runs, write_finger_table
+    from rotrack.calibration.fingertable import write_finger_table
+    from rotrack.calibration.stiffness import analyse_stiffness, read_stiffness_runs
 
     spec = load_calibration_spec(args.spec)
     out = Path(args.out)
@@ -347,13 +355,17 @@ def cmd_calibrate_stiffness(args: argparse.Namespace) -> int:
         if args.rrd:
             staged["rrd"] = outset.file(args.rrd, what="--rrd")
         runs = read_stiffness_runs(spec.runs) if spec.runs else None
-        table = measure_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+        result = analyse_stiffness(spec.ft, spec.tcp, spec.pressure, params=spec.stiffness, runs=runs)
+        for note in result.warnings:
+            outset.warn(note)
+        table = result.table
         plot_stiffness(table, staged["png"])
         if args.rrd:
             from rotrack.analysis.viewer import write_stiffness_recording
 
             write_stiffness_recording(staged["rrd"], table)
         write_finger_table(table, staged["table"])
+    _warn(result.warnings)
     written = [str(out), str(png)] + ([str(args.rrd)] if args.rrd else [])
     offs = sorted(table["offset_mm"].unique())
     print(
@@ -471,22 +483,67 @@ def cmd_export_trk(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_PULL_KEYS = ("runs", "log", "time", "fz", "sep", "skip", "sign")
+_PULL_SEPS = {"tab": "\t", "\\t": "\t", ";": ";", ",": ",", "space": "whitespace", "whitespace": "whitespace"}
+
+
+def _pull_source(text: str):
+    """``--pull PULLSPEC`` -> a pull CSV path or a :class:`rotrack.calibration.pull.PullSession`.
+
+    ``PULLSPEC`` is a pull summary CSV, or
+    ``runs=RUNS.csv[,log=FT.csv][,time=COL][,fz=COL][,sep=S][,skip=N][,sign=-1]``
+    (docs/optimize.md).  Paths must not contain commas.
+    """
+    from rotrack.calibration.logs import LogFormat
+    from rotrack.calibration.pull import PullParams, PullSession
+    from rotrack.calibration.sessions import FtLogSpec
+
+    if not text.strip():
+        raise InputError("--pull: empty; expected a pull table CSV or runs=RUNS.csv,log=FT.csv,time=COL")
+    if "=" not in text:
+        return Path(text)
+    kv: dict[str, str] = {}
+    for part in text.split(","):
+        if "=" not in part:
+            raise InputError(f"--pull: {part!r} is not key=value (keys: {', '.join(_PULL_KEYS)})")
+        k, v = part.split("=", 1)
+        if k.strip() not in _PULL_KEYS:
+            raise InputError(f"--pull: unknown key {k.strip()!r} (keys: {', '.join(_PULL_KEYS)})")
+        kv[k.strip()] = v.strip()
+    if "runs" not in kv:
+        raise InputError("--pull: runs=RUNS.csv is required")
+    sep = kv.get("sep")
+    if sep is not None and sep not in _PULL_SEPS:
+        raise InputError(f"--pull: sep={sep!r}, expected tab, ';', space or whitespace")
+    try:
+        skip, sign = int(kv.get("skip", "0")), int(kv.get("sign", "1"))
+    except ValueError:
+        raise InputError("--pull: skip and sign must be integers") from None
+    ft = FtLogSpec(path=kv.get("log", ""), time=kv.get("time", "time_s"),
+                   channels={"fz": kv["fz"]} if "fz" in kv else None, normal="fz",
+                   fmt=LogFormat(sep=_PULL_SEPS[sep] if sep else None, skip_rows=skip))
+    return PullSession(runs=kv["runs"], ft_log=ft, params=PullParams(sign=sign))
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
     from rotrack.analysis.optimize import compare_with_pull, format_recommendation, plot_pull, recommend_grip
-    from rotrack.calibration.pull import load_pull_spec
-
     from rotrack.analysis.outputs import OutputSet
+    from rotrack.calibration.pull import load_pull
 
     if args.png and not args.pull:
         raise InputError("--png: the pull-force figure needs measured pulls (--pull)")
     rec = recommend_grip(args.table, radius_mm=args.radius_mm, mu=args.mu, axis=args.axis, margin=args.margin)
     cmp = None
     if args.pull:
-        pull = load_pull_spec(args.pull)
+        source = _pull_source(args.pull)
+        pull = load_pull(source)
         cmp = compare_with_pull(rec, pull)
         if args.png:
             png = _png(args.png)
-            with OutputSet.for_files(png, inputs=[args.table], command="optimize", parameters=_parameters(args),
+            pulled = [source] if isinstance(source, Path) else [getattr(source, "runs", None),
+                                                                 getattr(getattr(source, "ft_log", None), "path", None)]
+            inputs = [args.table, *(Path(p) for p in pulled if p)]
+            with OutputSet.for_files(png, inputs=inputs, command="optimize", parameters=_parameters(args),
                                      what="--png") as outset:
                 plot_pull(pull, outset.file(png, what="--png"), recommendation=rec)
     print(format_recommendation(rec, cmp))
@@ -592,10 +649,15 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser(
         "simulate",
         help="write a generated experiment with known truth (video, logs, manifest)",
-        description="A generated experiment like the bundled sample (docs/simulate.md).",
+        description="A generated experiment like the bundled sample, or with --vary one drawn from the seed "
+        "(docs/simulate.md).",
     )
     g.add_argument("out", metavar="DIR", help="folder to write (created)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (noise, frame jitter)")
+    g.add_argument("--seed", type=int, default=0,
+                   help="random seed: the noise and frame jitter; with --vary also the whole experiment")
+    g.add_argument("--vary", action="store_true",
+                   help="draw the physics and the look from the seed (ExperimentSpec.random: stiffness, friction, "
+                   "staircase, dots, colours, features, fps, codec, resolution, clock offset, log formats)")
     g.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser(
