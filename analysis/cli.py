@@ -187,7 +187,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, simulate_experiment
     from rotrack.validate import check_number
 
-    seed = check_number("--seed", args.seed, integer=True, ge=0, le=2**63 - 1)
+    check_number("--seed", args.seed, integer=True, ge=0)
+    seed = args.seed  # an int from argparse (check_number's float would round seeds beyond 2**53)
     name = Path(os.path.abspath(args.out)).name
     if args.vary:
         spec = ExperimentSpec.random(seed, name=name)

@@ -176,6 +176,33 @@ def test_calibration_outputs_onto_their_inputs_are_refused(exp, tmp_path, capsys
     assert not (tmp_path / "t.trk").exists()
 
 
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["calibrate", "colour", "{e}/video.mp4", "--at", "10,10", "--out", "{e}/video.mp4"],
+         "video.mp4 would overwrite the input"),
+        (["calibrate", "camera", "{e}/video.mp4", "--board", "9x6", "--square-mm", "25", "--out", "{e}/video.mp4"],
+         "video.mp4 would overwrite the input"),
+        (["track", "{e}/video.mp4", "--out", "{e}", "-q"], "a file theta.csv that no run.json of rotrack lists"),
+    ],
+    ids=["calibrate-colour", "calibrate-camera", "track-into-the-video-folder"],
+)
+def test_other_commands_never_write_over_their_inputs(argv, expected, exp, capsys):
+    (exp / "theta.csv").write_text("frame,time_s,theta_deg,status\n")  # a table of the user's in the input folder
+    before = digest(exp)
+    code, _, err = run(capsys, *[a.format(e=exp) for a in argv])
+    assert code == 2 and expected in one_error_line(err)
+    assert digest(exp) == before
+
+
+def test_simulate_into_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    code, _, err = run(capsys, "simulate", f)
+    assert code == 2 and "DIR " in one_error_line(err) and "is a file, expected a folder" in err
+    assert f.read_text() == "x"
+
+
 # --------------------------------------------------------------------------
 # outputs as a set
 # --------------------------------------------------------------------------
