@@ -499,6 +499,7 @@ class OutputSet:
         for staged, f in self._files.items():
             if same_file(f, final):
                 return staged
+        _remove_parts(final.parent, [final.name])  # left by a killed run writing this file (the lock is ours)
         fd, tmp = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=f".part{final.suffix}", dir=final.parent)
         os.close(fd)
         self._files[Path(tmp)] = final
@@ -507,20 +508,10 @@ class OutputSet:
     def _clean_stale(self, ours: set[str]) -> None:
         """Remove staging folders and ``.part`` files that earlier, killed runs of this set left."""
         stem = Path(self.record).stem
-        names = set(self.names) | ours | {self.record}
         for entry in list(os.scandir(self.folder)):
-            n = entry.name
-            if n.startswith(f"{STAGING_PREFIX}{stem}-") and entry.is_dir(follow_symlinks=False):
+            if entry.name.startswith(f"{STAGING_PREFIX}{stem}-") and entry.is_dir(follow_symlinks=False):
                 shutil.rmtree(entry.path, ignore_errors=True)
-            elif n.startswith(".") and ".part" in n and entry.is_file(follow_symlinks=False):
-                for name in names:
-                    p = Path(name)
-                    if n.startswith(f".{name}.") and n.endswith(".part") or (
-                        n.startswith(f".{p.stem}.") and n.endswith(f".part{p.suffix}")
-                    ):
-                        with contextlib.suppress(OSError):
-                            os.unlink(entry.path)
-                        break
+        _remove_parts(self.folder, set(self.names) | ours | {self.record})
 
     def commit(self) -> RunRecord:
         """Move the staged files into place and write the record last (see the module docstring)."""
@@ -601,6 +592,24 @@ class OutputSet:
         if self._lock is not None:
             self._lock.release()
             self._lock = None
+
+
+def _remove_parts(folder: Path, names) -> None:
+    """Remove the temporary files :func:`rotrack.fileio.atomic_open` / ``atomic_path`` make for ``names`` in ``folder``."""
+    wanted = [(f".{n}.", ".part", f".{Path(n).stem}.", f".part{Path(n).suffix}") for n in names]
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return
+    for entry in entries:
+        n = entry.name
+        if not (n.startswith(".") and ".part" in n and entry.is_file(follow_symlinks=False)):
+            continue
+        for a, b, c, d in wanted:
+            if (n.startswith(a) and n.endswith(b)) or (n.startswith(c) and n.endswith(d)):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+                break
 
 
 @contextlib.contextmanager

@@ -402,9 +402,11 @@ def test_calibrate_plane_from_points_prints_no_tilt(tmp_path, capsys):
     pts = tmp_path / "known.csv"
     pts.write_text("image_x_px,image_y_px,plane_x_mm,plane_y_mm\n100,100,0,0\n500,110,40,0\n510,400,40,30\n"
                    "90,390,0,30\n")
+    (tmp_path / ".plane.k1ll3d.part.json").write_text("{")  # what a killed earlier run left
     code, out, err = run(capsys, "calibrate", "plane", "--points", pts, "--out", tmp_path / "plane.json")
     assert code == 0, err
     assert "tilt n/a" in out and (tmp_path / "plane.json").is_file()
+    assert sorted(os.listdir(tmp_path)) == ["known.csv", "plane.json", "plane.run.json"]
     assert read_run_record(tmp_path / "plane.run.json").command == "calibrate plane"
     pts.write_text('image_x_px,image_y_px,plane_x_mm,plane_y_mm\n100,100,0,0\n500,"110,40,0\n')
     code, _, err = run(capsys, "calibrate", "plane", "--points", pts, "--out", tmp_path / "p2.json")
