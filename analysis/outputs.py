@@ -31,6 +31,15 @@ Files written into a folder of their own use the record ``run.json``; a
 command writing named files among other files (``calibrate stiffness
 --out fingers.csv``) uses :meth:`OutputSet.file` and a record beside its
 main output (``fingers.run.json``).
+
+Tables
+------
+The per-frame tables (theta, synced) are written as CSV or Parquet, chosen
+by the file's suffix (docs/theta-csv.md, docs/process.md): ``csv`` is text,
+floats with fixed decimals, empty cells for "not measured"; ``parquet`` is
+columnar binary (pyarrow), full float64 precision, ``status`` kept as a
+categorical.  Readers accept both (by suffix, or by Parquet's ``PAR1``
+magic bytes).
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -51,7 +61,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import pandas as pd
 
 from rotrack.errors import InputError
-from rotrack.fileio import atomic_open, check_output_dir, check_output_file, make_dirs, same_file
+from rotrack.fileio import atomic_open, atomic_path, check_output_dir, check_output_file, make_dirs, same_file
 from rotrack.validate import one_line
 
 __all__ = [
@@ -67,8 +77,17 @@ __all__ = [
     "OutputOverInput",
     "inputs_unchanged",
     "jsonable",
+    "TABLE_FORMATS",
+    "THETA_DECIMALS",
+    "marker_ids",
+    "table_path",
+    "find_table",
+    "write_table",
+    "read_table",
     "write_theta_csv",
+    "write_theta_table",
     "read_theta_csv",
+    "read_theta_table",
 ]
 
 #: Name of the completion record of an output folder.
@@ -79,6 +98,11 @@ RECORD_FORMAT = 1
 STAGING_PREFIX = ".rotrack-staging-"
 
 THETA_FIRST_COLUMNS = ("frame", "time_s", "theta_deg", "status")
+#: ``--format`` values and their file suffixes.
+TABLE_FORMATS = {"csv": ".csv", "parquet": ".parquet"}
+#: Decimals of a theta table's floats in CSV.
+THETA_DECIMALS = 9
+_MARKER_X = re.compile(r"^m(\d+)_x_px$")
 
 
 # --------------------------------------------------------------------------
@@ -658,67 +682,131 @@ def inputs_unchanged(record: RunRecord, inputs: Iterable[str | os.PathLike]) -> 
 
 
 # --------------------------------------------------------------------------
-# theta.csv
+# tables: theta and synced, CSV or Parquet
 # --------------------------------------------------------------------------
 
 
-def write_theta_csv(df: pd.DataFrame, path: str | Path) -> Path:
-    """Write the tracker's table as ``theta.csv`` (format: docs/theta-csv.md).
+def marker_ids(df: pd.DataFrame) -> list[int]:
+    """Sorted marker numbers i for which a theta table has both ``m{i}_x_px`` and ``m{i}_y_px`` (maybe none)."""
+    return sorted(int(m.group(1)) for c in map(str, df.columns)
+                  if (m := _MARKER_X.match(c)) and f"m{m.group(1)}_y_px" in df.columns)
 
-    The first four columns are exactly ``frame,time_s,theta_deg,status``;
-    empty cells mean "not measured".  Floats get 6 decimals.
-    """
+
+def table_path(folder: str | Path, stem: str, table_format: str = "csv") -> Path:
+    """``folder/stem.csv`` or ``folder/stem.parquet`` (``table_format`` one of :data:`TABLE_FORMATS`)."""
+    if table_format not in TABLE_FORMATS:
+        raise InputError(f"--format: got {table_format!r}, expected one of {', '.join(TABLE_FORMATS)}")
+    return Path(folder) / f"{stem}{TABLE_FORMATS[table_format]}"
+
+
+def find_table(folder: str | Path, stem: str) -> Path | None:
+    """The ``stem`` table in ``folder`` in whichever format it was written (CSV first), or None."""
+    for suffix in TABLE_FORMATS.values():
+        p = Path(folder) / f"{stem}{suffix}"
+        if p.is_file():
+            return p
+    return None
+
+
+def _is_parquet(path: Path) -> bool:
+    if path.suffix.lower() == ".parquet":
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(4) == b"PAR1"
+    except OSError:
+        return False
+
+
+def write_table(df: pd.DataFrame, path: str | Path, *, decimals: int = 6) -> Path:
+    """Write ``df`` atomically as CSV (floats with ``decimals`` decimals) or Parquet, chosen by the suffix of ``path``."""
     path = Path(path)
-    missing = [c for c in THETA_FIRST_COLUMNS if c not in df.columns]
-    if missing:
-        raise ValueError(f"df: missing columns {missing}, expected {THETA_FIRST_COLUMNS} first")
-    rest = [c for c in df.columns if c not in THETA_FIRST_COLUMNS]
-    out = df[list(THETA_FIRST_COLUMNS) + rest]
-    with atomic_open(path, "w", newline="") as fh:
-        out.to_csv(fh, index=False, float_format="%.6f")
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        with atomic_path(path) as tmp:
+            df.to_parquet(tmp, index=False, engine="pyarrow")
+    elif suffix == ".csv":
+        with atomic_open(path, "w", newline="") as fh:
+            df.to_csv(fh, index=False, float_format=f"%.{int(decimals)}f")
+    else:
+        raise InputError(f"{path}: unknown table format {suffix or '(no suffix)'!r}, expected .csv or .parquet")
     return path
 
 
-def read_theta_csv(path: str | Path) -> pd.DataFrame:
-    """Read a ``theta.csv`` back (status as a categorical).
+def read_table(path: str | Path, *, need: tuple[str, ...] = (), what: str = "table") -> pd.DataFrame:
+    """Read a table written by :func:`write_table` (CSV or Parquet).
 
     Raises
     ------
     InputError
-        One line naming the file: missing, a folder, not a text CSV (a video
-        given by mistake), a CSV without the columns ``frame, time_s,
-        theta_deg, status``, or a status not in :data:`tracker.series.STATUSES`.
+        Missing or unreadable file, or a column of ``need`` missing (one line naming the file).
     """
-    from rotrack.tracker.series import STATUSES
+    path = Path(path)
+    name = one_line(str(path))
+    if not path.is_file():
+        raise InputError(f"{name}: no such file")
+    parquet = _is_parquet(path)
+    if not parquet:
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(4096)
+        except OSError as exc:
+            raise InputError(f"{name}: cannot read ({exc.strerror})") from None
+        if b"\x00" in head:
+            raise InputError(f"{name}: binary file, expected a {what} (CSV or Parquet)")
+    try:
+        df = pd.read_parquet(path, engine="pyarrow") if parquet else pd.read_csv(path)
+    except (ValueError, OSError, pd.errors.ParserError) as exc:
+        why = one_line(str(exc).splitlines()[0]) if str(exc) else type(exc).__name__
+        raise InputError(f"{name}: not a readable {what} ({why})") from None
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise InputError(f"{path}: not a {what}: missing column(s) {', '.join(missing)} "
+                         f"(it has {', '.join(map(str, df.columns[:8]))}{' …' if len(df.columns) > 8 else ''})")
+    return df
 
-    p = Path(path)
-    name = one_line(str(p))
-    if not p.exists():
-        raise InputError(f"{name}: file not found")
-    if p.is_dir():
-        raise InputError(f"{name}: is a folder, expected a theta.csv")
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(4096)
-    except OSError as exc:
-        raise InputError(f"{name}: cannot read ({exc.strerror})") from None
-    if b"\x00" in head:
-        raise InputError(f"{name}: binary file, expected a theta.csv (docs/theta-csv.md)")
-    try:
-        df = pd.read_csv(p, encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError(f"{name}: not UTF-8 text, expected a theta.csv (docs/theta-csv.md)") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
-        raise InputError(f"{name}: not a theta.csv ({one_line(' '.join(str(exc).split()))})") from None
+
+def _theta_ordered(df: pd.DataFrame) -> pd.DataFrame:
     missing = [c for c in THETA_FIRST_COLUMNS if c not in df.columns]
     if missing:
-        raise InputError(f"{name}: missing column(s) {', '.join(missing)}, expected {', '.join(THETA_FIRST_COLUMNS)} first")
-    bad = ~df["status"].isin(STATUSES)
-    if bad.any():
-        i = int(bad.to_numpy().argmax())
-        raise InputError(
-            f"{name}: row {i + 2}: status {one_line(repr(str(df['status'].iloc[i])))} is invalid: "
-            f"expected one of {', '.join(STATUSES)}"
-        )
-    df["status"] = pd.Categorical(df["status"], categories=STATUSES)
+        raise ValueError(f"df: missing columns {missing}, expected {THETA_FIRST_COLUMNS} first")
+    rest = [c for c in df.columns if c not in THETA_FIRST_COLUMNS]
+    return df[list(THETA_FIRST_COLUMNS) + rest]
+
+
+def write_theta_table(df: pd.DataFrame, path: str | Path) -> Path:
+    """Write the tracker's table as ``theta.csv`` or ``theta.parquet`` (format: docs/theta-csv.md).
+
+    The first four columns are exactly ``frame,time_s,theta_deg,status``.
+    CSV: empty cells mean "not measured", floats get :data:`THETA_DECIMALS`
+    decimals (time to the ns, positions and θ to 1e-9: a Tracker export →
+    import round trip then keeps θ within 1e-6°); Parquet: NaN, full
+    precision.
+    """
+    return write_table(_theta_ordered(df), path, decimals=THETA_DECIMALS)
+
+
+def write_theta_csv(df: pd.DataFrame, path: str | Path) -> Path:
+    """:func:`write_theta_table` to a ``.csv`` path (kept for callers that always write CSV)."""
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        raise ValueError(f"path: got {path}, expected a .csv file (write_theta_table writes .parquet too)")
+    return write_theta_table(df, path)
+
+
+def read_theta_table(path: str | Path) -> pd.DataFrame:
+    """Read a ``theta.csv`` or ``theta.parquet`` back (``status`` as a categorical of the three statuses)."""
+    from rotrack.tracker.series import STATUSES
+
+    df = read_table(path, need=THETA_FIRST_COLUMNS, what="theta table")
+    bad = sorted(set(df["status"].dropna().astype(str)) - set(STATUSES))
+    if bad:
+        raise InputError(f"{path}: column 'status': unknown value(s) {', '.join(map(repr, bad))}, "
+                         f"expected {', '.join(STATUSES)}")
+    df["status"] = pd.Categorical(df["status"].astype(object), categories=STATUSES)
     return df
+
+
+def read_theta_csv(path: str | Path) -> pd.DataFrame:
+    """:func:`read_theta_table` (either format; the name is kept for existing callers)."""
+    return read_theta_table(path)

@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import pandas as pd
@@ -34,7 +35,7 @@ import pandas as pd
 from rotrack.analysis import events as ev
 from rotrack import model as mdl
 from rotrack.analysis.manifest import Experiment, experiment_inputs, load_experiment
-from rotrack.analysis.outputs import OutputSet, write_theta_csv
+from rotrack.analysis.outputs import OutputSet, table_path, write_table, write_theta_table
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
 from rotrack.calibration.fingers import FingerCurve, finger_params_at, predicted_onset_pressure, read_finger_table
@@ -46,11 +47,15 @@ from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.track import TrackParams
 from rotrack.tracker.video import probe
 
+if TYPE_CHECKING:
+    from rotrack.progress import ProgressLike
+
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "model_section"]
 
 EVENTS_KEYS = ("onset", "flipout", "rest_angles", "model", "comparison")
 #: The files ``process`` writes into its output folder (besides ``run.json``, see analysis.outputs).
-PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "events.json", "recording.rrd")
+PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "theta.parquet", "synced.parquet", "events.json", "recording.rrd",
+                   "overlay.mp4")
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,7 @@ class ProcessResult:
     sync: SyncEstimate | None
     events: dict
     warnings: tuple[str, ...] = ()
+    overlay: object = None  # analysis.overlay.OverlaySummary when overlay.mp4 was written
 
     def text(self) -> str:
         """A short summary for a person."""
@@ -106,7 +112,8 @@ def _fmt(x, unit: str) -> str:
 
 
 #: [markers] key of each tracker field (messages name the key the value came from).
-MARKER_KEYS = {"seed": "[markers] seed", "colour": "[markers] colour", "roi": "[markers] roi", "n_dots": "[markers] dots"}
+MARKER_KEYS = {"seed": "[markers] seed", "seed_frame": "[markers] seed_frame", "template_px": "[markers] template_px",
+               "colour": "[markers] colour", "roi": "[markers] roi", "n_dots": "[markers] dots"}
 
 
 def tracker_params(exp: Experiment) -> TrackParams | SeededTracking:
@@ -118,7 +125,9 @@ def tracker_params(exp: Experiment) -> TrackParams | SeededTracking:
         Naming the manifest and the key, e.g. ``experiment.toml: [markers] dots = 1 is invalid: ...``.
     """
     m, cal = exp.markers, exp.calibration
-    return choose_tracking(seed=None if m.seed is None else list(m.seed), colour=m.colour, roi=m.roi, n_dots=m.dots,
+    seeded = m.seed is not None
+    return choose_tracking(seed=list(m.seed) if seeded else None, seed_frame=m.seed_frame if seeded else None,
+                           template_px=m.template_px if seeded else None, colour=m.colour, roi=m.roi, n_dots=m.dots,
                            point_map=load_point_map(cal.camera, cal.plane), names=MARKER_KEYS,
                            prefix=f"{exp.manifest_path}: ")
 
@@ -321,13 +330,26 @@ def write_events_json(events: dict, path: Path) -> Path:
     return path
 
 
+def _track(exp: Experiment, tracking, progress) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track the experiment's video with the set-up of :func:`tracker_params` (dots, or ``seed`` markers)."""
+    try:
+        return track_markers(exp.video, tracking, progress=progress)
+    except InputError as exc:
+        # the tracker names its CLI options; process takes them from the manifest
+        msg = re.sub(r"check --colour, --roi and --dots",
+                     f"check [markers] colour, roi and dots in {exp.manifest_path}", str(exc))
+        raise InputError(msg) from None
+
+
 def process_experiment(
     path: str | Path,
     *,
     out_dir: str | Path | None = None,
-    progress: Callable[[int, int | None], None] | None = None,
+    progress: "ProgressLike" = None,
     recording: bool = True,
     say: Callable[[str], None] = lambda s: None,
+    table_format: str = "csv",
+    overlay: bool = False,
 ) -> ProcessResult:
     """Process one experiment end to end.
 
@@ -337,12 +359,20 @@ def process_experiment(
         ``experiment.toml`` or its folder.
     out_dir : path-like or None
         Where to write; default ``results/`` beside the manifest.
-    progress : callable or None
-        Tracker progress callback (frames done, frames expected).
+    progress : callable, bool or None
+        Tracker progress: a callback (frames done, frames expected), True for
+        a bar (``tqdm.auto``: a widget in Jupyter), False for none, None for a
+        bar only in an interactive session (:mod:`rotrack.progress`).
     recording : bool
         Write ``recording.rrd`` (default True).
     say : callable
         Receives one-line notes while running (e.g. the auto-sync estimate).
+    table_format : {"csv", "parquet"}
+        ``theta`` and ``synced`` tables as ``.csv`` or ``.parquet``
+        (:mod:`rotrack.analysis.outputs`).
+    overlay : bool
+        Also write ``overlay.mp4`` (:func:`analysis.overlay.render_overlay`:
+        the track burnt into the video), part of the same output set.
 
     Returns
     -------
@@ -359,16 +389,25 @@ def process_experiment(
         was.  Also: the output folder cannot be written, an output would
         overwrite an input, or another run is writing into the folder.
     """
+    from rotrack.progress import progress_callback
+
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
     tracking = tracker_params(exp)  # every parameter checked before the output folder is touched
+    names = {"theta": table_path(".", "theta", table_format).name, "synced": table_path(".", "synced", table_format).name}
     outset = OutputSet(out, names=PROCESS_OUTPUTS, inputs=experiment_inputs(exp), command="process",
-                       parameters={"manifest": exp, "recording": recording},
+                       parameters={"manifest": exp, "recording": recording, "table_format": table_format,
+                                   "overlay": overlay},
                        what="--out" if out_dir is not None else "output folder")
     with outset:  # checked, locked, staged; committed with run.json at the end of the block
         pressure = exp.pressure.read() if exp.pressure else None
         ft = exp.force.read() if exp.force else None
-        theta, tsum = track_markers(exp.video, tracking, progress=progress)
+        bar_choice = progress if progress is None or isinstance(progress, bool) else False
+        progress, close_progress = progress_callback(progress, exp.name)
+        try:
+            theta, tsum = _track(exp, tracking, progress)
+        finally:
+            close_progress()
         video_start, sync_est = _video_start(exp, theta, pressure, ft)
         if sync_est is not None:
             say(
@@ -430,9 +469,18 @@ def process_experiment(
                 model_theta_r=theta_r,
             )
             rec_path = out / "recording.rrd"
-        write_theta_csv(theta, d / "theta.csv")
-        with atomic_open(d / "synced.csv", "w", newline="") as fh:
-            synced.to_csv(fh, index=False, float_format="%.6f")
+        write_theta_table(theta, d / names["theta"])
+        write_table(synced, d / names["synced"])
         write_events_json(events, d / "events.json")
-    return ProcessResult(exp, out, out / "theta.csv", out / "synced.csv", out / "events.json", rec_path, tsum,
-                         video_start, sync_est, events, tuple(warnings))
+        ov = None
+        if overlay:
+            from rotrack.analysis.overlay import render_overlay
+
+            bar, close_bar = progress_callback(bar_choice, "overlay")  # a callback given counts the tracking only
+            try:
+                ov = render_overlay(exp.video, theta, d / "overlay.mp4", synced=synced, events=_clean(events),
+                                    progress=bar)
+            finally:
+                close_bar()
+    return ProcessResult(exp, out, out / names["theta"], out / names["synced"], out / "events.json", rec_path, tsum,
+                         video_start, sync_est, events, tuple(warnings), ov)

@@ -352,9 +352,9 @@ def test_simulate_negative_seed(tmp_path, capsys):
 def test_export_trk_on_a_missing_or_binary_file(exp, tmp_path, capsys):
     code, _, err = run(capsys, "export-trk", tmp_path / "nope.csv", "--video", exp / "video.mp4",
                        "--out", tmp_path / "x")
-    assert code == 2 and "nope.csv: file not found" in one_error_line(err)
+    assert code == 2 and "nope.csv: no such file" in one_error_line(err)
     code, _, err = run(capsys, "export-trk", exp / "video.mp4", "--video", exp / "video.mp4", "--out", tmp_path / "x")
-    assert code == 2 and "binary file, expected a theta.csv" in one_error_line(err)
+    assert code == 2 and "binary file, expected a theta table" in one_error_line(err)
     assert sorted(os.listdir(tmp_path)) == ["exp"]
 
 
@@ -437,7 +437,7 @@ def test_os_error_at_the_top_is_one_line_with_the_path(exp, tmp_path, capsys, mo
     def full_disk(df, path):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(outputs, "write_theta_csv", full_disk)
+    monkeypatch.setattr(outputs, "write_theta_table", full_disk)
     code, _, err = run(capsys, "track", exp / "video.mp4", "--out", tmp_path / "o", "-q")
     line = one_error_line(err)
     assert code == 2 and "theta.csv: No space left on device" in line

@@ -12,8 +12,8 @@ not a silent fall back to the dot tracker.
 
 >>> choose_tracking(n_dots=3).n_dots
 3
->>> choose_tracking(seed="320,240", names={"seed": "--seed"}).seeds.tolist()
-[[320.0, 240.0]]
+>>> len(choose_tracking(seed="320,240", names={"seed": "--seed"}).sets)
+1
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import pandas as pd
 from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec, parse_colour
 from rotrack.tracker.series import TrackSummary
-from rotrack.tracker.template import TemplateParams, parse_seeds, track_video_template
+from rotrack.tracker.template import SeedSet, TemplateParams, seed_sets, track_video_template
 from rotrack.tracker.track import TrackParams, track_video
 from rotrack.validate import named, show
 
@@ -37,15 +37,17 @@ __all__ = ["SeededTracking", "choose_tracking", "track_markers"]
 
 @dataclass(frozen=True)
 class SeededTracking:
-    """The template tracker's set-up: seed points (N, 2) px on the first frame and its parameters."""
+    """The template tracker's set-up: the seed sets (points and their frames, :func:`tracker.template.seed_sets`) and its parameters."""
 
-    seeds: np.ndarray
+    sets: tuple[SeedSet, ...]
     params: TemplateParams
 
 
 def choose_tracking(
     *,
     seed=None,
+    seed_frame=None,
+    template_px: int | None = None,
     colour: str | Path | ColourSpec | None = None,
     roi: tuple[int, int, int, int] | None = None,
     n_dots: int | None = None,
@@ -59,9 +61,13 @@ def choose_tracking(
 
     Parameters
     ----------
-    seed : str, (N, 2) array_like or None
+    seed : str, (N, 2) array_like, sequence of those, or None
         Points on markers that are not dots (``"X,Y[;X,Y...]"`` or pairs),
-        px on the first frame: the template tracker.  None: the dot tracker.
+        px; several sets re-seed: the template tracker.  None: the dot tracker.
+    seed_frame : int, sequence of int or None
+        The frame of each seed set (None: frame 0 for one set).
+    template_px : int or None
+        Template size, px (None: the template tracker's default).
     colour, roi, n_dots
         The dot tracker's marker colour (preset, ``hsv:...``, colour file or
         :class:`ColourSpec`; None = red), region (x, y, w, h) px and dot
@@ -86,22 +92,31 @@ def choose_tracking(
         seed with colour/roi/dots.
     """
     names = dict(names or {})
-    shown = {**{"seed": "seed", "colour": "colour", "roi": "roi", "n_dots": "n_dots"}, **names}
+    fields = ("seed", "seed_frame", "template_px", "colour", "roi", "n_dots")
+    shown = {**{k: k for k in fields}, **names}
     # the seed and colour parsers name their CLI option; rename that too
-    with named({**names, "--seed": shown["seed"], "--colour": shown["colour"]}, prefix=prefix):
-        if seed is not None:
+    cli = {"--seed": shown["seed"], "--seed-frame": shown["seed_frame"], "--colour": shown["colour"]}
+    with named({**names, **cli}, prefix=prefix):
+        if seed is None:
+            for k, v in (("seed_frame", seed_frame), ("template_px", template_px)):
+                if v is not None:
+                    raise InputError(f"{prefix}{shown[k]}: given without {shown['seed']} "
+                                     "(it applies to the template tracker only)")
+        else:
             given = [shown[k] for k, v in (("colour", colour), ("roi", roi), ("n_dots", n_dots)) if v is not None]
             if given:
                 raise InputError(
                     f"{prefix}{shown['seed']} = {show(seed)} is invalid: the template tracker uses no "
                     f"{', '.join(given)}; give the seed alone"
                 )
-            seeds = parse_seeds(seed)
+            sets = seed_sets(seed, seed_frame)
             params = template if template is not None else TemplateParams()
             change = {"point_map": point_map}
             if max_gap_frames is not None:
                 change["max_gap_frames"] = max_gap_frames
-            return SeededTracking(seeds, replace(params, **change))
+            if template_px is not None:
+                change["template_px"] = template_px
+            return SeededTracking(sets, replace(params, **change))
         if colour is None:
             spec = PRESETS["red"]
         elif isinstance(colour, ColourSpec):
@@ -120,5 +135,5 @@ def track_markers(
 ) -> tuple[pd.DataFrame, TrackSummary]:
     """Track ``video`` with the set-up from :func:`choose_tracking`: the theta table and its summary."""
     if isinstance(tracking, SeededTracking):
-        return track_video_template(video, tracking.seeds, params=tracking.params, progress=progress)
+        return track_video_template(video, tracking.sets, params=tracking.params, progress=progress)
     return track_video(video, tracking, progress=progress)
