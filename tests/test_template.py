@@ -468,7 +468,7 @@ def test_manifest_seed_frame_and_template_px(tmp_path):
     assert (m.seed, m.seed_frame, m.template_px) == (((240.0, 180.0),), 12, 40)
     for body, msg in (
         ("seed_frame = 3\n", r"\[markers\] seed_frame = 3: expected it with seed"),
-        ("seed = [[1, 2]]\nseed_frame = -1\n", r"\[markers\] seed_frame = -1: expected an integer >= 0"),
+        ("seed = [[1, 2]]\nseed_frame = -1\n", r"\[markers\] seed_frame = -1 is invalid: expected an integer >= 0"),
         ("seed = [[1, 2]]\ntemplate_px = 600\n", r"\[markers\] template_px = 600: expected an integer <= 512"),
     ):
         mf.write_text('video = "video.mp4"\n[markers]\n' + body)
