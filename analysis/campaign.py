@@ -44,6 +44,9 @@ __all__ = [
     "write_plateaus_csv",
     "write_campaign_figures",
     "run_campaign",
+    "campaign_dir",
+    "campaign_recommendations",
+    "CAMPAIGN_OUTPUTS",
 ]
 
 #: Prefix of the grip-condition columns copied from each manifest's ``[conditions]``.
@@ -179,6 +182,11 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     ev_path, th_path, sy_path = out_dir / "events.json", out_dir / "theta.csv", out_dir / "synced.csv"
     if not ev_path.is_file():
         row["status"] = "no outputs" if status == "outputs" else status
+        return row
+    from rotrack.analysis.outputs import verify_outputs
+
+    if verify_outputs(out_dir) is None:  # no run.json: a run that never finished (analysis.outputs)
+        row["status"] = "incomplete outputs"
         return row
     try:
         events = read_events_json(ev_path)
@@ -420,6 +428,56 @@ def write_campaign_figures(summary: pd.DataFrame, out: str | os.PathLike, *, pla
     return tuple(written)
 
 
+#: The files ``run_campaign`` writes into the campaign folder (besides run.json and recommendation*.txt).
+#: The files ``run_campaign`` writes (besides ``run.json`` and the recommendations).
+CAMPAIGN_OUTPUTS = ("summary.csv", "plateaus.csv") + tuple(
+    f"{stem}.{fmt}" for stem in ("instabil_comparison", "instabil_results", "rest_angle_preload")
+    for fmt in ("pdf", "png", "svg")) + ("campaign.rrd",)
+
+
+def campaign_dir(root: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+    """The campaign folder: ``out``, or ``campaign/`` in ``root`` (in the manifest's folder when ``root`` is a manifest)."""
+    if out is not None:
+        return Path(out)
+    root = Path(root)
+    return (root.parent if root.is_file() else root) / "campaign"
+
+
+def campaign_recommendations(report: BatchReport) -> list[tuple[str, str]]:
+    """Grip recommendations for the finger tables the campaign's manifests use: (file name, text) pairs.
+
+    One per (finger table, radius, mu, axis) used by any experiment,
+    ``recommendation.txt`` when there is one, else ``recommendation_1.txt``
+    ... (sorted by table); experiments with model constants give none (the
+    recommendation needs the table over pressure and offset).  A table that
+    gives no recommendation says why in its text.
+    """
+    from rotrack.analysis.manifest import load_experiment
+    from rotrack.analysis.optimize import format_recommendation, friction_mu, recommend_grip
+
+    groups: dict[tuple, list[str]] = {}
+    for row in report.rows:
+        try:
+            exp = load_experiment(row.path)
+        except InputError:
+            continue
+        m = exp.model
+        if m is not None and m.finger_table is not None:
+            mu_key = m.mu if m.friction_table is None else (str(m.friction_table), exp.condition("surface"))
+            groups.setdefault((str(m.finger_table), exp.object.radius_mm, mu_key, m.axis), []).append(exp.name)
+    out = []
+    for k, ((table, r, mu, axis), names) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0]))):
+        try:
+            if isinstance(mu, tuple):  # mu per pressure from the friction table, for the condition's surface
+                mu = friction_mu(mu[0], **({} if mu[1] is None else {"surface": mu[1]}))
+            text = format_recommendation(recommend_grip(table, radius_mm=r, mu=mu, axis=axis))
+        except InputError as exc:
+            text = f"no recommendation for {table}: {exc}"
+        name = "recommendation.txt" if len(groups) == 1 else f"recommendation_{k + 1}.txt"
+        out.append((name, f"grip recommendation for {', '.join(names)}:\n{text}"))
+    return out
+
+
 def run_campaign(
     root: str | os.PathLike,
     *,
@@ -436,32 +494,54 @@ def run_campaign(
     """Batch-process every experiment under ``root`` and summarise the campaign.
 
     Writes ``out/summary.csv``, ``out/plateaus.csv``, the figures of
-    :func:`write_campaign_figures` in ``formats`` and ``out/campaign.rrd``
-    (default ``out``: ``ROOT/campaign/``).  ``batch_out`` is
-    :func:`run_batch`'s ``out`` (the experiments' outputs; default
-    ``results/`` beside each manifest); the other arguments are
-    :func:`run_batch`'s.
+    :func:`write_campaign_figures` in ``formats``, ``out/campaign.rrd`` and
+    the grip recommendations (:func:`campaign_recommendations`) as one
+    output set with its ``run.json`` (default ``out``: :func:`campaign_dir`).
+    ``batch_out`` is :func:`run_batch`'s ``out`` (the experiments' outputs;
+    default ``results/`` beside each manifest); the other arguments are
+    :func:`run_batch`'s.  The campaign folder is checked and locked before
+    the batch starts (a second campaign run into it at once is refused).
 
     Returns
     -------
     (BatchReport, DataFrame)
         The batch report and the summary (:func:`campaign_summary`).
     """
+    from rotrack.analysis.batch import find_experiments
     from rotrack.analysis.figures import check_formats
+    from rotrack.analysis.manifest import experiment_inputs, load_experiment
+    from rotrack.analysis.outputs import OutputSet
 
     formats = check_formats(formats)
     root = Path(root)
-    out = (root if root.is_dir() else root.parent) / "campaign" if out is None else Path(out)
-    report = run_batch(root, out=batch_out, workers=workers, force=force, executor=executor, scheduler=scheduler,
-                       progress=progress)
-    summary = campaign_summary(report)
-    out.mkdir(parents=True, exist_ok=True)
-    write_summary_csv(summary, out / "summary.csv")
-    plateaus = plateau_table(summary)
-    write_plateaus_csv(plateaus, out / "plateaus.csv")
-    write_campaign_figures(summary, out, plateaus=plateaus, formats=formats)
-    if recording:
-        from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
+    out = campaign_dir(root, out)
+    inputs = []
+    for mf in find_experiments(root):
+        try:
+            inputs += experiment_inputs(load_experiment(mf))
+        except InputError:
+            inputs.append(mf)  # the batch reports it; its manifest is still an input here
+    params = {"root": os.path.abspath(root), "batch_out": None if batch_out is None else os.path.abspath(batch_out),
+              "force": force, "recording": recording, "formats": formats}
+    with OutputSet(out, names=CAMPAIGN_OUTPUTS, inputs=inputs, command="batch", parameters=params,
+                   what="--campaign-out") as outset:
+        report = run_batch(root, out=batch_out, workers=workers, force=force, executor=executor, scheduler=scheduler,
+                           progress=progress)
+        summary = campaign_summary(report)
+        d = outset.dir
+        write_summary_csv(summary, d / "summary.csv")
+        plateaus = plateau_table(summary)
+        write_plateaus_csv(plateaus, d / "plateaus.csv")
+        write_campaign_figures(summary, d, plateaus=plateaus, formats=formats)
+        if recording:
+            from rotrack.analysis.viewer import write_campaign_recording  # the only module importing rerun
 
-        write_campaign_recording(out / "campaign.rrd", summary, plateaus=plateaus, curves=theta_over_pressure(summary))
+            write_campaign_recording(d / "campaign.rrd", summary, plateaus=plateaus,
+                                     curves=theta_over_pressure(summary))
+        for name, text in campaign_recommendations(report):
+            with atomic_open(d / name, "w") as fh:
+                fh.write(text + "\n")
+        for r in report.rows:
+            if r.status == "failed":
+                outset.warn(f"{r.name}: failed: {r.reason}")
     return report, summary

@@ -17,16 +17,19 @@ Stages (each a plain function on DataFrames, see the modules named):
    → ``experiment.pdf`` / ``.png``;
 8. the rerun recording (:mod:`analysis.viewer`) → ``recording.rrd``.
 
-Every output is written atomically into ``out_dir / name``; the inputs are
-only read.  :func:`process_experiment` returns a :class:`ProcessResult`
-holding the DataFrames and the typed events, not only the paths.
+The outputs are written as one set (:class:`analysis.outputs.OutputSet`):
+checked against the inputs and locked before any work, staged, moved into
+place together with ``run.json`` (files, sizes, sha256, inputs, version,
+parameters, warnings) last.  The inputs are only read.
+:func:`process_experiment` returns a :class:`ProcessResult` holding the
+DataFrames and the typed events, not only the paths.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -35,21 +38,26 @@ import pandas as pd
 
 from rotrack.analysis import events as ev
 from rotrack.analysis.compare import GripModel, compare_with_model
-from rotrack.analysis.manifest import Experiment, load_experiment
-from rotrack.analysis.outputs import table_path, write_table, write_theta_table
+from rotrack.analysis.manifest import Experiment, experiment_inputs, load_experiment
+from rotrack.analysis.outputs import OutputSet, table_path, write_table, write_theta_table
 from rotrack.analysis.results import EVENTS_KEYS, Events, events_to_json, write_events_json
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
-from rotrack.calibration.plane import load_point_map
 from rotrack.errors import InputError
-from rotrack.tracker.colour import PRESETS, parse_colour
+from rotrack.calibration.logs import coverage_warnings
+from rotrack.calibration.plane import load_point_map
+from rotrack.tracker.markers import SeededTracking, choose_tracking, track_markers
 from rotrack.tracker.series import TrackSummary
-from rotrack.tracker.track import TrackParams, track_video
+from rotrack.tracker.track import TrackParams
 from rotrack.tracker.video import probe
 
 if TYPE_CHECKING:
     from rotrack.progress import ProgressLike
 
-__all__ = ["ProcessResult", "process_experiment", "tracker_params", "EVENTS_KEYS"]
+__all__ = ["ProcessResult", "process_experiment", "tracker_params", "EVENTS_KEYS", "PROCESS_OUTPUTS"]
+
+#: The files ``process`` writes into its output folder (besides ``run.json``, see analysis.outputs).
+PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "theta.parquet", "synced.parquet", "events.json", "experiment.pdf",
+                   "experiment.png", "experiment.svg", "recording.rrd", "overlay.mp4")
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,11 @@ class ProcessResult:
     recording : Path or None
     figures : tuple of Path
         The experiment's figure in each format written.
+    warnings : tuple of str
+        One line each (the video was truncated, a log covers less than 90 %
+        of the frames or is implausibly sparse); also kept in ``run.json``.
+    overlay : OverlaySummary or None
+        :class:`analysis.overlay.OverlaySummary` when ``overlay.mp4`` was written.
     """
 
     experiment: Experiment
@@ -99,6 +112,8 @@ class ProcessResult:
     events_json: Path
     recording: Path | None
     figures: tuple[Path, ...] = ()
+    warnings: tuple[str, ...] = ()
+    overlay: object = None
 
     def events_json_dict(self) -> dict:
         """The events as events.json holds them (:func:`analysis.results.events_to_json`)."""
@@ -148,12 +163,25 @@ def _fmt(x, unit: str, digits: int = 3) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}g} {unit}"
 
 
-def tracker_params(exp: Experiment) -> TrackParams:
-    """Tracker settings from the manifest's ``[markers]``."""
-    m = exp.markers
-    colour = PRESETS["red"] if m.colour is None else parse_colour(str(m.colour))
-    cal = exp.calibration
-    return TrackParams(colour=colour, roi=m.roi, n_dots=m.dots, point_map=load_point_map(cal.camera, cal.plane))
+#: [markers] key of each tracker field (messages name the key the value came from).
+MARKER_KEYS = {"seed": "[markers] seed", "seed_frame": "[markers] seed_frame", "template_px": "[markers] template_px",
+               "colour": "[markers] colour", "roi": "[markers] roi", "n_dots": "[markers] dots"}
+
+
+def tracker_params(exp: Experiment) -> TrackParams | SeededTracking:
+    """Tracker set-up from the manifest's ``[markers]`` and ``[calibration]`` (:func:`tracker.markers.choose_tracking`).
+
+    Raises
+    ------
+    InputError
+        Naming the manifest and the key, e.g. ``experiment.toml: [markers] dots = 1 is invalid: ...``.
+    """
+    m, cal = exp.markers, exp.calibration
+    seeded = m.seed is not None
+    return choose_tracking(seed=list(m.seed) if seeded else None, seed_frame=m.seed_frame if seeded else None,
+                           template_px=m.template_px if seeded else None, colour=m.colour, roi=m.roi, n_dots=m.dots,
+                           point_map=load_point_map(cal.camera, cal.plane), names=MARKER_KEYS,
+                           prefix=f"{exp.manifest_path}: ")
 
 
 def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[float | None, SyncEstimate | None]:
@@ -179,17 +207,10 @@ def _video_start(exp: Experiment, theta: pd.DataFrame, pressure, ft) -> tuple[fl
     return est.video_start_s, est
 
 
-def _track(exp: Experiment, progress) -> tuple[pd.DataFrame, TrackSummary]:
-    """Track the experiment's video with the manifest's ``[markers]`` (dots, or ``seed`` markers)."""
-    if exp.markers.seed:
-        from rotrack.tracker.template import TemplateParams, track_video_template
-
-        kw = {} if exp.markers.template_px is None else {"template_px": exp.markers.template_px}
-        tp = TemplateParams(point_map=tracker_params(exp).point_map, **kw)
-        return track_video_template(exp.video, list(exp.markers.seed), seed_frame=exp.markers.seed_frame,
-                                    params=tp, progress=progress)
+def _track(exp: Experiment, tracking, progress) -> tuple[pd.DataFrame, TrackSummary]:
+    """Track the experiment's video with the set-up of :func:`tracker_params` (dots, or ``seed`` markers)."""
     try:
-        return track_video(exp.video, tracker_params(exp), progress=progress)
+        return track_markers(exp.video, tracking, progress=progress)
     except InputError as exc:
         # the tracker names its CLI options; process takes them from the manifest
         msg = re.sub(r"check --colour, --roi and --dots",
@@ -206,6 +227,7 @@ def process_experiment(
     figure_formats: tuple[str, ...] | None = ("pdf", "png"),
     say: Callable[[str], None] = lambda s: None,
     table_format: str = "csv",
+    overlay: bool = False,
 ) -> ProcessResult:
     """Process one experiment end to end.
 
@@ -229,84 +251,126 @@ def process_experiment(
     table_format : {"csv", "parquet"}
         ``theta`` and ``synced`` tables as ``.csv`` or ``.parquet``
         (:mod:`rotrack.analysis.outputs`).
+    overlay : bool
+        Also write ``overlay.mp4`` (:func:`analysis.overlay.render_overlay`:
+        the track burnt into the video), part of the same output set.
 
     Returns
     -------
     ProcessResult
+        ``warnings``: one line each (the video was truncated, a log covers
+        less than 90 % of the frames or is implausibly sparse); also kept in
+        ``run.json``.
 
     Raises
     ------
     InputError
-        Any bad input, one line naming file and field; nothing is written then.
+        Any bad input, one line naming file and field; nothing is written
+        then and an earlier complete output set in the folder stays as it
+        was.  Also: the output folder cannot be written, an output would
+        overwrite an input, or another run is writing into the folder.
     """
     from rotrack.progress import progress_callback
 
     exp = load_experiment(path)
     out = Path(out_dir) if out_dir is not None else exp.root / "results"
-    table_path(out, "theta", table_format)  # a bad format fails before any work
-    pressure = exp.pressure.read() if exp.pressure else None
-    ft = exp.force.read() if exp.force else None
+    tracking = tracker_params(exp)  # every parameter checked before the output folder is touched
     grip = None if exp.model is None else GripModel(exp)  # reads the finger / friction tables: fail early
     if figure_formats:
         from rotrack.analysis.figures import check_formats
 
         figure_formats = check_formats(figure_formats)
-    progress, close_progress = progress_callback(progress, exp.name)
-    try:
-        theta, tsum = _track(exp, progress)
-    finally:
-        close_progress()
-    video_start, sync_est = _video_start(exp, theta, pressure, ft)
-    if sync_est is not None:
-        say(f"auto sync: {sync_est.text()}")
-    synced = build_synced(
-        theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
-    )
-    if video_start is None:
-        synced["log_time_s"] = np.nan
-    flip = ev.detect_flipout(synced, markers=theta, ft_log=ft if video_start is not None else None,
-                             clock_uncertainty_s=0.0 if sync_est is None else sync_est.uncertainty_s)
-    onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg, flipout=flip)
-    rest = []
-    if pressure is not None:
-        rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
-    onset, flip, rest, model, comparison, theta_r = compare_with_model(exp, synced, onset, flip, rest)
-    events = Events(onset=onset, flipout=flip, rest_angles=tuple(rest), model=model, comparison=comparison)
-    if ft is None and grip is not None and grip.curve is not None:
-        # no F/T log: the finger table's preload f_p(P) beside the pressure (not a force measurement)
-        synced["preload_N"] = grip.table_preload(synced["pressure_bar"].to_numpy(float))
+    names = {"theta": table_path(".", "theta", table_format).name, "synced": table_path(".", "synced", table_format).name}
+    outset = OutputSet(out, names=PROCESS_OUTPUTS, inputs=experiment_inputs(exp), command="process",
+                       parameters={"manifest": exp, "recording": recording, "table_format": table_format,
+                                   "overlay": overlay, "figure_formats": figure_formats or ()},
+                       what="--out" if out_dir is not None else "output folder")
+    with outset:  # checked, locked, staged; committed with run.json at the end of the block
+        pressure = exp.pressure.read() if exp.pressure else None
+        ft = exp.force.read() if exp.force else None
+        bar_choice = progress if progress is None or isinstance(progress, bool) else False
+        progress, close_progress = progress_callback(progress, exp.name)
+        try:
+            theta, tsum = _track(exp, tracking, progress)
+        finally:
+            close_progress()
+        video_start, sync_est = _video_start(exp, theta, pressure, ft)
+        if sync_est is not None:
+            say(f"auto sync: {sync_est.text()}")
+        synced = build_synced(
+            theta, video_start_s=0.0 if video_start is None else video_start, pressure_log=pressure, ft_log=ft
+        )
+        warnings: list[str] = []
+        if video_start is not None:
+            lt = synced["log_time_s"].to_numpy(float)
+            if pressure is not None:
+                warnings += coverage_warnings(pressure, lt, np.isfinite(synced["pressure_bar"].to_numpy(float)),
+                                              name=f"[pressure] {exp.pressure.path}")
+            if ft is not None:
+                warnings += coverage_warnings(ft, lt, np.isfinite(synced["normal_N"].to_numpy(float)),
+                                              name=f"[force] {exp.force.path}")
+        if video_start is None:
+            synced["log_time_s"] = np.nan
+        flip = ev.detect_flipout(synced, markers=theta, ft_log=ft if video_start is not None else None,
+                                 clock_uncertainty_s=0.0 if sync_est is None else sync_est.uncertainty_s)
+        onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg, flipout=flip)
+        rest = []
+        if pressure is not None:
+            rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)
+        onset, flip, rest, model, comparison, theta_r = compare_with_model(exp, synced, onset, flip, rest)
+        events = Events(onset=onset, flipout=flip, rest_angles=tuple(rest), model=model, comparison=comparison)
+        events_dict = events_to_json(events)
+        if ft is None and grip is not None and grip.curve is not None:
+            # no F/T log: the finger table's preload f_p(P) beside the pressure (not a force measurement)
+            synced["preload_N"] = grip.table_preload(synced["pressure_bar"].to_numpy(float))
 
-    out.mkdir(parents=True, exist_ok=True)
-    theta_csv = write_theta_table(theta, table_path(out, "theta", table_format))
-    synced_csv = write_table(synced, table_path(out, "synced", table_format))
-    events_json = write_events_json(events, out / "events.json")
-    result = ProcessResult(
+        if tsum.truncated:
+            outset.status = "truncated"
+            warnings.insert(0, tsum.truncated)
+        for w in warnings:
+            outset.warn(w)
+        d = outset.dir  # every output is written here; the set moves into `out` on success
+        rec_path = None
+        if recording:
+            from rotrack.analysis.viewer import write_recording  # the only module importing rerun
+
+            info = probe(exp.video)
+            write_recording(
+                d / "recording.rrd",
+                name=exp.name,
+                video_path=exp.video,
+                video_codec=info.codec,
+                theta_df=theta,
+                synced=synced,
+                pressure_log=pressure,
+                ft_log=ft,
+                video_start_s=video_start,
+                events=events_dict,
+                model_theta_r=theta_r,
+            )
+            rec_path = out / "recording.rrd"
+        write_theta_table(theta, d / names["theta"])
+        write_table(synced, d / names["synced"])
+        write_events_json(events, d / "events.json")
+        figures: tuple[Path, ...] = ()
+        if figure_formats:
+            from rotrack.analysis.figures import experiment_figure, save_figure  # the only module importing matplotlib
+
+            fig = experiment_figure(synced, events, model_theta_r=theta_r, title=exp.name)
+            figures = tuple(out / p.name for p in save_figure(fig, d / "experiment", formats=figure_formats))
+        ov = None
+        if overlay:
+            from rotrack.analysis.overlay import render_overlay
+
+            bar, close_bar = progress_callback(bar_choice, "overlay")  # a callback given counts the tracking only
+            try:
+                ov = render_overlay(exp.video, theta, d / "overlay.mp4", synced=synced, events=events_dict,
+                                    progress=bar)
+            finally:
+                close_bar()
+    return ProcessResult(
         experiment=exp, out_dir=out, theta=theta, synced=synced, events=events, track=tsum,
         video_start_s=video_start, sync=sync_est, pressure_log=pressure, ft_log=ft, model_theta_r=theta_r,
-        theta_csv=theta_csv, synced_csv=synced_csv, events_json=events_json, recording=None,
+        theta_csv=out / names["theta"], synced_csv=out / names["synced"], events_json=out / "events.json",
+        recording=rec_path, figures=figures, warnings=tuple(warnings), overlay=ov,
     )
-    figures: tuple[Path, ...] = ()
-    if figure_formats:
-        from rotrack.analysis.figures import experiment_figure, save_figure  # the only module importing matplotlib
-
-        fig = experiment_figure(synced, events, model_theta_r=theta_r, title=exp.name)
-        figures = save_figure(fig, out / "experiment", formats=figure_formats)
-    rec_path = None
-    if recording:
-        from rotrack.analysis.viewer import write_recording  # the only module importing rerun
-
-        info = probe(exp.video)
-        rec_path = write_recording(
-            out / "recording.rrd",
-            name=exp.name,
-            video_path=exp.video,
-            video_codec=info.codec,
-            theta_df=theta,
-            synced=synced,
-            pressure_log=pressure,
-            ft_log=ft,
-            video_start_s=video_start,
-            events=events_to_json(events),
-            model_theta_r=theta_r,
-        )
-    return replace(result, recording=rec_path, figures=figures)

@@ -60,7 +60,7 @@ from rotrack.errors import InputError
 from rotrack.tracker.pattern import rigid_fit, rotation_matrix
 from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
-from rotrack.validate import check_number, fmt_g
+from rotrack.validate import check_number, fmt_g, show
 
 __all__ = [
     "TemplateParams",
@@ -218,6 +218,8 @@ class TemplateParams:
         if self.reacquire_px is not None:
             check_number("reacquire_px", self.reacquire_px, gt=0, unit="px")
         check_number("fine_sigma_px", self.fine_sigma_px, ge=0, unit="px")
+        if self.point_map is not None and not callable(self.point_map):
+            raise InputError(f"point_map = {show(self.point_map)} is invalid: expected a function (N, 2) -> (N, 2) or None")
 
     @property
     def exclusion(self) -> float:
