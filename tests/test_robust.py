@@ -215,7 +215,8 @@ def test_run_json_records_files_inputs_version_and_parameters(exp, capsys):
     res = exp / "results"
     rec = json.loads((res / RUN_RECORD).read_text())
     assert rec["rotrack_version"] == __version__ and rec["command"] == "process" and rec["status"] == "complete"
-    assert sorted(o["name"] for o in rec["outputs"]) == ["events.json", "recording.rrd", "synced.csv", "theta.csv"]
+    assert sorted(o["name"] for o in rec["outputs"]) == ["events.json", "experiment.pdf", "experiment.png",
+                                                         "recording.rrd", "synced.csv", "theta.csv"]
     for o in rec["outputs"]:
         data = (res / o["name"]).read_bytes()
         assert o["size"] == len(data) and o["sha256"] == hashlib.sha256(data).hexdigest()
@@ -223,7 +224,8 @@ def test_run_json_records_files_inputs_version_and_parameters(exp, capsys):
     assert set(ins) == {"experiment.toml", "video.mp4", "pressure.csv", "ft.csv"}
     assert ins["ft.csv"]["sha256"] == hashlib.sha256((exp / "ft.csv").read_bytes()).hexdigest()
     assert rec["parameters"]["manifest"]["object"]["radius_mm"] == 30.0 and rec["parameters"]["recording"] is True
-    assert sorted(os.listdir(res)) == ["events.json", "recording.rrd", RUN_RECORD, "synced.csv", "theta.csv"]
+    assert sorted(os.listdir(res)) == ["events.json", "experiment.pdf", "experiment.png", "recording.rrd", RUN_RECORD,
+                                       "synced.csv", "theta.csv"]
 
 
 def test_no_recording_removes_the_old_recording(exp, capsys):
@@ -270,7 +272,8 @@ def test_a_killed_run_leaves_no_mixed_set_and_the_next_run_cleans_up(exp):
     # stale .part files and staging folders are removed by the next run
     (res / ".theta.csv.abc123.part").write_text("half")
     assert subprocess.run(cmd, env=env, capture_output=True, cwd=ROOT).returncode == 0
-    assert sorted(os.listdir(res)) == ["events.json", "recording.rrd", RUN_RECORD, "synced.csv", "theta.csv"]
+    assert sorted(os.listdir(res)) == ["events.json", "experiment.pdf", "experiment.png", "recording.rrd", RUN_RECORD,
+                                       "synced.csv", "theta.csv"]
     assert verify_outputs(res, hashes=True) is not None
 
 
