@@ -218,7 +218,8 @@ def draw_overlay(img: np.ndarray, row: Mapping[str, Any], *, ids: list[int], sca
     ring_radius_px : float
         Marker ring radius, source px.
     sync_row : mapping or None
-        The frame's row of the synced table (``pressure_bar``, ``preload_N``).
+        The frame's row of the synced table (``pressure_bar``, ``normal_N``; ``preload_N``
+        from a finger table without F/T).
     events : dict
         Event name (``onset``, ``flipout``) -> frame.
     frame_range : (first, last)
@@ -261,8 +262,11 @@ def draw_overlay(img: np.ndarray, row: Mapping[str, Any], *, ids: list[int], sca
     lines = [(f"frame {frame}   t = {_fmt(row.get('time_s'), '.3f', ' s')}", (255, 255, 255)),
              (f"theta = {_fmt(theta, '+.2f', ' deg')}   {status.upper()}", colour)]
     if sync_row is not None:
-        lines.append((f"p = {_fmt(sync_row.get('pressure_bar'), '.3f', ' bar')}   "
-                      f"f_p = {_fmt(sync_row.get('preload_N'), '.2f', ' N')}", (255, 230, 160)))
+        fn = sync_row.get("normal_N")
+        has_fn = fn is not None and isinstance(fn, (int, float)) and math.isfinite(float(fn))
+        force = (f"f_n = {_fmt(fn, '.2f', ' N')}" if has_fn  # what the sensor read; else a finger table's f_p
+                 else f"f_p = {_fmt(sync_row.get('preload_N'), '.2f', ' N')}")
+        lines.append((f"p = {_fmt(sync_row.get('pressure_bar'), '.3f', ' bar')}   {force}", (255, 230, 160)))
     for key, label in (("onset", "rotation onset"), ("flipout", "flip-out")):
         if key in events:
             mark = "  <<" if frame == events[key] else ""
@@ -324,7 +328,7 @@ def render_overlay(
     out : path-like
         The ``.mp4`` to write (atomically: complete or absent).
     synced : DataFrame, optional
-        The synced table (``frame``, ``pressure_bar``, ``preload_N``) for the
+        The synced table (``frame``, ``pressure_bar``, ``normal_N``) for the
         pressure line.
     events : mapping or object, optional
         events.json content (or the typed events): ``onset`` and ``flipout``

@@ -171,6 +171,7 @@ def event_entries(events: Any, theta_df: pd.DataFrame, video_start_s: float | No
         texts.append((t, level,
                       f"{label}: θ = {fmt_value(get_field(ev, 'theta_deg'), '.2f', '°')}, "
                       f"p = {fmt_value(get_field(ev, 'pressure_bar'), '.3f', ' bar')}, "
+                      f"f_n = {fmt_value(get_field(ev, 'normal_N'), '.3f', ' N')} (sensor), "
                       f"f_p = {fmt_value(get_field(ev, 'preload_N'), '.3f', ' N')} "
                       f"(frame {fr if fr is not None else '?'}, t = {t:.3f} s)"))
         th = get_field(ev, "theta_deg")
@@ -187,6 +188,7 @@ def event_entries(events: Any, theta_df: pd.DataFrame, video_start_s: float | No
                       f"rest angle: θ = {fmt_value(get_field(ra, 'theta_deg'), '.2f', '°')} ± "
                       f"{fmt_value(get_field(ra, 'theta_spread_deg'), '.2f', '°')} at "
                       f"p = {fmt_value(get_field(ra, 'pressure_bar'), '.3f', ' bar')}, "
+                      f"f_n = {fmt_value(get_field(ra, 'normal_N'), '.3f', ' N')} (sensor), "
                       f"f_p = {fmt_value(get_field(ra, 'preload_N'), '.3f', ' N')} ({span})"))
         th = get_field(ra, "theta_deg")
         if th is not None and math.isfinite(float(th)):

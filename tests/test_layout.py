@@ -36,11 +36,7 @@ ENTRY_POINTS = {"rotrack.__main__"}
 
 #: Violations being removed by the open namespace issue (#11): each entry is
 #: "module -> what it takes".  The list only shrinks; it must be empty when #11 closes.
-KNOWN_VIOLATIONS = {
-    "rotrack.analysis.campaign -> matplotlib",
-    "rotrack.analysis.optimize -> matplotlib",
-    "rotrack.analysis.sync -> rotrack.analysis.events",
-}
+KNOWN_VIOLATIONS: set[str] = set()
 
 
 def _modules() -> dict[str, Path]:

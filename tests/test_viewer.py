@@ -89,12 +89,12 @@ def _inputs(video: Path, codec: str) -> dict:
     ft_log = pd.DataFrame({"log_time_s": f_t})
     for c in ("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"):
         ft_log[c] = np.round(rng.normal(size=len(f_t)), 5)  # a sensor log with 5 decimals
-    ft_log["preload_N"] = np.abs(ft_log["fy_N"])
+    ft_log["normal_N"] = np.abs(ft_log["fy_N"])
     synced = pd.DataFrame({
         "frame": th["frame"], "time_s": th["time_s"], "log_time_s": VIDEO_START + th["time_s"],
         "theta_deg": th["theta_deg"], "status": th["status"],
         "pressure_bar": np.interp(VIDEO_START + times, p_t, pressure_log["pressure_bar"]),
-        "preload_N": np.interp(VIDEO_START + times, f_t, ft_log["preload_N"]),
+        "normal_N": np.interp(VIDEO_START + times, f_t, ft_log["normal_N"]),
     })
     events = {
         "onset": {"frame": 15, "time_s": float(times[15]), "theta_deg": float(th.theta_deg[15]),
@@ -306,11 +306,11 @@ def test_mpeg4_falls_back_to_jpeg(mpeg4, tmp_path):
     assert set(x[0] for x in _column(vid["temporal"], "EncodedImage:media_type")) == {"image/jpeg"}
     np.testing.assert_array_equal(np.sort(_times(vid["temporal"], "EncodedImage:blob")),
                                   _ns(inp["theta_df"].time_s))
-    # pressure / preload from the synced table when no raw logs are given
+    # pressure / the sensor's normal force from the synced table when no raw logs are given
     t, v = _sorted_scalars(ents["/plots/pressure"]["temporal"])
     np.testing.assert_array_equal(t, _ns(inp["synced"].time_s))
     pre = np.array([r[0] for r in _column(ents["/plots/ft"]["temporal"], "ft:force")])
-    np.testing.assert_allclose(pre[:, 0], inp["synced"].preload_N.to_numpy(), rtol=1e-6)  # only the preload here
+    np.testing.assert_allclose(pre[:, 0], inp["synced"].normal_N.to_numpy(), rtol=1e-6)  # only normal_N here
     assert "/events" not in ents
     assert [s[0] for s in _column(ents["/phase"]["temporal"], "StateChange:state")] == ["held"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fallback.rrd"]
