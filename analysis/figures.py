@@ -30,7 +30,7 @@ from rotrack.errors import InputError  # noqa: E402
 from rotrack.fileio import atomic_path  # noqa: E402
 from rotrack.calibration.stiffness import read_finger_table  # noqa: E402
 
-__all__ = ["plot_stiffness", "plot_friction"]
+__all__ = ["stiffness_figure", "plot_stiffness", "friction_figure", "plot_friction"]
 
 _DPI = 150
 
@@ -76,17 +76,14 @@ def _yerr(spread: np.ndarray) -> np.ndarray | None:
     return s if s.any() else None
 
 
-def plot_stiffness(table, path: str | os.PathLike, *, title: str | None = None,
-                   offset_label: str = "offset") -> Path:
-    """Stiffness k_x, k_y, k_z and preload over pressure, one line per offset.
+def stiffness_figure(table, *, title: str | None = None, offset_label: str = "offset") -> Figure:
+    """k_x, k_y, k_z and the preload over pressure, one line per offset (2×2 panels).
 
     Parameters
     ----------
     table : pandas.DataFrame or path-like
         A finger table (:func:`calibration.stiffness.measure_stiffness` or a
         file read with :func:`calibration.stiffness.read_finger_table`).
-    path : path-like
-        Output PNG (its folder must exist); written atomically.
     title : str, optional
         Figure title.
     offset_label : str
@@ -94,15 +91,13 @@ def plot_stiffness(table, path: str | os.PathLike, *, title: str | None = None,
 
     Returns
     -------
-    Path
-        ``path``.
+    matplotlib.figure.Figure
 
     Raises
     ------
     InputError
-        Missing columns, an empty table, a bad output path.
+        Missing columns, an empty table.
     """
-    out = _check_out(path)
     if not isinstance(table, pd.DataFrame):
         table = read_finger_table(table)
     what = str(table.attrs.get("source", "finger table"))
@@ -128,8 +123,20 @@ def plot_stiffness(table, path: str | os.PathLike, *, title: str | None = None,
     axes[0].legend(fontsize="small")
     if title:
         fig.suptitle(title)
-    _save(fig, out)
-    return out
+    return fig
+
+
+def plot_stiffness(table, path: str | os.PathLike, *, title: str | None = None,
+                   offset_label: str = "offset") -> Path:
+    """:func:`stiffness_figure` saved as a PNG (its folder must exist; written atomically); returns ``path``.
+
+    Raises
+    ------
+    InputError
+        Missing columns, an empty table, a bad output path.
+    """
+    out = _check_out(path)
+    return _save(stiffness_figure(table, title=title, offset_label=offset_label), out)
 
 
 def _set_label(row) -> str:
@@ -148,8 +155,8 @@ def _set_label(row) -> str:
     return ", ".join(parts) or "all runs"
 
 
-def plot_friction(summary: pd.DataFrame, path: str | os.PathLike, *, reference_mu: float | None = 0.6,
-                  title: str | None = None) -> Path:
+def friction_figure(summary: pd.DataFrame, *, reference_mu: float | None = None,
+                    title: str | None = None) -> Figure:
     """μ over pressure per parameter set, error bars min..max of the repeats.
 
     Parameters
@@ -158,23 +165,19 @@ def plot_friction(summary: pd.DataFrame, path: str | os.PathLike, *, reference_m
         The summary of :func:`calibration.friction.measure_friction`
         (``pressure_bar, mu, mu_min, mu_max`` and the metadata columns
         ``surface, contact_area_cm2, offset_axis, offset_mm`` where known).
-    path : path-like
-        Output PNG (its folder must exist); written atomically.
     reference_mu : float or None
         Drawn as a red dashed line (the paper: 0.6); None for none.
     title : str, optional
 
     Returns
     -------
-    Path
-        ``path``.
+    matplotlib.figure.Figure
 
     Raises
     ------
     InputError
-        Missing columns, an empty table, no finite pressure, a bad path.
+        Missing columns, an empty table, no finite pressure.
     """
-    out = _check_out(path)
     what = str(summary.attrs.get("source", "friction summary"))
     _need(summary, ["pressure_bar", "mu", "mu_min", "mu_max"], what)
     if not np.isfinite(summary["pressure_bar"].to_numpy(dtype=float)).any():
@@ -199,5 +202,17 @@ def plot_friction(summary: pd.DataFrame, path: str | os.PathLike, *, reference_m
     ax.legend(fontsize="small")
     if title:
         ax.set_title(title)
-    _save(fig, out)
-    return out
+    return fig
+
+
+def plot_friction(summary: pd.DataFrame, path: str | os.PathLike, *, reference_mu: float | None = 0.6,
+                  title: str | None = None) -> Path:
+    """:func:`friction_figure` saved as a PNG (its folder must exist; written atomically); returns ``path``.
+
+    Raises
+    ------
+    InputError
+        Missing columns, an empty table, no finite pressure, a bad path.
+    """
+    out = _check_out(path)
+    return _save(friction_figure(summary, reference_mu=reference_mu, title=title), out)

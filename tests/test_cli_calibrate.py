@@ -109,16 +109,30 @@ def test_optimize_with_measured_pulls(tmp_path, capsys):
     assert (tmp_path / "pull.png").stat().st_size > 10_000
 
 
-def test_compare_trk_and_export(tmp_path, capsys):
-    from tests.conftest import realdata
+def test_compare_trk_against_the_clicked_tracks(tmp_path, capsys):
+    """compare-trk's reference is the direction A -> B of the clicks (recomputed here from the raw points);
+    its exit status says whether rotrack had frames in common with them."""
+    from rotrack.analysis.trk import read_trk
+    from tests.helpers import realdata
 
-    trk = realdata("tracker_diabolo", "DiaboloChallengeUniOvi_Diabolo Rotation around CM.trk")
-    code, out, err = run(capsys, "compare-trk", trk, "--tracks", "masa A,masa B", "--out", tmp_path)
-    # the paper-cup diabolo carries no dots: rotrack's colour tracker does not follow it (documented);
-    # the comparison still reports the clicked frames and what each side has
+    path = realdata("tracker_diabolo", "DiaboloChallengeUniOvi_Diabolo Rotation around CM.trk")
+    code, out, err = run(capsys, "compare-trk", path, "--tracks", "masa A,masa B", "--out", tmp_path)
     assert "172 clicked frames" in out
-    assert (tmp_path / "compare.csv").exists()
-    assert code in (0, 2)
+    df = pd.read_csv(tmp_path / "compare.csv")
+    trk = read_trk(path, check_video=False)
+    m = trk.track("masa A").data.merge(trk.track("masa B").data, on="frame", suffixes=("_a", "_b"))
+    ang = np.degrees(np.unwrap(np.arctan2(-(m["y_px_b"] - m["y_px_a"]), m["x_px_b"] - m["x_px_a"])))
+    ref = df[df["side"] != "auto_only"].sort_values("frame")
+    assert len(ref) == len(m) == 172
+    np.testing.assert_array_equal(ref["frame"], m["frame"])
+    np.testing.assert_allclose(ref["theta_ref_deg"], ang - ang[0], atol=1e-5)
+    both = df[df["side"] == "both"]
+    np.testing.assert_allclose(both["diff_deg"], both["theta_auto_deg"] - both["theta_ref_deg"], atol=1e-5)
+    if len(both):                         # the paper-cup diabolo carries no dots: few frames in common
+        assert code == 0, err
+        assert f"{len(both)} common frames" in out
+    else:
+        assert code == 2 and "no comparison possible" in err and err.strip().count("\n") == 0
 
 
 def test_batch_command_table_exit_status_and_campaign(tmp_path, capsys):

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rotrack.analysis.figures import plot_friction
+from rotrack.analysis.figures import friction_figure, plot_friction
+from tests.helpers import drawn_y_values, has_value, legend_series
 from rotrack.errors import InputError
 from rotrack.calibration.friction import (
     RUN_COLUMNS,
@@ -98,12 +99,35 @@ def test_write_tables_and_plot(measured, tmp_path):
     assert tuple(back.columns) == SUMMARY_COLUMNS
     np.testing.assert_allclose(back["mu"], summary["mu"], rtol=1e-5)
     out = plot_friction(summary, tmp_path / "mu.png")
-    img = mpimg.imread(out)
-    assert img.shape[0] > 0 and img.shape[1] > 0
+    assert mpimg.imread(out).shape[2] in (3, 4)
     with pytest.raises(InputError, match="not a friction table"):
         write_friction_table(summary.drop(columns="mu"), tmp_path / "x.csv")
     with pytest.raises(InputError, match=r"no column 'mu_max'"):
         plot_friction(summary.drop(columns="mu_max"), tmp_path / "y.png")
+
+
+def test_friction_figure_shows_mu_per_parameter_set(measured):
+    """One series per parameter set with the summary's μ over pressure, its min..max drawn, the reference line,
+    axis labels with units."""
+    _, summary = measured
+    fig = friction_figure(summary, reference_mu=0.6)
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "pressure [bar]" and "f_t/f_n" in ax.get_ylabel()
+    series = legend_series(ax)
+    ref = series.pop("reference μ = 0.6")
+    np.testing.assert_allclose(ref[1], [0.6, 0.6])
+    keys = ["surface", "contact_area_cm2", "offset_axis", "offset_mm"]
+    groups = list(summary.groupby(keys, dropna=False, sort=True))
+    assert len(series) == len(groups) == 3       # ordinary x-offset 0 (3 pressures), high, z-offset 10
+    drawn = drawn_y_values(ax)
+    for (_, g), (label, (x, y)) in zip(groups, series.items()):
+        g = g.sort_values("pressure_bar")
+        np.testing.assert_allclose(x, g["pressure_bar"], err_msg=label)
+        np.testing.assert_allclose(y, g["mu"], err_msg=label)
+        for v in (*g["mu_min"], *g["mu_max"]):        # the spread of the repeats is drawn
+            assert has_value(drawn, v), (label, v)
+    assert "high" in "".join(series) and "offset 10 mm" in "".join(series)
+    assert "reference μ" not in "".join(legend_series(friction_figure(summary).axes[0]))
 
 
 def test_analyse_run_on_clean_curve():

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rotrack.analysis.figures import plot_stiffness
+from rotrack.analysis.figures import plot_stiffness, stiffness_figure
+from tests.helpers import legend_series
 from rotrack.errors import InputError
 from rotrack.calibration.simlogs import StiffnessSimSpec, simulate_stiffness_logs
 from rotrack.calibration.stiffness import (
@@ -164,14 +165,32 @@ def test_read_finger_table_errors(result, tmp_path):
         write_finger_table(result.table, tmp_path / "nope" / "f.csv")
 
 
-def test_plot_stiffness_png(result, tmp_path):
-    out = plot_stiffness(result.table, tmp_path / "stiff.png", title="generated")
-    img = mpimg.imread(out)
-    assert img.shape[0] > 0 and img.shape[1] > 0 and out.stat().st_size > 0
+def test_stiffness_figure_shows_the_table(result, tmp_path):
+    """Four panels (k_x, k_y, k_z, preload) with units, one series per offset carrying the table's values."""
+    table = result.table
+    fig = stiffness_figure(table, title="generated")
+    axes = [ax for ax in fig.axes if ax.has_data()]
+    assert len(axes) == 4
+    for ax, col, unit in zip(axes, ("k_x_N_per_mm", "k_y_N_per_mm", "k_z_N_per_mm", "preload_N"),
+                             ("[N/mm]", "[N/mm]", "[N/mm]", "[N]")):
+        assert ax.get_ylabel().endswith(unit), ax.get_ylabel()
+        series = legend_series(ax) if ax.get_legend_handles_labels()[1] else legend_series(axes[0])
+        offsets = sorted(table["offset_mm"].unique())
+        assert len(ax.containers) == len(offsets) == 3
+        for o, cont in zip(offsets, ax.containers):
+            g = table[table["offset_mm"] == o].sort_values("pressure_bar")
+            np.testing.assert_allclose(cont[0].get_xdata(), g["pressure_bar"])
+            np.testing.assert_allclose(cont[0].get_ydata(), g[col])
+        assert set(series) == {f"offset {o:g} mm" for o in offsets}
+    assert [ax.get_xlabel() for ax in axes[2:]] == ["pressure [bar]"] * 2
+    assert fig._suptitle is not None and fig._suptitle.get_text() == "generated"
+    out = plot_stiffness(table, tmp_path / "stiff.png", title="generated")
+    assert mpimg.imread(out).shape[2] in (3, 4)
     with pytest.raises(InputError, match=r"must end in \.png"):
-        plot_stiffness(result.table, tmp_path / "stiff.jpg")
+        plot_stiffness(table, tmp_path / "stiff.jpg")
     with pytest.raises(InputError, match=r"no column 'k_x_N_per_mm'"):
-        plot_stiffness(result.table.drop(columns="k_x_N_per_mm"), tmp_path / "x.png")
+        stiffness_figure(table.drop(columns="k_x_N_per_mm"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stiff.png"]
 
 
 def test_rtde_reader_units_and_clock(session):
