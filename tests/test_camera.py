@@ -21,76 +21,11 @@ import pytest
 from rotrack.calibration.camera import CameraModel, calibrate_camera, frames_from_images, frames_from_video
 from rotrack.errors import InputError
 
-W, H = 1280, 720
-K_TRUE = np.array([[900.0, 0.0, 643.0], [0.0, 900.0, 357.0], [0.0, 0.0, 1.0]])
-D_TRUE = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
-COLS, ROWS, SQ_MM = 9, 6, 25.0
-PX_PER_MM = 2.0          # flat board picture: 50 px squares
-BORDER_SQ = 1.0          # white margin around the squares, in squares
-CANVAS_MARGIN = 300      # the ideal image extends this far beyond the frame (barrel distortion)
+from tests.helpers import (BOARD_COLS as COLS, BOARD_ROWS as ROWS, BOARD_SQ_MM as SQ_MM, CAMERA_D_TRUE as D_TRUE,
+                           CAMERA_K_TRUE as K_TRUE, CAMERA_SIZE, board_picture, object_points, random_poses,
+                           distortion_map, render_view)
 
-
-def board_picture() -> np.ndarray:
-    nx, ny = COLS + 1, ROWS + 1
-    s = int(SQ_MM * PX_PER_MM)
-    m = int(BORDER_SQ * s)
-    img = np.full((ny * s + 2 * m, nx * s + 2 * m), 255, np.uint8)
-    for j in range(ny):
-        for i in range(nx):
-            if (i + j) % 2 == 0:
-                img[m + j * s:m + (j + 1) * s, m + i * s:m + (i + 1) * s] = 0
-    return cv2.GaussianBlur(img, (0, 0), 1.0)      # anti-aliased: the warp shrinks it ~1.3x
-
-
-def object_points() -> np.ndarray:
-    objp = np.zeros((COLS * ROWS, 3))
-    objp[:, :2] = np.mgrid[0:COLS, 0:ROWS].T.reshape(-1, 2) * SQ_MM
-    return objp
-
-
-def random_poses(n: int, seed: int = 1) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Board poses (rvec, tvec) tilted 10..40°, 450..700 mm away, the whole board in view."""
-    rng = np.random.default_rng(seed)
-    centre = np.array([(COLS - 1) * SQ_MM / 2, (ROWS - 1) * SQ_MM / 2, 0.0])
-    e = (1 + BORDER_SQ) * SQ_MM
-    outline = np.array([[-e, -e, 0], [(COLS - 1) * SQ_MM + e, -e, 0],
-                        [(COLS - 1) * SQ_MM + e, (ROWS - 1) * SQ_MM + e, 0], [-e, (ROWS - 1) * SQ_MM + e, 0]])
-    poses = []
-    while len(poses) < n:
-        az = rng.uniform(0, 2 * math.pi)
-        tilt = cv2.Rodrigues(np.array([math.cos(az), math.sin(az), 0.0]) * math.radians(rng.uniform(10, 40)))[0]
-        R = tilt @ cv2.Rodrigues(np.array([0.0, 0.0, rng.uniform(-0.4, 0.4)]))[0]
-        ray = np.linalg.solve(K_TRUE, [rng.uniform(0.15, 0.85) * W, rng.uniform(0.15, 0.85) * H, 1.0])
-        t = ray * rng.uniform(450, 700) - R @ centre
-        rvec = cv2.Rodrigues(R)[0].ravel()
-        o, _ = cv2.projectPoints(outline, rvec, t, K_TRUE, D_TRUE)
-        o = o.reshape(-1, 2)
-        if (o < 5).any() or (o[:, 0] > W - 6).any() or (o[:, 1] > H - 6).any():
-            continue
-        poses.append((rvec, t))
-    return poses
-
-
-def distortion_map() -> tuple[np.ndarray, np.ndarray]:
-    """For every pixel of the distorted frame, the ideal-camera pixel it shows (cv2.undistortPoints)."""
-    ys, xs = np.mgrid[0:H, 0:W].astype(np.float64)
-    pts = np.stack([xs.ravel(), ys.ravel()], 1).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
-    u = cv2.undistortPoints(pts, K_TRUE, D_TRUE, None, None, K_TRUE, crit).reshape(H, W, 2)
-    return (u[..., 0] + CANVAS_MARGIN).astype(np.float32), (u[..., 1] + CANVAS_MARGIN).astype(np.float32)
-
-
-def render_view(picture: np.ndarray, maps, rvec, tvec) -> np.ndarray:
-    R = cv2.Rodrigues(rvec)[0]
-    board_to_ideal = K_TRUE @ np.column_stack([R[:, 0], R[:, 1], tvec])       # board mm -> ideal px
-    off = (1 + BORDER_SQ) * SQ_MM                                             # picture px -> board mm
-    pic_to_board = np.array([[1 / PX_PER_MM, 0, -off + 0.5 / PX_PER_MM],
-                             [0, 1 / PX_PER_MM, -off + 0.5 / PX_PER_MM], [0, 0, 1.0]])
-    shift = np.array([[1.0, 0, CANVAS_MARGIN], [0, 1.0, CANVAS_MARGIN], [0, 0, 1.0]])
-    ideal = cv2.warpPerspective(picture, shift @ board_to_ideal @ pic_to_board,
-                                (W + 2 * CANVAS_MARGIN, H + 2 * CANVAS_MARGIN),
-                                flags=cv2.INTER_LINEAR, borderValue=128)
-    return cv2.remap(ideal, maps[0], maps[1], cv2.INTER_LINEAR, borderValue=128)
+W, H = CAMERA_SIZE
 
 
 def blank(k: int) -> np.ndarray:

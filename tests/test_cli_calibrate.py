@@ -20,7 +20,7 @@ def run(capsys, *argv):
 
 
 def test_calibrate_camera_from_image_files(tmp_path, capsys):
-    from tests.test_camera import K_TRUE, board_picture, distortion_map, random_poses, render_view
+    from tests.helpers import CAMERA_K_TRUE as K_TRUE, board_picture, distortion_map, random_poses, render_view
 
     pic, maps = board_picture(), distortion_map()
     paths = []

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from rotrack.analysis.cli import main
-from tests.conftest import SMALL, ramp
+from tests.helpers import SMALL, ramp
 from rotrack.tracker import artificial as A
 
 
@@ -121,7 +121,7 @@ def test_tilted_camera_calibrate_plane_then_track_in_the_plane(tmp_path, capsys)
     """20° tilt: raw image angles bend by ~3.5°; `calibrate plane` from the outline + `track --plane` fixes it."""
     import cv2
 
-    from tests.test_plane import mapped, tilt_homography
+    from tests.helpers import mapped, tilt_homography
 
     spec = A.SceneSpec(motion_blur_samples=1, distractors=False)
     theta = np.linspace(0.0, 150.0, 60)

@@ -11,7 +11,7 @@ import pytest
 
 from rotrack.calibration.colour_learn import LearnedColour, learn_colour, write_colour_file
 from rotrack.errors import InputError
-from tests.conftest import SMALL, ramp
+from tests.helpers import SMALL, ramp
 from rotrack.tracker import artificial as A
 from rotrack.tracker.colour import ColourSpec, candidate_mask, parse_colour
 from rotrack.tracker.track import TrackParams, track_video
@@ -185,7 +185,7 @@ def test_learned_colour_tracks_rendered_video(tmp_path, marker_bgr):
 
 def test_real_footage_dark_dot_learned_and_tracked(tmp_path):
     """PhysTrack R1 (real 320x240 H.264): one click on the centre dot of frame 300."""
-    from tests.conftest import realdata
+    from tests.helpers import realdata
 
     video = realdata("phystrack_pivot_disc", "R1.MP4")
     cap = cv2.VideoCapture(str(video))

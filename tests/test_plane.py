@@ -21,37 +21,16 @@ from rotrack.calibration.plane import (PlaneMap, plane_from_ellipse, plane_from_
                                plane_from_points, procrustes_angle_deg, rectified_angle_deg)
 from rotrack.tracker import artificial as A
 
-# 1280x720, disc radius 160 px, dots at 0, 70, 125 px, sensor noise 5; each frame a still pose (θ jumps
-# 15° between frames, which would otherwise be motion-blurred into arcs)
-SPEC = A.SceneSpec(motion_blur_samples=1)
+from tests.helpers import (PLANE_CENTRE as CENTRE, PLANE_F as F, PLANE_MM_PER_PX as MM_PER_PX,  # noqa: E402
+                           PLANE_SPEC as SPEC, PLANE_TILT_DEG as TILT_DEG, mapped, tilt_homography)
+
 W, H = SPEC.width, SPEC.height
-CENTRE = np.array([(W - 1) / 2, (H - 1) / 2])
-F = 1000.0                                # focal length of the tilted test camera, px
-MM_PER_PX = 0.25                          # plane scale: the disc is 40 mm in radius
 R_MM = SPEC.object_radius_px * MM_PER_PX
-TILT_DEG = 20.0
 AXES = {"horizontal": (1.0, 0.0, 0.0), "diagonal": (1.0, 1.0, 0.0)}
 THETAS = np.linspace(0.0, 180.0, 37)
 E2E_THETAS = THETAS[::3]                  # 0, 15, ... 180
 NOISE_PX = 0.05
 TOL_DEG = 0.2
-
-
-def tilt_homography(axis, deg: float = TILT_DEG) -> tuple[np.ndarray, np.ndarray]:
-    """(H: rendered px -> tilted camera px, S: rendered px -> plane mm)."""
-    a = np.asarray(axis, float)
-    R = cv2.Rodrigues(a / np.linalg.norm(a) * math.radians(deg))[0]
-    K = np.array([[F, 0, CENTRE[0]], [0, F, CENTRE[1]], [0, 0, 1.0]])
-    t = np.array([0.0, 0.0, F * MM_PER_PX])
-    S = np.array([[MM_PER_PX, 0, -MM_PER_PX * CENTRE[0]], [0, MM_PER_PX, -MM_PER_PX * CENTRE[1]], [0, 0, 1.0]])
-    Hm = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ S
-    return Hm / Hm[2, 2], S
-
-
-def mapped(Hm: np.ndarray, xy) -> np.ndarray:
-    p = np.asarray(xy, float)
-    q = cv2.perspectiveTransform(p.reshape(-1, 1, 2), Hm).reshape(p.shape)
-    return q
 
 
 def wrap(d):

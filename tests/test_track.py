@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from rotrack.errors import InputError
-from tests.conftest import SMALL, ramp, realdata
+from tests.helpers import SMALL, ramp, realdata
 from rotrack.tracker import artificial as A
 from rotrack.tracker.colour import PRESETS, parse_colour
 from rotrack.tracker.detect import BlobGate, find_blobs
