@@ -27,7 +27,10 @@ exactly right / within a tolerance, and the worst case with its seed:
 
 Writes ``varied.csv`` (one row per experiment) and ``varied.json`` (the
 summary, the failures, every row, the command and the git revision) into
-``--out``.  Timings depend on the machine's load; the errors do not.
+``--out``; each experiment's row is also appended to ``varied-rows.jsonl``
+as soon as it is done, and ``--resume`` reuses the rows found there (a long
+run can be stopped and continued).  Timings depend on the machine's load;
+the errors do not.
 """
 
 from __future__ import annotations
@@ -292,6 +295,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out")
     ap.add_argument("--work", type=Path, default=None, help="where experiments are written (default: a temp dir)")
     ap.add_argument("--keep", action="store_true", help="keep the generated experiments")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the rows of earlier runs found in OUT/varied-rows.jsonl (same seeds are not rerun)")
     ap.add_argument("--one", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one is not None:   # child: one experiment, one JSON line
@@ -300,17 +305,31 @@ def main() -> None:
     args.work = args.work or Path(tempfile.mkdtemp(prefix="rotrack-bench-varied-"))
     args.out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.start, args.start + args.n))
-    rows: list[dict] = []
+    rows_file = args.out / "varied-rows.jsonl"
+    done: dict[int, dict] = {}
+    if args.resume and rows_file.exists():
+        for line in rows_file.read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                r = json.loads(line)
+                done[r["seed"]] = r
+    elif rows_file.exists():
+        rows_file.unlink()
+    rows: list[dict] = [done[s] for s in seeds if s in done]
+    todo = [s for s in seeds if s not in done]
+    if rows:
+        print(f"reusing {len(rows)} rows from {rows_file}")
     t0 = time.perf_counter()
     with cf.ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        futures = {pool.submit(_child, s, args): s for s in seeds}
+        futures = {pool.submit(_child, s, args): s for s in todo}
         for i, fut in enumerate(cf.as_completed(futures), 1):
             r = fut.result()
             rows.append(r)
+            with open(rows_file, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(r, default=str) + "\n")
             state = f"FAILED ({r['failed']}): {r['reason'][:120]}" if "failed" in r else (
                 f"onset {r.get('det_onset')}/{r.get('truth_onset')} flip {r.get('det_flipout')}/{r.get('truth_flipout')} "
                 f"rmse {_fmt(r.get('theta_rmse_deg'), 'deg')}")
-            print(f"[{i}/{len(seeds)}] seed {r['seed']}: {state}", flush=True)
+            print(f"[{i}/{len(todo)}] seed {r['seed']}: {state}", flush=True)
     rows.sort(key=lambda r: r["seed"])
     summary = summarise(rows)
     text = report(summary)
