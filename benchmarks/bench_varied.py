@@ -95,7 +95,7 @@ def score(truth, res, spec) -> dict:
     import pandas as pd
 
     out: dict = {"n_frames": truth.n_frames, "truth_onset": truth.onset_frame, "truth_flipout": truth.flipout_frame}
-    ev = res.events
+    ev = json.loads(Path(res.events_json).read_text(encoding="utf-8"))   # the file format, whatever the Python types
     on, fl = ev.get("onset"), ev.get("flipout")
     out["det_onset"] = on["frame"] if on else None
     out["det_flipout"] = fl["frame"] if fl else None
