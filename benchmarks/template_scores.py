@@ -47,7 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import tests.printed_scenes as S  # noqa: E402
-from rotrack.tracker.artificial import write_video  # noqa: E402
+from rotrack.tracker.video import write_video  # noqa: E402
 from rotrack.tracker.template import TemplateParams, TemplateTracker  # noqa: E402
 from rotrack.tracker.video import VideoReader  # noqa: E402
 

@@ -1,12 +1,11 @@
-"""Shared fixtures.  Shared helper functions and constants live in tests/helpers.py."""
+"""Shared fixtures.  Shared helper functions and constants live in tests/helpers.py (and the printed-marker
+scenes of the template tests in tests/printed_scenes.py); test files import them from there."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-
-from tests.helpers import SMALL, ramp, realdata  # noqa: F401  (re-exported for older imports)
 
 
 @pytest.fixture(scope="session")

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from rotrack.tracker.video import write_video
+
 W, H = 480, 360
 
 
@@ -148,6 +150,30 @@ def render_disc(theta_deg: float, *, occlude=None, noise=3.0, rng=None) -> np.nd
 
 
 # ----------------------------------------------------------------------------- backgrounds
+#: Seeds of the template tests on the disc scene: the pinwheel (the rotation centre) and the cross.
+SEEDS = [(CX, CY), (CX + CROSS_R, CY)]
+
+
+def profile(n: int = 150) -> np.ndarray:
+    """θ(frame), deg: slow, then fast (14 deg/frame), then reversing; > 1.5 turns in all."""
+    k = np.arange(n, dtype=np.float64)
+
+    def s(a, b):  # smooth 0 -> 1 between frames a and b
+        x = np.clip((k - a) / (b - a), 0, 1)
+        return x * x * (3 - 2 * x)
+
+    omega = 3.0 * s(0, 30) + 11.0 * s(60, 80) - 18.0 * s(100, 120)  # deg/frame
+    return np.concatenate([[0.0], np.cumsum(omega[1:])])
+
+
+def write(path, thetas, *, occlude=None, crf=20):
+    """The disc scene turning through ``thetas`` (deg per frame) as a 30 fps H.264 file."""
+    rng = np.random.default_rng(5)
+    occ = occlude or {}
+    frames = (render_disc(t, occlude=occ.get(k), rng=rng) for k, t in enumerate(thetas))
+    write_video(path, frames, fps=30.0, crf=crf)
+
+
 def brick_wall(w: int = W, h: int = H, *, seed: int = 3) -> np.ndarray:
     """A brick wall: 44 × 16 px bricks of varying grey in staggered rows, 3 px mortar, fine grain; float (h, w)."""
     rng = np.random.default_rng(seed)

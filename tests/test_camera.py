@@ -166,7 +166,7 @@ def test_json_round_trip(model, tmp_path):
 
 
 def test_frames_from_video_and_images(views, tmp_path):
-    from rotrack.tracker.artificial import write_video
+    from rotrack.tracker.video import write_video
 
     imgs = views[1]
     seq = [imgs[0], blank(0)] + list(imgs[1:6]) + [blank(1)]          # 8 frames, 6 with the board

@@ -12,6 +12,7 @@ import pytest
 from rotrack.analysis.cli import main
 from tests.helpers import SMALL, ramp
 from rotrack.tracker import artificial as A
+from rotrack.tracker.video import write_video
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +129,7 @@ def test_tilted_camera_calibrate_plane_then_track_in_the_plane(tmp_path, capsys)
     truth, frames = A.render_frames(theta, spec=spec, fps=30.0, seed=3)
     Hm, _ = tilt_homography((1.0, 1.0, 0.0))
     path = tmp_path / "tilted.mp4"
-    A.write_video(path, (cv2.warpPerspective(f, Hm, (spec.width, spec.height), flags=cv2.INTER_LINEAR) for f in frames),
+    write_video(path, (cv2.warpPerspective(f, Hm, (spec.width, spec.height), flags=cv2.INTER_LINEAR) for f in frames),
                   fps=30.0, crf=18)
     centre = mapped(Hm, truth[["m0_x_px", "m0_y_px"]].to_numpy()[:1])[0]
     code, out, err = run(capsys, "calibrate", "plane", "--video", path, "--centre", f"{centre[0]:.2f},{centre[1]:.2f}",
@@ -166,7 +167,7 @@ def test_export_trk_round_trip(video, tmp_path, capsys):
 
 
 def test_track_with_seeds_uses_the_template_tracker(tmp_path, capsys):
-    from tests.test_template import SEEDS, profile, write
+    from tests.printed_scenes import SEEDS, profile, write
 
     theta = profile(60)
     path = tmp_path / "pinwheel.mp4"

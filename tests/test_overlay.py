@@ -16,7 +16,7 @@ from rotrack.analysis.overlay import STATUS_BGR, OverlayParams, parse_frame_rang
 from rotrack.errors import InputError  # noqa: E402
 from rotrack.tracker import artificial as A  # noqa: E402
 from rotrack.tracker.track import track_video  # noqa: E402
-from tests.conftest import SMALL, ramp  # noqa: E402
+from tests.helpers import SMALL, ramp  # noqa: E402
 
 N = 48
 

@@ -12,7 +12,7 @@ from rotrack.analysis.preview import preview
 from rotrack.tracker import artificial as A
 from rotrack.tracker.colour import parse_colour
 from rotrack.tracker.track import TrackParams
-from tests.conftest import SMALL, ramp
+from tests.helpers import SMALL, ramp
 
 
 @pytest.fixture(scope="module")

@@ -191,7 +191,7 @@ def test_finger_table_replaces_constants_and_predicts_onset_pressure(slip_experi
 
 
 def test_manifest_seed_uses_the_template_tracker(tmp_path):
-    from tests.test_template import SEEDS, profile, write
+    from tests.printed_scenes import SEEDS, profile, write
 
     theta = profile(40)
     write(tmp_path / "video.mp4", theta)

@@ -17,7 +17,7 @@ import pytest
 
 from rotrack.analysis.sync import FT_COLUMNS, SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
-from test_events import (
+from tests.test_events import (  # moves to tests/helpers.py once the paper branch (which reworks it) lands
     DURATIONS,
     HOLD_LEVELS,
     LOW_DURATIONS,

@@ -10,34 +10,11 @@ import numpy as np
 import pytest
 
 from rotrack.errors import InputError
-from rotrack.tracker.artificial import write_video
 from rotrack.tracker.template import TemplateParams, TemplateTracker, parse_seeds, track_video_template
 from rotrack.tracker.series import STATUSES, TrackSummary
-from rotrack.tracker.video import Frame
+from rotrack.tracker.video import Frame, write_video
 
-from tests.printed_scenes import CROSS_R, CX, CY, H, W, circle, render_disc as render
-
-SEEDS = [(CX, CY), (CX + CROSS_R, CY)]
-
-
-def profile(n: int = 150) -> np.ndarray:
-    """θ(frame), deg: slow, then fast (14 deg/frame), then reversing; > 1.5 turns in all."""
-    k = np.arange(n, dtype=np.float64)
-
-    def s(a, b):  # smooth 0 -> 1 between frames a and b
-        x = np.clip((k - a) / (b - a), 0, 1)
-        return x * x * (3 - 2 * x)
-
-    omega = 3.0 * s(0, 30) + 11.0 * s(60, 80) - 18.0 * s(100, 120)  # deg/frame
-    return np.concatenate([[0.0], np.cumsum(omega[1:])])
-
-
-def write(path, thetas, *, occlude=None, crf=20):
-    rng = np.random.default_rng(5)
-    occ = occlude or {}
-    frames = (render(t, occlude=occ.get(k), rng=rng) for k, t in enumerate(thetas))
-    write_video(path, frames, fps=30.0, crf=crf)
-
+from tests.printed_scenes import CROSS_R, CX, CY, H, SEEDS, W, circle, profile, render_disc as render, write
 
 @pytest.fixture(scope="module")
 def spin_video(tmp_path_factory):
@@ -439,7 +416,7 @@ def test_diabolo_two_seeds_never_far_from_the_clicks():
     frame and leave the thrower's hand; the wall is red brick.  At most 5 % of the tracked frames may be more than
     20 deg from the hand-clicked θ (direction A -> B, wrapped: the clicked track itself cannot be unwrapped where
     it turns > 180 deg per frame)."""
-    from tests.conftest import realdata
+    from tests.helpers import realdata
 
     from rotrack.analysis.trk import read_trk, theta_from_tracks
 

@@ -15,7 +15,7 @@ from rotrack.analysis.trk import read_trk
 from rotrack.analysis.trk_import import theta_from_trk
 from rotrack.errors import InputError
 from rotrack.tracker import artificial as A
-from tests.conftest import SMALL, ramp
+from tests.helpers import SMALL, ramp
 
 N = 60
 
