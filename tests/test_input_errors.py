@@ -12,6 +12,7 @@ import dataclasses
 import datetime as dt
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from rotrack.analysis.simulate import SAMPLE_SPEC, ExperimentSpec, LogStyle, simulate_experiment
@@ -132,3 +133,223 @@ def test_iso_sync_without_epoch_is_refused_and_epoch_needs_no_more():
         "ExperimentSpec.sync_mode = 'metadata' is invalid")
     ok = ExperimentSpec(sync_mode="metadata", log_epoch=dt.datetime(2026, 3, 4, 10, 15, 2))
     assert ok.sync == "metadata"
+
+
+# ---------------------------------------------------------------- calibration (camera, plane, pull, logs, friction,
+# stiffness): one test per message class; the cases are the raise sites no other test reached
+
+def _camera_dict():
+    from rotrack.calibration.camera import CameraModel
+
+    m = CameraModel((1280, 720), ((900.0, 0.0, 640.0), (0.0, 900.0, 360.0), (0.0, 0.0, 1.0)), (0.0,) * 5,
+                    0.1, 10, 0, (9, 6, 25.0), "x")
+    return m.to_dict()
+
+
+def _plane_dict():
+    from rotrack.calibration.plane import plane_from_ellipse_params
+
+    return plane_from_ellipse_params((640, 360), (300, 200), 10.0, radius_mm=40.0).to_dict()
+
+
+def test_calibration_file_fields(tmp_path):
+    """camera.json / plane.json: "<file>: field '<name>': expected <what>"."""
+    from rotrack.calibration.camera import CameraModel
+    from rotrack.calibration.plane import PlaneMap
+
+    cam, pl = _camera_dict(), _plane_dict()
+    cases = [
+        (lambda: CameraModel.from_dict({**cam, "image_size_px": [0, 5]}, "camera.json"),
+         "camera.json: field 'image_size_px': expected [width, height], positive integers"),
+        (lambda: CameraModel.from_dict({**cam, "camera_matrix": [[1, 2]]}, "camera.json"),
+         "camera.json: field 'camera_matrix': expected an array of shape (3, 3) (finite), got [[1, 2]]"),
+        (lambda: CameraModel.from_dict({**cam, "dist_coeffs": [1, 2, 3]}, "camera.json"),
+         "camera.json: field 'dist_coeffs': expected 4, 5, 8, 12 or 14 numbers"),
+        (lambda: CameraModel.from_dict({**cam, "board": 5}, "camera.json"),
+         "camera.json: field 'board' missing or not an object {cols, rows, square_mm}"),
+        (lambda: CameraModel.from_dict([1, 2], "camera.json"), "camera.json: expected a JSON object"),
+        (lambda: PlaneMap.from_dict({**pl, "method": "magic"}, "plane.json"),
+         "plane.json: field 'method' is 'magic', expected 'points' or 'ellipse'"),
+        (lambda: PlaneMap.from_dict({**pl, "units": "inch"}, "plane.json"),
+         "plane.json: field 'units' is 'inch', expected 'mm' or 'px'"),
+        (lambda: PlaneMap.from_dict({**pl, "homography": [[0, 0, 0], [0, 0, 0], [0, 0, 1]]}, "plane.json"),
+         "plane.json: field 'homography': singular matrix"),
+        (lambda: PlaneMap.from_dict({**pl, "ellipse": 5}, "plane.json"),
+         "plane.json: field 'ellipse': expected an object or null"),
+        (lambda: PlaneMap.from_dict({**pl, "ellipse": {**pl["ellipse"], "axes_px": [-1, 2]}}, "plane.json"),
+         "plane.json: field 'ellipse.axes_px': expected two positive lengths"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call) == message
+
+
+def test_images_and_points_handed_in():
+    """Arrays of the wrong kind: "<source>: image has dtype ..., expected uint8", "... must have shape (N, 2)"."""
+    from rotrack.calibration.camera import calibrate_camera
+    from rotrack.calibration.plane import plane_from_ellipse, plane_from_ellipse_params, plane_from_points
+
+    grey = np.zeros((20, 20), np.uint8)
+    cases = [
+        (lambda: calibrate_camera([np.zeros((20, 20), np.float32)], board=(9, 6), square_mm=25),
+         "images: image 0 has dtype float32, expected uint8"),
+        (lambda: calibrate_camera([np.zeros((20, 20, 4), np.uint8)], board=(9, 6), square_mm=25),
+         "images: image 0 has shape (20, 20, 4), expected (H, W) or (H, W, 3)"),
+        (lambda: calibrate_camera([grey], board=(1, 6), square_mm=25),
+         "board: got (1, 6), expected (cols, rows) inner corners, integers >= 2"),
+        (lambda: calibrate_camera([grey], board=(6, 6), square_mm=25),
+         "board: got (6, 6); use a board with different counts of inner corners per row and column"),
+        (lambda: plane_from_ellipse(np.zeros((20, 20), np.float32)), "image: image has dtype float32, expected uint8"),
+        (lambda: plane_from_ellipse(np.zeros((20, 20, 2), np.uint8)),
+         "image: image has shape (20, 20, 2), expected (H, W, 3) BGR or (H, W) grey"),
+        (lambda: plane_from_ellipse(grey, near_xy=(1, 2, 3)), "image: near_xy must be (x, y) px"),
+        (lambda: plane_from_points([[0, 0, 0]] * 4, [[0, 0]] * 4),
+         "plane points: image_xy must have shape (N, 2), got (4, 3)"),
+        (lambda: plane_from_points([["a", "b"]] * 4, [[0, 0]] * 4), "plane points: image_xy must be numbers, shape (N, 2)"),
+        (lambda: plane_from_ellipse_params(("a", 1), (1, 2), 0.0),
+         "ellipse: expected center (x, y), axes (w, h), angle_deg numbers"),
+        (lambda: plane_from_ellipse_params((1, 1), (-1, 2), 0.0),
+         "ellipse: ellipse needs a finite centre, positive axes and a finite angle"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call).startswith(message)
+
+
+def test_folders_and_files_that_are_not_what_was_asked_for(tmp_path):
+    """"<path>: not a folder (of images)", "no images (...) in this folder", "not a readable image/video"."""
+    from rotrack.calibration.camera import frames_from_images, frames_from_video
+    from rotrack.calibration.pull import simulate_pull_logs
+
+    (tmp_path / "empty").mkdir()
+    text = tmp_path / "x.txt"
+    text.write_text("hello")
+    cases = [
+        (lambda: list(frames_from_images(tmp_path / "empty")),
+         f"{tmp_path / 'empty'}: no images (.png, .jpg, .jpeg, .tif, .tiff, .bmp) in this folder"),
+        (lambda: list(frames_from_images([text])), f"{text}: not a readable image"),
+        (lambda: list(frames_from_images(text)), f"{text}: not a folder of images"),
+        (lambda: list(frames_from_video(text)), f"{text}: not a readable video"),
+        (lambda: simulate_pull_logs(text), f"{text}: not a folder"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call).startswith(message)
+
+
+@pytest.mark.parametrize("rows, message", [
+    ("1,0.5,10,0,1\n1,0.6,10,2,3\n", "line 3, column 'run': run 1 appears twice"),
+    ("1,-0.5,10,0,1\n", "line 2, column 'pressure_bar': negative pressure -0.5"),
+    ("1,0.5,10,3,1\n", "line 2: end_s 1 <= start_s 3"),
+    ("1,0.5,10,3,\n", "line 2: missing value (empty) in column 'end_s' (run end)"),
+    ("1.5,0.5,10,0,1\n", "line 2, column 'run': 1.5 is not a run number (1, 2, ...)"),
+])
+def test_run_table_rows(rows, message, tmp_path):
+    """Run tables: "<file>: line N[, column 'C']: <what is wrong>"."""
+    from rotrack.calibration.pull import read_pull_runs
+
+    path = tmp_path / "runs.csv"
+    path.write_text("run,pressure_bar,offset_mm,start_s,end_s\n" + rows)
+    assert one_line_error(lambda: read_pull_runs(path)) == f"{path}: {message}"
+
+
+def test_result_tables(tmp_path):
+    """Tables rotrack writes and reads back: a missing column, a value out of range."""
+    from rotrack.calibration.fingertable import write_finger_table
+    from rotrack.calibration.pull import read_pull_table, write_pull_table
+
+    pt = tmp_path / "pull.csv"
+    pt.write_text("offset_mm,pressure_bar,pull_N,pull_std_N,n_runs\n10,0.5,-1,0.1,3\n")
+    assert one_line_error(lambda: read_pull_table(pt)) == f"{pt}: column 'pull_N': negative pull force"
+    assert one_line_error(lambda: write_pull_table(pd.DataFrame({"a": [1]}), tmp_path / "p.csv")) == \
+        "write_pull_table: no column 'offset_mm'"
+    assert one_line_error(lambda: write_finger_table(pd.DataFrame({"a": [1]}), tmp_path / "f.csv")).startswith(
+        f"{tmp_path / 'f.csv'}: the table has no column 'offset_mm'; a finger table needs offset_mm, pressure_bar")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pull.csv"]
+
+
+def test_parameter_objects_of_the_wrong_type_or_value(tmp_path):
+    """"params: expected a <Class>, got <type>" and "<Class>.<field> = <value> is invalid: expected <what>"."""
+    from rotrack.calibration.friction import measure_friction
+    from rotrack.calibration.pauses import StiffnessParams
+    from rotrack.calibration.pull import PullParams, PullSession, load_pull, pull_runs
+    from rotrack.calibration.stiffness import analyse_stiffness
+
+    empty = pd.DataFrame()
+    cases = [
+        (lambda: measure_friction(empty, empty, params=3), "params: expected a FrictionParams, got int"),
+        (lambda: analyse_stiffness(empty, empty, params=3), "params: expected a StiffnessParams, got int"),
+        (lambda: pull_runs(empty, tmp_path / "r.csv", params=3), "params: expected PullParams, got int"),
+        (lambda: pull_runs(empty, 5), "runs: expected a run table (path or DataFrame), got int"),
+        (lambda: load_pull(42), "pull: expected a pull table path or a PullSession, got int"),
+        (lambda: PullParams(tare="yes"), "PullParams.tare = 'yes' is invalid: expected True or False"),
+        (lambda: PullSession(runs=5), "PullSession.runs = 5 is invalid: expected the run table's path"),
+        (lambda: StiffnessParams(force_signs=(1, 2, 3)),
+         "StiffnessParams.force_signs = (1, 2, 3) is invalid: expected three values, each 1 or -1"),
+        (lambda: StiffnessParams(max_move_mm=-1), "StiffnessParams.max_move_mm = -1 is invalid: expected"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call).startswith(message)
+
+
+def test_log_reader_options_and_refused_measurements(tmp_path):
+    """Reader options name the file and the option; a measurement that cannot be made says why."""
+    from rotrack.calibration.friction import analyse_run
+    from rotrack.calibration.sessions import read_tcp_log
+
+    log = tmp_path / "tcp.txt"
+    log.write_text("timestamp x y z\n0 0 0 0\n")
+    assert one_line_error(lambda: read_tcp_log(log, unit="km")) == f"{log}: unit: got 'km', expected 'm' or 'mm'"
+    assert one_line_error(lambda: read_tcp_log(log, position_cols=("a", "b"))) == (
+        f"{log}: position_cols: expected three column names (x, y, z), got ('a', 'b')")
+    d = np.linspace(0, 30, 100)
+    assert one_line_error(lambda: analyse_run(d, np.zeros(100), np.full(100, 0.001), name="run 3")) == (
+        "run 3: no contact: median f_n = 0.001 N < 0.1 N")
+
+
+# ---------------------------------------------------------------- overlay, preview, Tracker export, recording, seeds
+
+def test_viewer_side_inputs(tmp_path):
+    from rotrack.analysis.overlay import OverlayParams, load_result, parse_frame_range
+    from rotrack.analysis.preview import frame_image
+    from rotrack.analysis.recording_content import require_columns, resolve_video_start
+    from rotrack.analysis.trk_export import write_trk
+
+    (tmp_path / "empty").mkdir()
+    res = tmp_path / "res"
+    res.mkdir()
+    (res / "theta.csv").write_text("frame,time_s,theta_deg,status\n0,0,0,tracked\n")
+    (res / "events.json").write_text("{bad")
+    pts = {"m0_x_px": [1.0, 2.0], "m0_y_px": [1.0, 2.0]}
+    cases = [
+        (lambda: OverlayParams(frames=(5, 2)), "frames: got (5, 2), expected (first, stop) with 0 <= first < stop"),
+        (lambda: parse_frame_range("a:b"),
+         "--frames: got 'a:b', expected FIRST:STOP frame numbers (e.g. 100:200, or 100: to the end)"),
+        (lambda: load_result(tmp_path / "empty"),
+         f"{tmp_path / 'empty'}: no theta.csv or theta.parquet in this folder (expected a rotrack result folder)"),
+        (lambda: load_result(res), f"{res / 'events.json'}: not valid JSON ("),
+        (lambda: frame_image(tmp_path / "v.mp4", -1), "--frame: got -1, expected a frame number >= 0"),
+        (lambda: write_trk(tmp_path / "a.trk", pd.DataFrame({"frame": [0], "time_s": [0.0], "theta_deg": [0.0]}),
+                           video_path=tmp_path / "v.mp4"),
+         "theta table: no m{i}_x_px / m{i}_y_px columns to export"),
+        (lambda: write_trk(tmp_path / "b.trk", pd.DataFrame({"frame": [0, 1], "theta_deg": [0.0, 1.0], **pts}),
+                           video_path=tmp_path / "v.mp4", fps_or_times=-3), "fps: got -3, expected > 0"),
+        (lambda: write_trk(tmp_path / "c.trk", pd.DataFrame({"frame": [0, 1], "theta_deg": [0.0, 1.0], **pts}),
+                           video_path=tmp_path / "v.mp4"), "theta table: no time_s column; give fps_or_times"),
+        (lambda: write_trk(tmp_path / "d.trk", pd.DataFrame({"frame": [0], "time_s": [0.0], "theta_deg": [0.0],
+                                                             "m0_x_px": [1.0], "m0_y_px": [1.0]}),
+                           video_path=tmp_path / "v.mp4"),
+         "frame times: need at least two finite times to get the mean frame interval"),
+        (lambda: require_columns([1], ["a"], "theta table"), "theta table: expected a pandas DataFrame, got list"),
+        (lambda: resolve_video_start(float("nan"), None), "video_start_s: not a finite number (nan)"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call).startswith(message)
+    assert not any(p.suffix == ".trk" for p in tmp_path.iterdir())
+
+
+def test_template_seed_options():
+    from rotrack.tracker.template import SeedSet, parse_seeds, seed_sets
+
+    assert one_line_error(lambda: parse_seeds("1,2;x")) == (
+        "--seed: got 'x' in '1,2;x', expected X,Y[;X,Y...] (pixels on the seed frame)")
+    assert one_line_error(lambda: parse_seeds("")) == "--seed: got '', expected X,Y[;X,Y...] (pixels on the seed frame)"
+    assert one_line_error(lambda: seed_sets([SeedSet(3, ((1.0, 2.0),))], seed_frames=[5])) == (
+        "--seed-frame: got 5 for a seed set of frame 3")
