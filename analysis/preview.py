@@ -28,7 +28,7 @@ import pandas as pd
 
 from rotrack.errors import InputError
 
-__all__ = ["PreviewResult", "frame_image", "find_candidates", "draw_preview", "preview"]
+__all__ = ["PreviewResult", "find_candidates", "draw_preview", "preview"]
 
 _CAND_BGR = (0, 230, 255)
 _PATTERN_BGR = (255, 60, 255)
@@ -90,20 +90,6 @@ class PreviewResult:
         return (f"{head}; the tracker picks a {len(self.pattern_xy)}-dot pattern: candidates {ids} "
                 f"(dot radius {self.dot_radius_px:.1f} px)\n"
                 f"  --roi {self.roi}\n  --at {self.at}\n  --seed \"{self.seed}\"")
-
-
-def frame_image(video: str | os.PathLike, n: int) -> np.ndarray:
-    """Frame ``n`` (decode order, 0-based) of a video as BGR (H, W, 3) uint8."""
-    from rotrack.tracker.video import VideoReader
-
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-        raise InputError(f"--frame: got {n!r}, expected a frame number >= 0")
-    last = -1
-    for fr in VideoReader(video):
-        last = fr.index
-        if fr.index == n:
-            return fr.bgr().copy()
-    raise InputError(f"--frame: {video} has no frame {n} (it decodes {last + 1} frames)")
 
 
 def _gate(params, width: int, height: int):
@@ -260,7 +246,9 @@ def preview(video: str | os.PathLike, out: str | os.PathLike | None = None, *, f
     from rotrack.tracker.track import TrackParams
 
     params = params or TrackParams()
-    image = frame_image(video, frame)
+    from rotrack.tracker.video import read_frame
+
+    image = read_frame(video, frame)
     h, w = image.shape[:2]
     cands, xy, radius = find_candidates(image, params)
     ids: tuple[int, ...] = ()
