@@ -24,6 +24,21 @@ SMALL = A.SceneSpec(width=640, height=480, object_radius_px=120.0, marker_offset
                     marker_radius_px=6.0)
 
 
+#: A 320x240 scene and a ~30-frame experiment on it: processing takes a fraction of a second.
+TINY_SCENE = A.SceneSpec(width=320, height=240, object_radius_px=60.0, marker_offsets_px=(0.0, 24.0, 44.0),
+                         marker_radius_px=4.0)
+
+
+def _tiny_spec():
+    from rotrack.analysis.simulate import ExperimentSpec
+
+    return ExperimentSpec(scene=TINY_SCENE, pressures_bar=(0.40, 0.64), plateau_s=0.8, ramp_s=0.2, video_start_s=0.5,
+                          after_slip_s=0.3, name="tiny")
+
+
+TINY_SPEC = _tiny_spec()
+
+
 def realdata(*parts: str) -> Path:
     """Path under ../shared/realdata, or skip the test when it is absent."""
     p = REALDATA.joinpath(*parts)

@@ -34,7 +34,7 @@ from hypothesis import strategies as st  # noqa: E402
 from rotrack.analysis.cli import main  # noqa: E402
 from rotrack.analysis.outputs import verify_outputs  # noqa: E402
 from rotrack.analysis.simulate import simulate_experiment  # noqa: E402
-from tests.test_robust import TINY  # noqa: E402
+from tests.helpers import TINY_SPEC as TINY  # noqa: E402
 
 FUZZ = settings(deadline=None, derandomize=True, database=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

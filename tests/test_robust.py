@@ -29,13 +29,10 @@ from rotrack.analysis.outputs import RUN_RECORD, OutputSet, read_run_record, ver
 from rotrack.analysis.simulate import ExperimentSpec, simulate_experiment
 from rotrack.errors import InputError
 from rotrack.tracker import artificial as A
+from tests.helpers import TINY_SCENE, TINY_SPEC
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENE = A.SceneSpec(width=320, height=240, object_radius_px=60.0, marker_offsets_px=(0.0, 24.0, 44.0),
-                    marker_radius_px=4.0)
-#: ~30 frames at 320x240: processing takes a fraction of a second
-TINY = ExperimentSpec(scene=SCENE, pressures_bar=(0.40, 0.64), plateau_s=0.8, ramp_s=0.2, video_start_s=0.5,
-                      after_slip_s=0.3, name="tiny")
+SCENE, TINY = TINY_SCENE, TINY_SPEC
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:

@@ -20,7 +20,7 @@ from rotrack.errors import InputError
 from rotrack.tracker import artificial as A
 from rotrack.tracker.video import DamagedFrameError, VideoReader, _Clock, probe
 
-from conftest import SMALL, ramp, realdata
+from tests.helpers import SMALL, ramp, realdata
 
 SAMPLE = Path(__file__).resolve().parents[1] / "videos" / "sample" / "video.mp4"
 TINY = A.SceneSpec(width=320, height=240, object_radius_px=60.0, marker_offsets_px=(0.0, 25.0, 46.0),
