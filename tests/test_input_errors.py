@@ -308,7 +308,7 @@ def test_log_reader_options_and_refused_measurements(tmp_path):
 
 def test_viewer_side_inputs(tmp_path):
     from rotrack.analysis.overlay import OverlayParams, load_result, parse_frame_range
-    from rotrack.analysis.preview import frame_image
+    from rotrack.tracker.video import read_frame
     from rotrack.analysis.recording_content import require_columns, resolve_video_start
     from rotrack.analysis.trk_export import write_trk
 
@@ -325,7 +325,7 @@ def test_viewer_side_inputs(tmp_path):
         (lambda: load_result(tmp_path / "empty"),
          f"{tmp_path / 'empty'}: no theta.csv or theta.parquet in this folder (expected a rotrack result folder)"),
         (lambda: load_result(res), f"{res / 'events.json'}: not valid JSON ("),
-        (lambda: frame_image(tmp_path / "v.mp4", -1), "--frame: got -1, expected a frame number >= 0"),
+        (lambda: read_frame(tmp_path / "v.mp4", -1), "--frame = -1 is invalid: expected an integer >= 0"),
         (lambda: write_trk(tmp_path / "a.trk", pd.DataFrame({"frame": [0], "time_s": [0.0], "theta_deg": [0.0]}),
                            video_path=tmp_path / "v.mp4"),
          "theta table: no m{i}_x_px / m{i}_y_px columns to export"),
@@ -353,3 +353,110 @@ def test_template_seed_options():
     assert one_line_error(lambda: parse_seeds("")) == "--seed: got '', expected X,Y[;X,Y...] (pixels on the seed frame)"
     assert one_line_error(lambda: seed_sets([SeedSet(3, ((1.0, 2.0),))], seed_frames=[5])) == (
         "--seed-frame: got 5 for a seed set of frame 3")
+
+
+# ---------------------------------------------------------------- logs, manifests, calibration specs, outputs
+
+def test_log_layouts_and_files(tmp_path):
+    """docs/log-formats.md: LogFormat fields, and files that are no text log."""
+    from rotrack.calibration.logs import LogFormat, overlap_check, read_pressure_log
+
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "bin.csv").write_bytes(b"t,p\n0\x00,1\n")
+    (tmp_path / "hdr.csv").write_text(",,\n1,2\n")
+    (tmp_path / "dup.csv").write_text("t,p,p\n0,1,2\n")
+
+    def read(name):
+        return lambda: read_pressure_log(tmp_path / name, time_col="t", value_col="p")
+
+    cases = [
+        (lambda: LogFormat(skip_rows=-1), "LogFormat.skip_rows = -1 is invalid: expected an integer >= 0"),
+        (lambda: LogFormat(comment="ab"), "LogFormat.comment: got 'ab', expected None or one non-blank character"),
+        (lambda: LogFormat(sep=";", comment=";"), "LogFormat.comment: ';' is also the field or decimal separator"),
+        (read("bin.csv"), f"{tmp_path / 'bin.csv'}: binary file (NUL bytes), expected a text log"),
+        (read("folder"), f"{tmp_path / 'folder'}: is a folder, expected a log file"),
+        (read("hdr.csv"), f"{tmp_path / 'hdr.csv'}: line 1: column-name row has no names"),
+        (read("dup.csv"), f"{tmp_path / 'dup.csv'}: column 'p' (pressure value) appears more than once in the "
+                          "column-name row"),
+        (lambda: overlap_check(pd.DataFrame({"log_time_s": []}), 0.0, 1.0, name="ft.csv"),
+         "ft.csv: the log has no rows, it cannot cover the video (0.000 to 1.000 s)"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call) == message
+
+
+def test_manifest_files_and_keys(tmp_path):
+    """docs/experiment-manifest.md: "<file>: [table] key = value: expected <what>", file-level problems."""
+    from rotrack.analysis.manifest import load_experiment
+
+    (tmp_path / "v.mp4").write_bytes(b"\0")
+    (tmp_path / "folder").mkdir()
+    mf = tmp_path / "experiment.toml"
+
+    def manifest(text):
+        def load():
+            mf.write_text('video = "v.mp4"\n' + text)
+            return load_experiment(mf)
+        return load
+
+    (tmp_path / "bad8.toml").write_bytes(b'video = "\xff"\n')
+    cases = [
+        (lambda: load_experiment(tmp_path / "folder"), f"{tmp_path / 'folder'}: no experiment.toml in this folder"),
+        (lambda: load_experiment(tmp_path / "bad8.toml"), f"{tmp_path / 'bad8.toml'}: not UTF-8 text (byte 9)"),
+        (manifest("markers = 5\n"), f"{mf}: markers = 5: expected a table, got integer"),
+        (manifest('[pressure]\npath = "v.mp4"\ntime = "t"\nvalue = "p"\nsep = ";;"\n[sync]\nvideo_start = 0\n'),
+         f'{mf}: [pressure] sep = ";;": expected one character (",", ";", "\\t" ...), "whitespace" or "auto"'),
+        (manifest("[markers]\nroi = [0, 0, -5, 10]\n"),
+         f"{mf}: [markers] roi = [0, 0, -5, 10]: expected x, y >= 0 and w, h > 0, each <= 100000 (px)"),
+        (manifest("[sync]\nvideo_start = 1.0\nsearch_s = [0, 1]\n"),
+         f'{mf}: [sync] search_s = [0, 1]: expected only with video_start = "auto"'),
+        (manifest('[object]\nradius_mm = 30\n[model]\nk_n = 1\nk_t = 0.3\nmu = 0.5\nfinger_table = "v.mp4"\n'
+                  'offset_mm = 1\naxis = "x"\n'), f"{mf}: [model] give either k_n and k_t or finger_table, not both"),
+        (manifest('[object]\nradius_mm = 30\n[model]\nmu = 0.5\nfinger_table = "v.mp4"\n'),
+         f"{mf}: missing required key 'offset_mm' in [model] (needed with finger_table)"),
+        (manifest('[sync]\nvideo_start = "soon"\n'),
+         f'{mf}: [sync] video_start = "soon": expected seconds on the log clock, an ISO-8601 date-time, '
+         '"metadata" or "auto"'),
+    ]
+    for call, message in cases:
+        assert one_line_error(call) == message
+
+
+def test_calibration_spec_files(tmp_path):
+    from rotrack.analysis.calibspec import load_calibration_spec
+
+    (tmp_path / "syn.toml").write_text("a = = 1\n")
+    (tmp_path / "bad8.toml").write_bytes(b'a = "\xff"\n')
+    assert one_line_error(lambda: load_calibration_spec(tmp_path / "nope.toml")) == (
+        f"{tmp_path / 'nope.toml'}: calibration spec not found")
+    assert one_line_error(lambda: load_calibration_spec(tmp_path / "syn.toml")) == (
+        f"{tmp_path / 'syn.toml'}: TOML syntax error: Invalid value (at line 1, column 5)")
+    assert one_line_error(lambda: load_calibration_spec(tmp_path / "bad8.toml")) == (
+        f"{tmp_path / 'bad8.toml'}: not UTF-8 text (byte 5)")
+
+
+def test_output_tables_and_paths(tmp_path):
+    """Tables rotrack reads back and output paths checked before any work starts (docs/process.md)."""
+    from rotrack.analysis.outputs import read_theta_table, table_path, write_table
+    from rotrack.fileio import check_output_dir, check_output_file, make_dirs
+
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "broken").symlink_to(tmp_path / "nowhere")
+    (tmp_path / "th.csv").write_text("frame,time_s,theta_deg,status\n0,0,0,flying\n")
+    cases = [
+        (lambda: table_path(tmp_path, "theta", "xlsx"), "--format: got 'xlsx', expected one of csv, parquet"),
+        (lambda: write_table(pd.DataFrame({"a": [1]}), tmp_path / "x.json"),
+         f"{tmp_path / 'x.json'}: unknown table format '.json', expected .csv or .parquet"),
+        (lambda: read_theta_table(tmp_path / "th.csv"),
+         f"{tmp_path / 'th.csv'}: column 'status': unknown value(s) 'flying', expected tracked, interpolated, lost"),
+        (lambda: check_output_dir(""), "--out: got '', expected a folder"),
+        (lambda: check_output_file("", what="--png"), "--png: got '', expected a file name"),
+        (lambda: check_output_file(tmp_path / "folder"), f"--out {tmp_path / 'folder'}: is a folder, expected a file name"),
+        (lambda: make_dirs(tmp_path / "file"), f"--out {tmp_path / 'file'}: is a file, expected a folder"),
+        (lambda: check_output_file(tmp_path / "broken" / "x.csv"),
+         f"--out {tmp_path / 'broken'}: is a broken link"),
+    ]
+    for call, message in cases:
+        assert one_line_error(call).startswith(message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken", "file", "folder", "th.csv"]
