@@ -80,7 +80,8 @@ FT_ENTITY = "/plots/ft"
 FT_ARCHETYPE = "ft"
 #: (column, series name, colour) of the force plot, in this order (those present are logged).
 FORCE_CHANNELS = (
-    ("preload_N", "preload f_p (N)", (236, 236, 236)),
+    ("normal_N", "normal force f_n (N)", (236, 236, 236)),  # what the sensor read (docs/conventions.md)
+    ("preload_N", "preload f_p (N)", (200, 120, 200)),      # synced.csv from a finger table without F/T
     ("fx_N", "fx (N)", (230, 80, 80)),
     ("fy_N", "fy (N)", (80, 200, 90)),
     ("fz_N", "fz (N)", (80, 140, 240)),
@@ -180,6 +181,8 @@ def _jpeg_batches(path: Path, max_width: int, quality: int) -> Iterator[tuple[li
     times: list[float] = []
     with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as pool:
         for fr in reader:
+            if fr.damaged:  # a placeholder: no pixels to show at this time
+                continue
             img = fr.bgr()
             imgs.append(cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) if (w, h) != (w0, h0) else img.copy())
             times.append(fr.time_s)
@@ -436,9 +439,10 @@ def write_recording(
         The tracker's table (``frame, time_s, theta_deg, status``, optionally
         ``m{i}_x_px, m{i}_y_px``); see docs/theta-csv.md.
     synced : DataFrame, optional
-        One row per frame (``time_s, log_time_s, pressure_bar, preload_N``,
-        maybe F/T).  Used for ``video_start_s`` when not given, and for the
-        pressure / force plots when the raw logs are not given.
+        One row per frame (``time_s, log_time_s, pressure_bar, normal_N``,
+        maybe F/T; ``preload_N`` from a finger table without F/T).  Used for
+        ``video_start_s`` when not given, and for the pressure / force plots
+        when the raw logs are not given.
     pressure_log, ft_log : DataFrame, optional
         Raw logs (``log_time_s`` + value columns): every sample on
         ``log_time``; on ``video_time`` at ``log_time_s - video_start_s``
@@ -496,7 +500,7 @@ def write_recording(
     ft_src = ft_log if ft_log is not None else synced
     ft_columns = [c for c, _, _ in FORCE_CHANNELS + TORQUE_CHANNELS if ft_src is not None and c in ft_src.columns]
     if any(c.startswith("f") for c in ft_columns):
-        ft_columns = [c for c in ft_columns if c != "preload_N"]  # as _log_ft
+        ft_columns = [c for c in ft_columns if c != "normal_N"]  # as _log_ft
     blueprint = build_blueprint(name, size=size, torque=True, ft_columns=ft_columns)
     rec = rr.RecordingStream("rotrack", recording_id=recording_id or str(uuid.uuid4()))
     with atomic_path(path) as tmp:
@@ -571,9 +575,9 @@ def _log_ft(rec: rr.RecordingStream, src: pd.DataFrame, video_t: np.ndarray) -> 
     video_t = np.asarray(video_t, dtype=float)
     groups = {name: [c for c, _, _ in chans if c in src.columns]
               for name, chans in (("force", FORCE_CHANNELS), ("torque", TORQUE_CHANNELS))}
-    if any(c != "preload_N" for c in groups["force"]):
-        # preload_N of an F/T log is |normal channel|, already plotted as that channel
-        groups["force"] = [c for c in groups["force"] if c != "preload_N"]
+    if any(c.startswith("f") for c in groups["force"]):
+        # normal_N of an F/T log is |normal channel|, already plotted as that channel
+        groups["force"] = [c for c in groups["force"] if c != "normal_N"]
     groups = {k: v for k, v in groups.items() if v}
     if not groups:
         return []

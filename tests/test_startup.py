@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from rotrack.tracker import artificial as A
-from tests.conftest import SMALL
+from tests.helpers import SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("pandas", "scipy", "matplotlib", "rerun", "pyarrow", "tqdm")

@@ -22,7 +22,7 @@ from rotrack.tracker.foreground import ForegroundBlob, add_foreground, foregroun
 from rotrack.tracker.video import write_video
 from rotrack.tracker.track import PatternTracker, TrackParams, track_video
 from rotrack.tracker.video import Frame
-from tests.conftest import SMALL, ramp, realdata
+from tests.helpers import SMALL, ramp, realdata
 
 #: centre dot + one stick dot (the R1 layout), the hard case: the spacing alone never tells the angle
 TWO = A.SceneSpec(width=640, height=480, object_radius_px=120.0, marker_offsets_px=(0.0, 80.0), marker_radius_px=6.0)

@@ -205,8 +205,9 @@ class TrackSummary:
         Wall time of the run, s.
     truncated : str or None
         The reader's one-line message when decoding stopped early.
-    marker_kind : {"dots", "templates"}
-        What the markers are (the summary's wording follows it).
+    marker_kind : str
+        ``"dots"`` (coloured dots) or ``"templates"`` (the template tracker:
+        ``n_dots`` seeds, ``dot_radius_px`` half the template side).
     position_px : (float, float) or None
         Median position of the markers' centroid over the tracked frames, px.
     span_px : float
@@ -232,6 +233,9 @@ class TrackSummary:
         Centre of the frame-to-frame change over the clip (sampled frames), px.
     warnings : tuple of str
         One line each: something in the run looks implausible.
+    details : str
+        More sentences about the markers, appended to :meth:`text` (the
+        template tracker: template size, seed frames, match scores, rejections).
     """
 
     path: str
@@ -259,6 +263,7 @@ class TrackSummary:
     frame_size: tuple[int, int] | None = None
     activity_px: tuple[float, float] | None = None
     warnings: tuple[str, ...] = ()
+    details: str = ""
 
     @property
     def frames_per_s(self) -> float:
@@ -273,14 +278,14 @@ class TrackSummary:
     def n_rejected(self) -> int:
         return sum(n for _, n in self.rejected)
 
-    def _markers(self) -> str:
-        if self.marker_kind == "templates":
-            noun = "template" if self.n_dots == 1 else "templates"
-            return f"{self.n_dots} {noun} ({2 * self.dot_radius_px:.0f} px square)"
-        return f"{self.n_dots}-dot pattern (dot radius {self.dot_radius_px:.1f} px)"
-
     def text(self) -> str:
         """One paragraph for a person (``truncated``, the time warning and ``warnings`` are reported separately)."""
+        if self.marker_kind == "templates":
+            what = (f"{self.n_dots} template{'s' if self.n_dots != 1 else ''} "
+                    f"({2 * self.dot_radius_px:.0f} px) seeded on frame {self.first_tracked_frame}")
+        else:
+            what = (f"{self.n_dots}-dot pattern (dot radius {self.dot_radius_px:.1f} px) first found on frame "
+                    f"{self.first_tracked_frame}")
         where = ""
         if self.position_px is not None:
             where = f" at ({self.position_px[0]:.0f}, {self.position_px[1]:.0f}) px"
@@ -300,12 +305,12 @@ class TrackSummary:
             dmg = f"; {n} damaged frame(s) (" + ", ".join(
                 f"{a}" if a == b else f"{a}-{b}" for a, b in self.damaged_ranges) + ")"
         return (
-            f"{self.path}: {self.n_frames} frames, {self._markers()} first found on frame "
-            f"{self.first_tracked_frame}{where}; "
+            f"{self.path}: {self.n_frames} frames, {what}{where}; "
             f"{self.n_tracked} tracked ({100 * self.tracked_fraction:.1f} %), "
             f"{self.n_interpolated} interpolated, {self.n_lost} lost{rej}{dmg}; "
             f"theta from {self.theta_min_deg:.2f} to {self.theta_max_deg:.2f} deg{step}; "
             f"processed at {self.frames_per_s:.0f} frames/s ({self.elapsed_s:.1f} s)."
+            + (f" {self.details}" if self.details else "")
         )
 
     def to_dict(self) -> dict:
@@ -408,7 +413,8 @@ def _max_step(df):
 def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracked_frame: int,
               truncated: str | None, t_start: float, marker_kind: str = "dots",
               rejected: dict | None = None, damaged_ranges=(), time_warning: str | None = None,
-              frame_size: tuple[int, int] | None = None, activity_px=None) -> TrackSummary:
+              frame_size: tuple[int, int] | None = None, activity_px=None,
+              details: str = "") -> TrackSummary:
     """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start).
 
     The location facts (position, span, movement, largest step) are read off
@@ -446,6 +452,7 @@ def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracke
         n_time_estimated=n_est,
         frame_size=None if frame_size is None else (int(frame_size[0]), int(frame_size[1])),
         activity_px=None if activity_px is None else (float(activity_px[0]), float(activity_px[1])),
+        details=details,
     )
     duration = float(df["time_s"].iloc[-1] - df["time_s"].iloc[0]) if len(df) > 1 else 0.0
     return replace(s, warnings=_warnings(s, duration))
