@@ -266,7 +266,9 @@ def process_task(task: dict) -> dict:
         import numpy as np
 
         from rotrack.analysis.pipeline import process_experiment
+        from rotrack.tracker.track import set_decode_threads
 
+        set_decode_threads(task.get("threads"))  # this worker's share of the cores
         # as in the CLI: values are range-checked where they are read; no numpy warning reaches the terminal
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -344,6 +346,12 @@ def _mp_context():
         ctx.set_forkserver_preload(PRELOAD)
         return ctx
     return mp.get_context("spawn")
+
+
+def decode_threads(n_workers: int, cores: int | None = None) -> int:
+    """Decoder threads per worker: the cores shared between the workers, at least 1 (docs/batch.md)."""
+    cores = cores or os.cpu_count() or 1
+    return max(1, cores // max(1, n_workers))
 
 
 def _run_isolated(tasks: Iterable[tuple[int, dict]], n_workers: int, on_done: Callable,
@@ -595,7 +603,8 @@ def run_batch(
             why = "; ".join(["up to date"] + [f"warning: {_one_line(w)}" for w in rec.warnings])
             planned.append((i, BatchRow(exp.name, mf, "skipped", 0.0, why, od)))
             continue
-        planned.append((i, {"name": exp.name, "manifest": str(mf), "out_dir": str(od), "token": uuid.uuid4().hex}))
+        planned.append((i, {"name": exp.name, "manifest": str(mf), "out_dir": str(od), "token": uuid.uuid4().hex,
+                            "threads": decode_threads(n_workers)}))
 
     if progress is not None:
         progress(0, total)

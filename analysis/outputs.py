@@ -44,6 +44,8 @@ magic bytes).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import contextlib
 import dataclasses
 import datetime as _dt
@@ -58,11 +60,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
-import pandas as pd
-
 from rotrack.errors import InputError
 from rotrack.fileio import atomic_open, atomic_path, check_output_dir, check_output_file, make_dirs, same_file
 from rotrack.validate import one_line
+
+if TYPE_CHECKING:  # pandas is imported where a table is built (start-up of `rotrack track`)
+    import pandas as pd
 
 __all__ = [
     "RUN_RECORD",
@@ -754,6 +757,8 @@ def read_table(path: str | Path, *, need: tuple[str, ...] = (), what: str = "tab
             raise InputError(f"{name}: cannot read ({exc.strerror})") from None
         if b"\x00" in head:
             raise InputError(f"{name}: binary file, expected a {what} (CSV or Parquet)")
+    import pandas as pd
+
     try:
         df = pd.read_parquet(path, engine="pyarrow") if parquet else pd.read_csv(path)
     except (ValueError, OSError, pd.errors.ParserError) as exc:
@@ -803,6 +808,8 @@ def read_theta_table(path: str | Path) -> pd.DataFrame:
     if bad:
         raise InputError(f"{path}: column 'status': unknown value(s) {', '.join(map(repr, bad))}, "
                          f"expected {', '.join(STATUSES)}")
+    import pandas as pd
+
     df["status"] = pd.Categorical(df["status"].astype(object), categories=STATUSES)
     return df
 

@@ -4,7 +4,7 @@ A :class:`ColourSpec` turns a BGR image region into
 
 * a binary **mask** of candidate marker pixels (for blob finding), and
 * a **coverage** map in [0, 1] for sub-pixel centroids: how much of each
-  pixel is marker rather than the body behind it (see :func:`coverage`).
+  pixel is marker rather than the body behind it (see :func:`coverage_stack`).
 
 Modes
 -----
@@ -36,7 +36,7 @@ import numpy as np
 
 from rotrack.errors import InputError
 
-__all__ = ["ColourSpec", "PRESETS", "parse_colour", "candidate_mask", "coverage"]
+__all__ = ["ColourSpec", "PRESETS", "parse_colour", "colour_from_dict", "candidate_mask", "coverage_stack"]
 
 HsvRange = tuple[tuple[int, int, int], tuple[int, int, int]]
 
@@ -56,12 +56,18 @@ class ColourSpec:
     contrast : float
         Grey levels a dot must differ from its local background (modes
         ``"dark"`` / ``"light"``).
+    radius_px : float or None
+        The dots' radius when known (a colour file written by ``rotrack
+        calibrate colour`` stores the clicked dot's as ``marker_radius_px``):
+        the tracker's pattern search then looks for dots of about that size
+        (0.6-1.8x) instead of its default limits.
     """
 
     name: str
     mode: str = "hsv"
     hsv_ranges: tuple[HsvRange, ...] = field(default_factory=tuple)
     contrast: float = 40.0
+    radius_px: float | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("hsv", "dark", "light"):
@@ -80,6 +86,8 @@ class ColourSpec:
             object.__setattr__(self, "hsv_ranges", rngs)
         if not self.contrast > 0:
             raise ValueError(f"contrast: got {self.contrast!r}, expected > 0 grey levels")
+        if self.radius_px is not None and not (np.isfinite(self.radius_px) and self.radius_px > 0):
+            raise ValueError(f"radius_px: got {self.radius_px!r}, expected None or a number > 0 (px)")
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
@@ -146,18 +154,52 @@ def parse_colour(text: str) -> ColourSpec:
             raise InputError(f"{p}: colour file not found")
         try:
             d = json.loads(p.read_text(encoding="utf-8"))
-            return ColourSpec(
-                name=str(d.get("name", p.stem)),
-                mode=d.get("mode", "hsv"),
-                hsv_ranges=tuple((tuple(lo), tuple(hi)) for lo, hi in d.get("hsv_ranges", ())),
-                contrast=float(d.get("contrast", 40.0)),
-            )
-        except (ValueError, TypeError, AttributeError) as exc:
+        except (ValueError, UnicodeDecodeError) as exc:
             raise InputError(f"{p}: not a valid colour file ({exc})") from None
+        return colour_from_dict(d, source=str(p), default_name=p.stem)
     raise InputError(
         f"--colour: unknown preset {text!r}; expected one of {', '.join(PRESETS)}, "
         "'hsv:H0-H1,S0-S1,V0-V1' or a colour file path"
     )
+
+
+def _one_row(img: np.ndarray) -> np.ndarray:
+    """A narrow contiguous image as one row of pixels (same buffer).
+
+    OpenCV's per-pixel conversions run their vector code along rows: on the
+    tracker's small windows (rows of ~40 px) a conversion is ~10x slower per
+    pixel than on one long row.  Only for per-pixel operations.
+    """
+    if img.shape[1] < 512 and img.flags.c_contiguous:
+        return img.reshape(1, -1, img.shape[2]) if img.ndim == 3 else img.reshape(1, -1)
+    return img
+
+
+def colour_from_dict(d, *, source: str = "colour file", default_name: str = "colour") -> ColourSpec:
+    """The :class:`ColourSpec` a colour file's content describes (fields: docs/colour.md).
+
+    ``name``, ``mode``, ``hsv_ranges``, ``contrast`` and, when present,
+    ``marker_radius_px`` (written by ``rotrack calibrate colour``); other
+    fields are informational and ignored.
+
+    Raises
+    ------
+    InputError
+        One line naming ``source`` and what is wrong.
+    """
+    try:
+        if not isinstance(d, dict):
+            raise TypeError(f"expected a JSON object, got {type(d).__name__}")
+        r = d.get("marker_radius_px")
+        return ColourSpec(
+            name=str(d.get("name", default_name)),
+            mode=d.get("mode", "hsv"),
+            hsv_ranges=tuple((tuple(lo), tuple(hi)) for lo, hi in d.get("hsv_ranges", ())),
+            contrast=float(d.get("contrast", 40.0)),
+            radius_px=None if r is None else float(r),
+        )
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise InputError(f"{source}: not a valid colour file ({exc})") from None
 
 
 def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np.ndarray:
@@ -172,12 +214,14 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
         the ``dark``/``light`` modes.
     """
     if spec.mode == "hsv":
-        hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+        h, w = bgr.shape[:2]
+        flat = _one_row(bgr)
+        hsv = cv2.cvtColor(flat, cv2.COLOR_BGR2HSV)
         mask = None
         for lo, hi in spec.hsv_ranges:
             m = cv2.inRange(hsv, np.array(lo, np.uint8), np.array(hi, np.uint8))
             mask = m if mask is None else cv2.bitwise_or(mask, m)
-        return mask
+        return mask.reshape(h, w)
     grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
     k = 2 * int(np.ceil(1.5 * radius_px)) + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -189,53 +233,90 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
     return mask
 
 
-def coverage(window: np.ndarray, core: np.ndarray, spec: ColourSpec) -> np.ndarray:
-    """Per-pixel marker coverage in [0, 1] inside a small window around one dot.
+_SQRT3 = float(np.sqrt(3.0))
+
+
+def coverage_stack(
+    windows: np.ndarray, core: np.ndarray, border: np.ndarray, spec: ColourSpec, *,
+    luma: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-pixel marker coverage in [0, 1] in M small windows around dots, at once.
 
     A pixel on the edge of an anti-aliased or blurred dot is a mix
     ``alpha * marker + (1 - alpha) * body``; this estimates ``alpha`` by
     projecting the pixel's colour onto the line from the local body colour
-    (median of the window's border) to the marker colour (median of the
-    ``core`` pixels).  The projection uses brightness alone (the grey axis)
-    whenever the dot differs from the body in brightness by at least half
-    its whole colour difference, because video codecs keep brightness at
-    full resolution but colour at half (4:2:0): on generated 720p H.264
-    this cut the θ RMSE from 0.057° (colour projection) to 0.020°.
-    Otherwise (a dot as bright as the body) it projects on the whole colour
-    difference.  ``dark``/``light`` always use brightness.  A dark stick as
-    bright as the dot counts as dot where it touches it: the centroid moves
-    by up to ~0.6 px towards the stick, a shift rigid with the pattern that
-    leaves θ unchanged.
+    (median of the ``border`` pixels, a ring just outside the dot) to the
+    marker colour (mean of the ``core`` pixels).  The projection uses luma
+    alone (BT.601 ``Y``, which video codecs keep at full resolution while
+    colour is at half, 4:2:0) whenever the dot differs from the body in
+    brightness by at least half its whole colour difference; otherwise (a
+    dot as bright as the body) it projects on the whole colour difference.
+    ``dark``/``light`` always use luma.  A dark stick as bright as the dot
+    counts as dot where it touches it: the centroid moves by up to ~0.6 px
+    towards the stick, a shift rigid with the pattern that leaves θ
+    unchanged.
 
     Parameters
     ----------
-    window : ndarray, shape (h, w, 3), uint8
-        BGR pixels around one dot, with at least one pixel of body on each side.
-    core : ndarray, shape (h, w), bool
-        Pixels certainly inside the dot (from the candidate mask).
+    windows : ndarray, shape (M, s, s, 3), uint8
+        BGR pixels around each dot, with body on the border.
+    core : ndarray, shape (s, s), bool, or flat indices into it
+        Pixels certainly inside the dot (around the window centre).
+    border : ndarray, shape (s, s), bool, or flat indices into it
+        Pixels certainly body (a ring just outside the dot).
     spec : ColourSpec
+    luma : ndarray (M,) bool or None
+        Which windows to measure in luma (True) or along the whole colour
+        difference (False); None: decided here from the colours (the
+        tracker decides once per dot, when it finds the pattern).
 
     Returns
     -------
-    ndarray, shape (h, w), float32
+    alpha : ndarray, shape (M, s, s), float32
         Coverage, clipped to [0, 1].
+    contrast : ndarray, shape (M,)
+        Dot minus body along the projection (grey levels of luma, or the
+        colour distance), signed; 0 when the dot does not differ.
+    noise : ndarray, shape (M,)
+        Robust scale of the ``border`` pixels along the projection
+        (interquartile range / 1.349), grey levels.
+    luma : ndarray (M,) bool
+        The decision used.
     """
-    w = window.astype(np.float32)
-    if not core.any():
-        return np.zeros(window.shape[:2], np.float32)
-    border = np.concatenate([w[0], w[-1], w[1:-1, 0], w[1:-1, -1]])
-    bg = np.median(border, axis=0)
-    fg = np.median(w[core], axis=0)
-    d = fg - bg
-    # brightness carries the full-resolution signal (the codec's chroma is
-    # 4:2:0, half resolution, and blocky once converted): use it whenever the
-    # dot differs from the body in brightness at least half as much as in
-    # colour overall; otherwise project on the whole colour difference
-    luma = float(d.mean())
-    if spec.mode != "hsv" or abs(luma) * np.sqrt(3) >= 0.5 * float(np.sqrt(d @ d)):
-        w = w.mean(axis=2, keepdims=True)
-        bg, d = bg.mean(keepdims=True), np.array([luma], np.float32)
-    dd = float(d @ d)
-    if dd < 1e-6:
-        return np.zeros(window.shape[:2], np.float32)
-    return np.clip(((w - bg) @ d) / dd, 0.0, 1.0).astype(np.float32)
+    m, s = windows.shape[0], windows.shape[1]
+    g8 = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s * s)
+    core = np.flatnonzero(core) if core.dtype == bool else core
+    border = np.flatnonzero(border) if border.dtype == bool else border
+    ring = np.sort(g8[:, border], axis=1)  # uint8: quartiles and median of the body ring
+    n = ring.shape[1]
+    q1, bg, q3 = ring[:, n // 4].astype(np.float32), ring[:, n // 2].astype(np.float32), ring[:, (3 * n) // 4]
+    noise = (q3 - q1) / 1.349
+    grey = g8.astype(np.float32)
+    con = grey[:, core].sum(axis=1) / len(core) - bg
+    if luma is None:
+        luma = np.ones(m, bool)
+        if spec.mode == "hsv":
+            w = windows.astype(np.float32).reshape(m, s * s, 3)
+            d = w[:, core].mean(axis=1) - np.median(w[:, border], axis=1)
+            norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+            luma = np.abs(d.mean(axis=1)) * _SQRT3 >= 0.5 * norm
+    safe = np.where(np.abs(con) > 1e-6, con, 1.0)
+    alpha = ((grey - bg[:, None]) / safe[:, None]).reshape(m, s, s)
+    if not luma.all():
+        w = windows.astype(np.float32).reshape(m, s * s, 3)
+        for j in np.flatnonzero(~luma):
+            # a dot about as bright as the body: project on the whole colour difference
+            bg3 = np.median(w[j][border], axis=0)
+            d = w[j][core].mean(axis=0) - bg3
+            nd = float(np.sqrt(d @ d))
+            if nd < 1e-6:
+                con[j] = 0.0
+                continue
+            proj = (w[j] - bg3) @ (d / nd)
+            alpha[j] = (proj / nd).reshape(s, s)
+            con[j] = nd
+            pr = np.percentile(proj[border], (25, 75))
+            noise[j] = (pr[1] - pr[0]) / 1.349
+    np.maximum(alpha, 0.0, out=alpha)
+    np.minimum(alpha, 1.0, out=alpha)
+    return alpha, con, noise, luma

@@ -18,12 +18,13 @@ not a silent fall back to the dot tracker.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
-import pandas as pd
 
 from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec, parse_colour
@@ -31,6 +32,9 @@ from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.template import SeedSet, TemplateParams, seed_sets, track_video_template
 from rotrack.tracker.track import TrackParams, track_video
 from rotrack.validate import named, show
+
+if TYPE_CHECKING:  # pandas is imported where a table is built (start-up of `rotrack track`)
+    import pandas as pd
 
 __all__ = ["SeededTracking", "choose_tracking", "track_markers"]
 

@@ -45,6 +45,8 @@ were chosen and the measured accuracy: ``docs/template-tracking.md``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 import re
 import time
@@ -54,13 +56,15 @@ from typing import Callable, Sequence
 
 import cv2
 import numpy as np
-import pandas as pd
 
 from rotrack.errors import InputError
 from rotrack.tracker.pattern import rigid_fit, rotation_matrix
 from rotrack.tracker.series import STATUSES, FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 from rotrack.validate import check_number, fmt_g, show
+
+if TYPE_CHECKING:  # pandas is imported where a table is built (start-up of `rotrack track`)
+    import pandas as pd
 
 __all__ = [
     "TemplateParams",
@@ -854,6 +858,8 @@ class TemplateTracker:
         """Every seed match evaluated: ``frame, seed, search`` (narrow / circle / reacquire), ``x_px, y_px,
         angle_deg`` (matched pose, image px; image θ), ``score, peak,
         competitor, background`` (correlations) and ``rejected`` (the first failed test, '' if accepted)."""
+        import pandas as pd
+
         return pd.DataFrame(self._match_rows, columns=["frame", "seed", "search", "x_px", "y_px", "angle_deg", "score",
                                                        "peak", "competitor", "background", "rejected"])
 
