@@ -28,7 +28,7 @@ from rotrack.calibration import fingertable, frictiontable, pull
 from rotrack.model import FingerParams, simulate
 from rotrack.tracker import artificial as A
 from rotrack.tracker.track import TrackParams, track_video
-from test_events import DURATIONS, SLIP_LEVELS, simulate_experiment
+from tests.event_scenes import DURATIONS, SLIP_LEVELS, simulate_tracked_run
 
 ROOT = Path(__file__).resolve().parents[1]
 PATTERNS = (re.compile(r"m\d+_[xy]_px"), re.compile(r"condition_[A-Za-z_][A-Za-z0-9_]*"))
@@ -83,7 +83,7 @@ def test_theta_csv_from_the_real_tracker(tmp_path):
 
 @pytest.fixture(scope="module")
 def sim():
-    return simulate_experiment(SLIP_LEVELS, DURATIONS, seed=5, video_start_s=2.3)
+    return simulate_tracked_run(SLIP_LEVELS, DURATIONS, seed=5, video_start_s=2.3)
 
 
 def test_synced_csv_and_events_json(sim, tmp_path):

@@ -32,7 +32,7 @@ from rotrack.analysis.figures import (
 from rotrack.analysis.results import Events
 from rotrack.calibration.friction import analyse_run
 from rotrack.errors import InputError
-from test_events import DURATIONS, SLIP_LEVELS, simulate_experiment
+from tests.event_scenes import DURATIONS, SLIP_LEVELS, simulate_tracked_run
 
 
 def finger_table() -> pd.DataFrame:
@@ -155,7 +155,7 @@ def test_pull_figure_plots_the_measured_pulls():
 
 
 def test_experiment_figure_marks_the_events():
-    sim = simulate_experiment(SLIP_LEVELS, DURATIONS, seed=7, video_start_s=2.0)
+    sim = simulate_tracked_run(SLIP_LEVELS, DURATIONS, seed=7, video_start_s=2.0)
     syn = sim.synced()
     on = detect_onset(syn)
     fo = detect_flipout(syn, markers=sim.theta_df, ft_log=sim.ft_log)

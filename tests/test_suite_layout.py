@@ -15,9 +15,8 @@ from pathlib import Path
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
 #: Imports of one test file by another still being moved into a helper module: "file -> module".
-#: The list only shrinks.  test_events' in-memory experiment simulator is reworked on the paper
-#: branch; it moves into tests/helpers.py (as simulate_tracked_run) when that branch has landed.
-KNOWN = {"test_sync.py -> tests.test_events"}
+#: Empty: test_events' in-memory simulator lives in tests/event_scenes.py (simulate_tracked_run).
+KNOWN: set[str] = set()
 
 
 def _imported_modules(path: Path) -> list[tuple[str, int]]:

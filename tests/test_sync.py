@@ -18,7 +18,7 @@ import pytest
 from rotrack.analysis.sync import FT_COLUMNS, SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
 from rotrack.model import Dynamics
-from tests.test_events import (  # moves to tests/helpers.py once the paper branch (which reworks it) lands
+from tests.event_scenes import (
     DURATIONS,
     FAST_SCENES,
     HOLD_LEVELS,
@@ -26,7 +26,7 @@ from tests.test_events import (  # moves to tests/helpers.py once the paper bran
     LOW_LEVELS,
     SLIP_LEVELS,
     fast_scene,
-    simulate_experiment,
+    simulate_tracked_run,
 )
 
 DT = 1.0 / 30.0
@@ -34,23 +34,23 @@ DT = 1.0 / 30.0
 
 @pytest.fixture(scope="module")
 def slip():
-    return simulate_experiment(SLIP_LEVELS, DURATIONS, seed=21, video_start_s=4.4567)
+    return simulate_tracked_run(SLIP_LEVELS, DURATIONS, seed=21, video_start_s=4.4567)
 
 
 @pytest.fixture(scope="module")
 def slip_bare():
     """Flip-out with the object lost at once (no wild frame), turning clockwise."""
-    return simulate_experiment(SLIP_LEVELS, DURATIONS, seed=22, video_start_s=1.0123, n_wild=0, sign=-1.0)
+    return simulate_tracked_run(SLIP_LEVELS, DURATIONS, seed=22, video_start_s=1.0123, n_wild=0, sign=-1.0)
 
 
 @pytest.fixture(scope="module")
 def hold():
-    return simulate_experiment(HOLD_LEVELS, DURATIONS[:5], seed=23, video_start_s=2.2222)
+    return simulate_tracked_run(HOLD_LEVELS, DURATIONS[:5], seed=23, video_start_s=2.2222)
 
 
 @pytest.fixture(scope="module")
 def low():
-    return simulate_experiment(LOW_LEVELS, LOW_DURATIONS, seed=24, video_start_s=0.9)
+    return simulate_tracked_run(LOW_LEVELS, LOW_DURATIONS, seed=24, video_start_s=0.9)
 
 
 def err(est: SyncEstimate, sim) -> float:
@@ -232,7 +232,7 @@ def varied_scene(rng: np.random.Generator):
     inertia = float(rng.choice([60.0, 150.0, 300.0])) if fast else 18.0
     durs = tuple(float(x) for x in rng.uniform(2.5, 4.0, len(levels)))
     vs = float(rng.uniform(0.5, 6.0))
-    sim = simulate_experiment(
+    sim = simulate_tracked_run(
         levels, durs, seed=int(rng.integers(1 << 30)), video_start_s=vs, ramp_s=float(rng.choice([0.05, 0.1, 0.2])),
         n_wild=int(rng.integers(0, 4)), sign=float(rng.choice([-1.0, 1.0])), dyn=Dynamics(inertia, 1.0), fps=fps,
         ft_rate_hz=ft_rate, drop_tau_s=tau, tail_s=1.0,
@@ -280,7 +280,7 @@ def test_auto_sync_undecidable(slip, hold, low):
 
 def test_auto_sync_regular_staircase_is_ambiguous():
     """Equal plateaus: shifting by one step fits almost as well -> two comparable peaks; a prior resolves it."""
-    sim = simulate_experiment(HOLD_LEVELS, (3.0,) * 5, seed=25, video_start_s=2.5)
+    sim = simulate_tracked_run(HOLD_LEVELS, (3.0,) * 5, seed=25, video_start_s=2.5)
     msg = one_line_error("two comparable correlation peaks", sim.theta_df, pressure_log=sim.pressure_log)
     assert "search_s" in msg
     est = estimate_offset(sim.theta_df, pressure_log=sim.pressure_log, params=SyncParams(search_s=(1.5, 3.5)))
