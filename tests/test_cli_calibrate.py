@@ -148,8 +148,11 @@ def test_compare_trk_against_the_clicked_tracks(tmp_path, capsys):
     ref = df[df["side"] != "auto_only"].sort_values("frame")
     assert len(ref) == len(m) == 172
     np.testing.assert_array_equal(ref["frame"], m["frame"])
-    np.testing.assert_allclose(ref["theta_ref_deg"], ang - ang[0], atol=1e-5)
     both = df[df["side"] == "both"]
+    # both series are re-zeroed at the first frame they have in common (docs/tracker-interop.md); no
+    # frame in common: the clicks at their first frame
+    k0 = int(np.flatnonzero(m["frame"].to_numpy() == both["frame"].min())[0]) if len(both) else 0
+    np.testing.assert_allclose(ref["theta_ref_deg"], ang - ang[k0], atol=1e-5)
     np.testing.assert_allclose(both["diff_deg"], both["theta_auto_deg"] - both["theta_ref_deg"], atol=1e-5)
     if len(both):                         # the paper-cup diabolo carries no dots: few frames in common
         assert code == 0, err

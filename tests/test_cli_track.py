@@ -101,7 +101,11 @@ def test_truncated_video_keeps_decoded_frames(tmp_path, capsys):
     assert "cut.mp4: decoding stopped after frame" in err and "of 120 frames" in err
     df = pd.read_csv(tmp_path / "o" / "theta.csv")
     assert 30 < len(df) < 120
-    assert (df["status"] == "tracked").all()  # complete rows for what decoded
+    # complete rows for what decoded; frames the cut left undecodable near the end are damaged placeholders,
+    # never tracked
+    ok = df["damaged"] == 0
+    assert ok.sum() >= len(df) - 3 and (df.loc[ok, "status"] == "tracked").all()
+    assert (df.loc[~ok, "status"] != "tracked").all()
 
 
 def test_console_script_help():
