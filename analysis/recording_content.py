@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -19,6 +20,7 @@ import pandas as pd
 from rotrack.errors import InputError
 
 __all__ = [
+    "RecordingInputs",
     "PHASES",
     "to_nanos",
     "fmt_value",
@@ -31,6 +33,82 @@ __all__ = [
     "summary_markdown",
     "campaign_markdown",
 ]
+
+@dataclass(frozen=True)
+class RecordingInputs:
+    """Everything one experiment's recording shows (:func:`rotrack.analysis.viewer.write_recording`).
+
+    Usually made from a :class:`rotrack.analysis.pipeline.ProcessResult` by
+    :meth:`from_result`; build it directly to record tables from elsewhere.
+
+    Parameters
+    ----------
+    name : str
+        Experiment name (recording name, view titles).
+    video_path : path-like
+        The experiment video.
+    video_codec : str
+        Its FFmpeg codec name (a decoder name such as ``libdav1d`` is mapped
+        to its codec, ``av1``).  ``av1``, ``h264``, ``hevc`` in an MP4/MOV are
+        embedded as a video asset (by reference); anything else (``mpeg4``,
+        ``mjpeg`` ...) is decoded and logged as JPEG frames.
+    theta_df : DataFrame
+        The tracker's table (``frame, time_s, theta_deg, status``, optionally
+        ``m{i}_x_px, m{i}_y_px``); see docs/theta-csv.md.
+    synced : DataFrame, optional
+        One row per frame (``time_s, log_time_s, pressure_bar, normal_N``,
+        maybe F/T; ``preload_N`` from a finger table without F/T).  Used for
+        ``video_start_s`` when not given, and for the pressure / force plots
+        when the raw logs are not given.
+    pressure_log, ft_log : DataFrame, optional
+        Raw logs (``log_time_s`` + value columns): every sample on
+        ``log_time``; on ``video_time`` at ``log_time_s - video_start_s``.
+    video_start_s : float, optional
+        Log-clock time of frame 0, s.  Needed with raw logs unless ``synced``
+        gives it.
+    events : dict, optional
+        The events.json content (``onset``, ``flipout``, ``rest_angles``,
+        ``model``, ``comparison``).
+    model_theta_r : DataFrame, optional
+        ``time_s, theta_r_deg``: the model's predicted rest angle.
+    video_size : (w, h), optional
+        Frame size in px; probed from the file if None.
+    """
+
+    name: str
+    video_path: Path
+    video_codec: str
+    theta_df: pd.DataFrame
+    synced: pd.DataFrame | None = None
+    pressure_log: pd.DataFrame | None = None
+    ft_log: pd.DataFrame | None = None
+    video_start_s: float | None = None
+    events: Mapping[str, Any] | None = None
+    model_theta_r: pd.DataFrame | None = None
+    video_size: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "video_path", Path(self.video_path))
+        if not isinstance(self.theta_df, pd.DataFrame):
+            raise InputError(f"theta_df = {type(self.theta_df).__name__} is invalid: expected a pandas DataFrame")
+        for name in ("synced", "pressure_log", "ft_log", "model_theta_r"):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, pd.DataFrame):
+                raise InputError(f"{name} = {type(v).__name__} is invalid: expected a pandas DataFrame or None")
+
+    @classmethod
+    def from_result(cls, result: Any, *, video_codec: str | None = None) -> "RecordingInputs":
+        """The recording of a :class:`~rotrack.analysis.pipeline.ProcessResult` (codec probed unless given)."""
+        exp = result.experiment
+        if video_codec is None:
+            from rotrack.tracker.video import probe
+
+            video_codec = probe(exp.video).codec
+        return cls(name=exp.name, video_path=exp.video, video_codec=video_codec, theta_df=result.theta,
+                   synced=result.synced, pressure_log=result.pressure_log, ft_log=result.ft_log,
+                   video_start_s=result.video_start_s, events=result.events_json_dict(),
+                   model_theta_r=result.model_theta_r)
+
 
 #: The lanes of ``/phase``: held from frame 0, rotating from the onset, flipped out from the flip-out.
 PHASES = ("held", "rotating", "flipped out")

@@ -34,7 +34,7 @@ from rerun.error_utils import catch_and_log_exceptions
 
 from rotrack.analysis.outputs import marker_ids
 from rotrack.analysis.recording_content import (
-    PHASES,
+    RecordingInputs,
     campaign_markdown,
     event_entries,
     require_columns,
@@ -402,64 +402,27 @@ def build_blueprint(name: str, *, size: tuple[int, int] | None = None, torque: b
 
 def write_recording(
     path: str | os.PathLike,
+    result: Any,
     *,
-    name: str,
-    video_path: str | os.PathLike,
-    video_codec: str,
-    theta_df: pd.DataFrame,
-    synced: pd.DataFrame | None = None,
-    pressure_log: pd.DataFrame | None = None,
-    ft_log: pd.DataFrame | None = None,
-    video_start_s: float | None = None,
-    events: Mapping[str, Any] | None = None,
-    model_theta_r: pd.DataFrame | None = None,
     recording_id: str | None = None,
-    video_size: tuple[int, int] | None = None,
     jpeg_max_width: int = JPEG_MAX_WIDTH,
     jpeg_quality: int = JPEG_QUALITY,
 ) -> Path:
-    """Write the experiment as one ``.rrd`` file, atomically.
+    """Write one experiment as one ``.rrd`` file, atomically.
 
     Parameters
     ----------
     path : path-like
         Output ``.rrd``; its folder must exist.  Complete or absent, never
         half-written (a temporary file beside it is renamed on success).
-    name : str
-        Experiment name (recording name, view titles).
-    video_path : path-like
-        The experiment video.
-    video_codec : str
-        Its FFmpeg codec name (a decoder name such as ``libdav1d`` is mapped
-        to its codec, ``av1``).  ``av1``, ``h264``, ``hevc`` in an MP4/MOV are
-        embedded as a video asset (by reference); anything else (``mpeg4``,
-        ``mjpeg`` ...) is decoded and logged as JPEG frames, at most
-        ``jpeg_max_width`` px wide, quality ``jpeg_quality``.
-    theta_df : DataFrame
-        The tracker's table (``frame, time_s, theta_deg, status``, optionally
-        ``m{i}_x_px, m{i}_y_px``); see docs/theta-csv.md.
-    synced : DataFrame, optional
-        One row per frame (``time_s, log_time_s, pressure_bar, normal_N``,
-        maybe F/T; ``preload_N`` from a finger table without F/T).  Used for
-        ``video_start_s`` when not given, and for the pressure / force plots
-        when the raw logs are not given.
-    pressure_log, ft_log : DataFrame, optional
-        Raw logs (``log_time_s`` + value columns): every sample on
-        ``log_time``; on ``video_time`` at ``log_time_s - video_start_s``
-        the samples from frame 0 on (none before, so the viewer opens on the
-        video; those after the video are kept).
-    video_start_s : float, optional
-        Log-clock time of frame 0.  Needed with raw logs unless ``synced``
-        gives it.
-    events : dict, optional
-        The events.json content (``onset``, ``flipout``, ``rest_angles``,
-        ``model``, ``comparison``).
-    model_theta_r : DataFrame, optional
-        ``time_s, theta_r_deg``: the model's predicted rest angle.
+    result : ProcessResult or RecordingInputs
+        What :func:`rotrack.process_experiment` returned, or the recording's
+        inputs built directly (:class:`~rotrack.analysis.recording_content.RecordingInputs`).
     recording_id : str, optional
         rerun recording id; a fresh UUID if None.
-    video_size : (w, h), optional
-        Frame size in px; probed from the file if None.
+    jpeg_max_width, jpeg_quality : int
+        Size (px) and JPEG quality of the frames logged for a codec the
+        viewer cannot play (``mpeg4``, ``mjpeg`` ...).
 
     Returns
     -------
@@ -470,10 +433,18 @@ def write_recording(
     ------
     InputError
         A table lacks a required column, raw logs without a video start, an
-        unreadable video.  No file is left behind.
+        unreadable video, ``result`` of another type.  No file is left behind.
     """
+    if not isinstance(result, RecordingInputs):
+        if not all(hasattr(result, a) for a in ("experiment", "theta", "events_json_dict")):
+            raise InputError(f"result = {type(result).__name__} is invalid: expected a ProcessResult or RecordingInputs")
+        result = RecordingInputs.from_result(result)
+    data = result
+    name, theta_df, synced = data.name, data.theta_df, data.synced
+    pressure_log, ft_log, model_theta_r = data.pressure_log, data.ft_log, data.model_theta_r
+    video_start_s, video_size, video_codec = data.video_start_s, data.video_size, data.video_codec
     path = Path(path)
-    video_path = Path(video_path)
+    video_path = data.video_path
     codec = canonical_codec(video_codec)
 
     # ---- validate before touching the disk
@@ -510,12 +481,8 @@ def write_recording(
             try:
                 rec.save(tmp, default_blueprint=blueprint)
                 rec.send_recording_name(name)
-                _write_contents(
-                    rec, name=name, video_path=video_path, codec=codec, size=size, theta_df=theta_df,
-                    ids=ids, synced=synced, pressure_log=pressure_log, ft_log=ft_log, vstart=vstart,
-                    events=events, model_theta_r=model_theta_r,
-                    jpeg_max_width=int(jpeg_max_width), jpeg_quality=int(jpeg_quality),
-                )
+                _write_contents(rec, data, codec=codec, size=size, ids=ids, vstart=vstart,
+                                jpeg_max_width=int(jpeg_max_width), jpeg_quality=int(jpeg_quality))
             finally:
                 rec.disconnect()  # flushes and writes the footer (also on error, before the unlink)
     return path
@@ -554,7 +521,7 @@ def smallest_faithful(values: np.ndarray) -> np.ndarray:
     return v.astype(np.float32) if err < 0.5 * q else v
 
 
-def _fixed_lists(values: np.ndarray) -> "pa.FixedSizeListArray":
+def _fixed_lists(values: np.ndarray):
     """(N, k) -> an Arrow array of N fixed-size lists of k (float32 when faithful, else float64)."""
     import pyarrow as pa
 
@@ -592,12 +559,10 @@ def _log_ft(rec: rr.RecordingStream, src: pd.DataFrame, video_t: np.ndarray) -> 
     return allcols
 
 
-def _write_contents(
-    rec: rr.RecordingStream, *, name: str, video_path: Path, codec: str, size: tuple[int, int],
-    theta_df: pd.DataFrame, ids: list[int], synced: pd.DataFrame | None, pressure_log: pd.DataFrame | None,
-    ft_log: pd.DataFrame | None, vstart: float | None, events: Mapping[str, Any] | None,
-    model_theta_r: pd.DataFrame | None, jpeg_max_width: int, jpeg_quality: int,
-) -> None:
+def _write_contents(rec: rr.RecordingStream, data: RecordingInputs, *, codec: str, size: tuple[int, int],
+                    ids: list[int], vstart: float | None, jpeg_max_width: int, jpeg_quality: int) -> None:
+    name, video_path, theta_df, synced = data.name, data.video_path, data.theta_df, data.synced
+    pressure_log, ft_log, events, model_theta_r = data.pressure_log, data.ft_log, data.events, data.model_theta_r
     t_frames = theta_df["time_s"].to_numpy(float)
     # ---- the video
     n_video = None

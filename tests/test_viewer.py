@@ -15,6 +15,7 @@ rr = pytest.importorskip("rerun")
 rc = pytest.importorskip("rerun.chunk")
 
 from rotrack.analysis import viewer  # noqa: E402
+from rotrack.analysis.recording_content import RecordingInputs  # noqa: E402
 from rotrack.analysis.viewer import write_recording  # noqa: E402
 from rotrack.errors import InputError  # noqa: E402
 
@@ -117,6 +118,13 @@ def _inputs(video: Path, codec: str) -> dict:
                 model_theta_r=model, recording_id="test-rec")
 
 
+def _write(path: Path, inp: dict, **kw) -> Path:
+    """write_recording of the keyword parts :func:`_inputs` gives (recording_id passed on)."""
+    parts = dict(inp)
+    rid = parts.pop("recording_id", None)
+    return write_recording(path, RecordingInputs(**parts), recording_id=rid, **kw)
+
+
 def _ns(seconds) -> np.ndarray:
     return np.round(np.asarray(seconds, float) * 1e9).astype(np.int64)
 
@@ -158,7 +166,7 @@ def _sorted_scalars(batches, component: str = "Scalars:scalars") -> tuple[np.nda
 def h264_recording(h264, tmp_path_factory):
     inp = _inputs(h264, "h264")
     out = tmp_path_factory.mktemp("out") / "rec.rrd"
-    assert write_recording(out, **inp) == out
+    assert _write(out, inp) == out
     return out, inp, _read(out)
 
 
@@ -296,7 +304,7 @@ def test_mpeg4_falls_back_to_jpeg(mpeg4, tmp_path):
     inp = _inputs(mpeg4, "mpeg4")
     inp.update(pressure_log=None, ft_log=None, video_start_s=None, events=None, model_theta_r=None)
     out = tmp_path / "fallback.rrd"
-    write_recording(out, **inp)
+    _write(out, inp)
     ents = _read(out)
     vid = ents["/camera/video"]
     assert not _column(vid["static"], "AssetVideo:blob")
@@ -323,7 +331,8 @@ def test_jpeg_downscaled_and_mapped_to_source_pixels(tmp_path):
     times = _pts_times(video)
     th = pd.DataFrame({"frame": np.arange(4), "time_s": times, "theta_deg": 0.0, "m0_x_px": 1.0, "m0_y_px": 2.0})
     out = tmp_path / "wide.rrd"
-    write_recording(out, name="w", video_path=video, video_codec="mpeg4", theta_df=th, jpeg_max_width=320)
+    write_recording(out, RecordingInputs(name="w", video_path=video, video_codec="mpeg4", theta_df=th),
+                    jpeg_max_width=320)
     ents = _read(out)
     blob = bytes(_column(ents["/camera/video"]["temporal"], "EncodedImage:blob")[0][0])
     img = cv2.imdecode(np.frombuffer(blob, np.uint8), cv2.IMREAD_COLOR)
@@ -338,7 +347,8 @@ def test_av1_decoder_name_is_embedded_by_reference(tmp_path):
     video = _make_video(tmp_path / "clip_av1.mp4", "libsvtav1", n=8)
     th = pd.DataFrame({"frame": np.arange(8), "time_s": _pts_times(video), "theta_deg": 0.0})
     assert viewer.canonical_codec("libdav1d") == "av1" and viewer.canonical_codec("h264") == "h264"
-    out = write_recording(tmp_path / "av1.rrd", name="a", video_path=video, video_codec="libdav1d", theta_df=th)
+    out = write_recording(tmp_path / "av1.rrd", RecordingInputs(name="a", video_path=video, video_codec="libdav1d",
+                                                                theta_df=th))
     ents = _read(out)
     assert len(_column(ents["/camera/video"]["static"], "AssetVideo:blob")[0][0]) == video.stat().st_size
     assert not _column(ents["/camera/video"]["temporal"], "EncodedImage:blob")
@@ -359,7 +369,7 @@ def test_bad_theta_df_leaves_nothing(h264, tmp_path):
     inp["theta_df"] = inp["theta_df"].drop(columns="time_s")
     out = tmp_path / "bad.rrd"
     with pytest.raises(InputError, match="time_s"):
-        write_recording(out, **inp)
+        _write(out, inp)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -372,7 +382,7 @@ def test_failure_mid_write_leaves_nothing(h264, tmp_path, monkeypatch):
     out_prev = tmp_path / "keep.txt"
     out_prev.write_text("x")
     with pytest.raises(RuntimeError, match="disk full"):
-        write_recording(out, **_inputs(h264, "h264"))
+        _write(out, _inputs(h264, "h264"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
 
 
@@ -380,14 +390,14 @@ def test_raw_logs_need_video_start(h264, tmp_path):
     inp = _inputs(h264, "h264")
     inp.update(video_start_s=None, synced=None)
     with pytest.raises(InputError, match="video_start_s"):
-        write_recording(tmp_path / "x.rrd", **inp)
+        _write(tmp_path / "x.rrd", inp)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_video_start_read_from_synced(h264, tmp_path):
     inp = _inputs(h264, "h264")
     inp.update(video_start_s=None)
-    out = write_recording(tmp_path / "s.rrd", **inp)
+    out = _write(tmp_path / "s.rrd", inp)
     t, _ = _sorted_scalars(_read(out)["/plots/pressure"]["temporal"])
     pl = inp["pressure_log"]
     after = (pl.log_time_s - VIDEO_START).to_numpy() >= 0
@@ -397,7 +407,7 @@ def test_video_start_read_from_synced(h264, tmp_path):
 def test_no_markers_no_status_minimal(h264, tmp_path):
     times = _pts_times(h264)
     th = pd.DataFrame({"frame": np.arange(len(times)), "time_s": times, "theta_deg": np.zeros(len(times))})
-    out = write_recording(tmp_path / "m.rrd", name="m", video_path=h264, video_codec="h264", theta_df=th)
+    out = write_recording(tmp_path / "m.rrd", RecordingInputs(name="m", video_path=h264, video_codec="h264", theta_df=th))
     ents = _read(out)
     assert "/camera/video" in ents and "/plots/theta" in ents and "/phase" in ents
     assert "/camera/markers" not in ents and "/plots/pressure" not in ents and "/plots/ft" not in ents
