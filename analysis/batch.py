@@ -80,8 +80,8 @@ __all__ = [
 
 MANIFEST_NAME = "experiment.toml"
 #: The outputs of one experiment (all must be in its run.json for it to be up to date).
-OUTPUT_FILES = ("theta.csv", "synced.csv", "events.json", "experiment.pdf", "experiment.png", "recording.rrd",
-                "run.json")
+OUTPUT_FILES = ("theta.csv", "track.json", "synced.csv", "events.json", "experiment.pdf", "experiment.png",
+                "recording.rrd", "run.json")
 #: Exit status of :attr:`BatchReport.exit_code` when an experiment failed.
 EXIT_FAILED = 1
 

@@ -27,6 +27,8 @@ DataFrames and the typed events, not only the paths.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import re
 from dataclasses import dataclass, field
@@ -48,6 +50,7 @@ from rotrack.calibration.plane import load_point_map
 from rotrack.tracker.markers import SeededTracking, choose_tracking, track_markers
 from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.track import TrackParams
+from rotrack.tracker.series import write_track_json
 from rotrack.tracker.video import probe
 
 if TYPE_CHECKING:
@@ -56,7 +59,7 @@ if TYPE_CHECKING:
 __all__ = ["ProcessResult", "process_experiment", "tracker_params", "EVENTS_KEYS", "PROCESS_OUTPUTS"]
 
 #: The files ``process`` writes into its output folder (besides ``run.json``, see analysis.outputs).
-PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "theta.parquet", "synced.parquet", "events.json", "experiment.pdf",
+PROCESS_OUTPUTS = ("theta.csv", "synced.csv", "theta.parquet", "synced.parquet", "track.json", "events.json", "experiment.pdf",
                    "experiment.png", "experiment.svg", "recording.rrd", "overlay.mp4")
 
 
@@ -330,26 +333,20 @@ def process_experiment(
         for w in warnings:
             outset.warn(w)
         d = outset.dir  # every output is written here; the set moves into `out` on success
+        result = ProcessResult(
+            experiment=exp, out_dir=out, theta=theta, synced=synced, events=events, track=tsum,
+            video_start_s=video_start, sync=sync_est, pressure_log=pressure, ft_log=ft, model_theta_r=theta_r,
+            theta_csv=out / names["theta"], synced_csv=out / names["synced"], events_json=out / "events.json",
+            recording=None, warnings=tuple(warnings),
+        )
         rec_path = None
         if recording:
             from rotrack.analysis.viewer import write_recording  # the only module importing rerun
 
-            info = probe(exp.video)
-            write_recording(
-                d / "recording.rrd",
-                name=exp.name,
-                video_path=exp.video,
-                video_codec=info.codec,
-                theta_df=theta,
-                synced=synced,
-                pressure_log=pressure,
-                ft_log=ft,
-                video_start_s=video_start,
-                events=events_dict,
-                model_theta_r=theta_r,
-            )
+            write_recording(d / "recording.rrd", result)
             rec_path = out / "recording.rrd"
         write_theta_table(theta, d / names["theta"])
+        write_track_json(tsum, d / "track.json")
         write_table(synced, d / names["synced"])
         write_events_json(events, d / "events.json")
         figures: tuple[Path, ...] = ()
@@ -368,9 +365,4 @@ def process_experiment(
                                     progress=bar)
             finally:
                 close_bar()
-    return ProcessResult(
-        experiment=exp, out_dir=out, theta=theta, synced=synced, events=events, track=tsum,
-        video_start_s=video_start, sync=sync_est, pressure_log=pressure, ft_log=ft, model_theta_r=theta_r,
-        theta_csv=out / names["theta"], synced_csv=out / names["synced"], events_json=out / "events.json",
-        recording=rec_path, figures=figures, warnings=tuple(warnings), overlay=ov,
-    )
+    return dataclasses.replace(result, recording=rec_path, figures=figures, overlay=ov)

@@ -52,7 +52,7 @@ def test_outputs_written_and_formats(slip_experiment):
     d, truth, res = slip_experiment
     out = d / "results"
     assert sorted(p.name for p in out.iterdir()) == ["events.json", "experiment.pdf", "experiment.png",
-                                                      "recording.rrd", "run.json", "synced.csv", "theta.csv"]
+                                                      "recording.rrd", "run.json", "synced.csv", "theta.csv", "track.json"]
     assert (out / "experiment.pdf").read_bytes()[:5] == b"%PDF-"
     events = json.loads((out / "events.json").read_text())
     assert tuple(events) == EVENTS_KEYS

@@ -43,7 +43,7 @@ def test_process_overlay_and_parquet(experiment, tmp_path, capsys):
     assert code == 0, cap.err
     names = sorted(p.name for p in out.iterdir())
     assert names == ["events.json", "experiment.pdf", "experiment.png", "overlay.mp4", "recording.rrd",
-                     "run.json", "synced.parquet", "theta.parquet"]
+                     "run.json", "synced.parquet", "theta.parquet", "track.json"]
     theta = read_theta_table(out / "theta.parquet")
     synced = read_table(out / "synced.parquet", need=("frame", "time_s", "pressure_bar"))
     assert len(theta) == len(synced)

@@ -213,7 +213,7 @@ def test_run_json_records_files_inputs_version_and_parameters(exp, capsys):
     rec = json.loads((res / RUN_RECORD).read_text())
     assert rec["rotrack_version"] == __version__ and rec["command"] == "process" and rec["status"] == "complete"
     assert sorted(o["name"] for o in rec["outputs"]) == ["events.json", "experiment.pdf", "experiment.png",
-                                                         "recording.rrd", "synced.csv", "theta.csv"]
+                                                         "recording.rrd", "synced.csv", "theta.csv", "track.json"]
     for o in rec["outputs"]:
         data = (res / o["name"]).read_bytes()
         assert o["size"] == len(data) and o["sha256"] == hashlib.sha256(data).hexdigest()
@@ -222,7 +222,7 @@ def test_run_json_records_files_inputs_version_and_parameters(exp, capsys):
     assert ins["ft.csv"]["sha256"] == hashlib.sha256((exp / "ft.csv").read_bytes()).hexdigest()
     assert rec["parameters"]["manifest"]["object"]["radius_mm"] == 30.0 and rec["parameters"]["recording"] is True
     assert sorted(os.listdir(res)) == ["events.json", "experiment.pdf", "experiment.png", "recording.rrd", RUN_RECORD,
-                                       "synced.csv", "theta.csv"]
+                                       "synced.csv", "theta.csv", "track.json"]
 
 
 def test_no_recording_removes_the_old_recording(exp, capsys):
@@ -270,7 +270,7 @@ def test_a_killed_run_leaves_no_mixed_set_and_the_next_run_cleans_up(exp):
     (res / ".theta.csv.abc123.part").write_text("half")
     assert subprocess.run(cmd, env=env, capture_output=True, cwd=ROOT).returncode == 0
     assert sorted(os.listdir(res)) == ["events.json", "experiment.pdf", "experiment.png", "recording.rrd", RUN_RECORD,
-                                       "synced.csv", "theta.csv"]
+                                       "synced.csv", "theta.csv", "track.json"]
     assert verify_outputs(res, hashes=True) is not None
 
 
