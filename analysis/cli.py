@@ -71,9 +71,9 @@ def _warn(lines) -> None:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from rotrack.analysis.outputs import OutputSet, table_path, write_theta_table
+    from rotrack.analysis.track_run import track_to_folder
     from rotrack.calibration.plane import load_point_map
-    from rotrack.tracker.markers import choose_tracking, track_markers
+    from rotrack.tracker.markers import choose_tracking
     from rotrack.tracker.track import TRACK_OPTIONS
 
     tracking = choose_tracking(
@@ -87,33 +87,20 @@ def cmd_track(args: argparse.Namespace) -> int:
         point_map=load_point_map(args.camera, args.plane),
         names={**TRACK_OPTIONS, "seed": "--seed", "seed_frame": "--seed-frame", "template_px": "--template-px"},
     )
-    theta_name = table_path(".", "theta", args.format).name  # a bad --format fails before any work
     video = Path(args.video)
     colour_file = [args.colour] if args.colour and Path(args.colour).is_file() else []
-    outset = OutputSet(args.out, names=("theta.csv", "theta.parquet", "track.json"),
-                       inputs=[video, args.camera, args.plane, *colour_file], command="track",
-                       parameters=_parameters(args))
-    with outset:
-        progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
-        try:
-            df, summary = track_markers(video, tracking, progress=progress)
-        finally:
-            close()
-        if summary.truncated:
-            outset.status = "truncated"
-            outset.warn(summary.truncated)
-        from rotrack.tracker.series import write_track_json
-
-        write_theta_table(df, outset.dir / theta_name)
-        write_track_json(summary, outset.dir / "track.json")
-        for line in (summary.time_warning, *summary.warnings):
-            if line:
-                outset.warn(line)
-    print(summary.text())
-    print(f"wrote {outset.final(theta_name)}, {outset.final('track.json')}")
-    _warn(line for line in (summary.time_warning, *summary.warnings) if line)
-    if summary.truncated:
-        _warn([summary.truncated])
+    progress, close = _progress_bar(sys.stderr.isatty() and not args.quiet, video.name)
+    try:
+        run = track_to_folder(video, args.out, tracking, table_format=args.format,
+                              inputs=[args.camera, args.plane, *colour_file], parameters=_parameters(args),
+                              progress=progress)
+    finally:
+        close()
+    print(run.summary.text())
+    print(f"wrote {run.theta_path}, {run.track_json}")
+    _warn(run.warnings)
+    if run.summary.truncated:
+        _warn([run.summary.truncated])
         return EXIT_TRUNCATED
     return EXIT_OK
 
@@ -222,34 +209,16 @@ def _xy(text: str) -> tuple[float, float]:
 
 def cmd_calibrate_colour(args: argparse.Namespace) -> int:
     from rotrack.analysis.outputs import OutputSet
-    from rotrack.calibration.colour_learn import learn_colour, write_colour_file
-    from rotrack.tracker.colour import colour_from_dict
-    from rotrack.tracker.track import TrackParams, find_pattern_in_image
-    from rotrack.tracker.video import read_frame
+    from rotrack.calibration.colour_learn import write_colour_file
+    from rotrack.tracker.markers import learn_colour_at
 
     video = Path(args.video)
     out = Path(args.out)
     with OutputSet.for_files(out, inputs=[video], command="calibrate colour", parameters=_parameters(args)) as outset:
-        staged = outset.file(out)
-        img = read_frame(video, args.frame)
-        learned = learn_colour(img, at_xy=args.at, name=args.name or f"{video.stem}-marker")
-        # the very search `rotrack track VIDEO --colour FILE` starts with, on this frame
-        found = find_pattern_in_image(img, TrackParams(colour=colour_from_dict(learned.to_dict())))
-        n_dots = 0 if found is None else len(found)
-        write_colour_file(learned, staged, extra={"video": str(video), "frame": args.frame, "pattern_dots": n_dots})
-    boxes = "; ".join(f"H {lo[0]}-{hi[0]}, S {lo[1]}-{hi[1]}, V {lo[2]}-{hi[2]}" for lo, hi in learned.hsv_ranges)
-    r = learned.marker_radius_px
-    where = ""
-    if found is not None:
-        near = min(float(((found.xy - learned.blob_xy) ** 2).sum(axis=1).min()) ** 0.5, 1e9)
-        cx, cy = found.xy.mean(axis=0)
-        where = (f" at ({cx:.0f}, {cy:.0f}) px, "
-                 + ("including the clicked one" if near <= max(2.0, r) else "NOT including the clicked one (try --roi)"))
-    print(
-        f"learned '{learned.name}' from the dot at {args.at[0]:.0f},{args.at[1]:.0f} of frame {args.frame} "
-        f"(radius {r:.1f} px, {learned.n_pixels} px): {boxes}; {learned.n_similar_blobs} other blob(s) look alike; "
-        f"the tracker's pattern search finds {n_dots} dot(s) with it{where}."
-    )
+        check = learn_colour_at(video, at_xy=args.at, frame=args.frame, name=args.name)
+        write_colour_file(check.learned, outset.file(out),
+                          extra={"video": str(video), "frame": args.frame, "pattern_dots": check.n_dots})
+    print(check.text())
     print(f"wrote {out} (use: rotrack track VIDEO --colour {out})")
     return EXIT_OK
 

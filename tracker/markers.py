@@ -18,25 +18,25 @@ not a silent fall back to the dot tracker.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
+from rotrack.calibration.colour_learn import LearnedColour, learn_colour
 from rotrack.errors import InputError
 from rotrack.tracker.colour import PRESETS, ColourSpec, parse_colour
 from rotrack.tracker.series import TrackSummary
 from rotrack.tracker.template import SeedSet, TemplateParams, seed_sets, track_video_template
-from rotrack.tracker.track import TrackParams, track_video
+from rotrack.tracker.track import FoundPattern, TrackParams, find_pattern_in_image, track_video
+from rotrack.tracker.video import read_frame
 from rotrack.validate import named, show
 
 if TYPE_CHECKING:  # pandas is imported where a table is built (start-up of `rotrack track`)
     import pandas as pd
 
-__all__ = ["SeededTracking", "choose_tracking", "track_markers"]
+__all__ = ["SeededTracking", "choose_tracking", "track_markers", "ColourCheck", "learn_colour_at"]
 
 
 @dataclass(frozen=True)
@@ -141,3 +141,68 @@ def track_markers(
     if isinstance(tracking, SeededTracking):
         return track_video_template(video, tracking.sets, params=tracking.params, progress=progress)
     return track_video(video, tracking, progress=progress)
+
+
+@dataclass(frozen=True)
+class ColourCheck:
+    """A colour learned from one clicked dot, and what ``rotrack track --colour`` would find with it.
+
+    Attributes
+    ----------
+    learned : LearnedColour
+        The colour (:func:`rotrack.calibration.colour_learn.learn_colour`).
+    frame : int
+        The frame it was learned on.
+    found : FoundPattern or None
+        The tracker's own whole-frame pattern search on that frame with the
+        learned colour (:func:`rotrack.tracker.track.find_pattern_in_image`).
+    """
+
+    learned: LearnedColour
+    frame: int
+    found: FoundPattern | None
+
+    @property
+    def n_dots(self) -> int:
+        """Dots of the pattern the tracker finds (0: none)."""
+        return 0 if self.found is None else len(self.found)
+
+    @property
+    def includes_clicked(self) -> bool | None:
+        """Whether the found pattern holds the clicked dot (None: no pattern)."""
+        if self.found is None:
+            return None
+        d = float(np.sqrt(((self.found.xy - np.asarray(self.learned.blob_xy)) ** 2).sum(axis=1).min()))
+        return d <= max(2.0, self.learned.marker_radius_px)
+
+    def text(self) -> str:
+        """One line for a person."""
+        lc = self.learned
+        boxes = "; ".join(f"H {lo[0]}-{hi[0]}, S {lo[1]}-{hi[1]}, V {lo[2]}-{hi[2]}" for lo, hi in lc.hsv_ranges)
+        where = ""
+        if self.found is not None:
+            cx, cy = self.found.xy.mean(axis=0)
+            where = (f" at ({cx:.0f}, {cy:.0f}) px, "
+                     + ("including the clicked one" if self.includes_clicked
+                        else "NOT including the clicked one (try --roi)"))
+        return (f"learned '{lc.name}' from the dot at {lc.seed_xy[0]:.0f},{lc.seed_xy[1]:.0f} of frame {self.frame} "
+                f"(radius {lc.marker_radius_px:.1f} px, {lc.n_pixels} px): {boxes}; {lc.n_similar_blobs} other "
+                f"blob(s) look alike; the tracker's pattern search finds {self.n_dots} dot(s) with it{where}.")
+
+
+def learn_colour_at(video: str | Path, *, at_xy, frame: int = 0, name: str | None = None) -> ColourCheck:
+    """Learn the marker colour from the dot clicked at ``at_xy`` (px) on ``frame`` of ``video``, then run
+    the tracker's first-frame search with it (what ``rotrack calibrate colour`` does before writing the file).
+
+    Raises
+    ------
+    InputError
+        No such frame, a damaged frame, no dot at ``at_xy``.
+    """
+    from rotrack.tracker.colour import colour_from_dict
+
+    video = Path(video)
+    img = read_frame(video, frame)
+    learned = learn_colour(img, at_xy=at_xy, name=name or f"{video.stem}-marker")
+    found = find_pattern_in_image(img, TrackParams(colour=colour_from_dict(learned.to_dict())))
+    return ColourCheck(learned=learned, frame=int(frame), found=found)
