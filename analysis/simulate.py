@@ -929,10 +929,13 @@ def simulate_experiment(folder: str | Path, spec: ExperimentSpec = ExperimentSpe
             raise _invalid("ExperimentSpec.video_start_s", spec.video_start_s,
                            f"a time before the slip at {slip:.3f} s on the log clock")
         held[k_f + 1 :] = False
-        theta, centre = A.flyout(
+        theta, centre = A.flyout(  # the flight starts at the slip, between frames k_f and k_f + 1
             theta,
             centre,
             start_frame=k_f,
+            start_time_s=float(np.clip(slip - spec.video_start_s, times[k_f],
+                                       np.nextafter(times[k_f + 1], -np.inf) if k_f + 1 < n else np.inf)),
+            start_theta_deg=float(np.interp(slip, sim["time_s"], sim["theta_deg"])),
             times_s=times,
             speed_px_per_s=spec.flight_speed_px_per_s,
             direction_deg=spec.flight_direction_deg,

@@ -1147,7 +1147,8 @@ def smooth_step_theta(n_frames: int, *, steps: Sequence[tuple[float, float]], fp
 
 def flyout(theta_deg, centre_xy, *, start_frame: int, fps: float = 30.0, times_s=None,
            speed_px_per_s: float = 3000.0, direction_deg: float = -60.0,
-           spin_deg_per_s: float = 1500.0) -> tuple[np.ndarray, np.ndarray]:
+           spin_deg_per_s: float = 1500.0, start_time_s: float | None = None,
+           start_theta_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Flip-out: from ``start_frame`` on, the object spins and flies off.
 
     For frames k >= start_frame (time t_k, t_s = time of start_frame)::
@@ -1177,6 +1178,14 @@ def flyout(theta_deg, centre_xy, *, start_frame: int, fps: float = 30.0, times_s
         and to the right).
     spin_deg_per_s : float
         Spin rate, degrees/s (positive = counter-clockwise).
+    start_time_s : float, optional
+        When the flight starts (the slip), s on the frames' clock, at or
+        after the time of ``start_frame`` and before the next frame; frames
+        after ``start_frame`` move by ``t_k - start_time_s``.  None: the time
+        of ``start_frame``.
+    start_theta_deg : float, optional
+        θ at ``start_time_s`` (e.g. the physics' angle at the slip), degrees;
+        None: θ of ``start_frame``.
 
     Returns
     -------
@@ -1192,7 +1201,18 @@ def flyout(theta_deg, centre_xy, *, start_frame: int, fps: float = 30.0, times_s
     v = check_number("speed_px_per_s", speed_px_per_s, ge=0.0, le=1e9)
     d = math.radians(check_number("direction_deg", direction_deg, ge=-1e6, le=1e6))
     w = check_number("spin_deg_per_s", spin_deg_per_s, ge=-1e9, le=1e9)
-    dt = t[k0:] - t[k0]
-    th[k0:] = th[k0] + w * dt
-    c[k0:] = c[k0] + (v * dt)[:, None] * np.array([math.cos(d), -math.sin(d)])
+    if start_time_s is None:
+        dt = t[k0:] - t[k0]
+        th[k0:] = th[k0] + w * dt
+        c[k0:] = c[k0] + (v * dt)[:, None] * np.array([math.cos(d), -math.sin(d)])
+        return th, c
+    hi = t[k0 + 1] if k0 + 1 < n else math.inf
+    ts = check_number("start_time_s", start_time_s, ge=float(t[k0]))
+    if not ts < hi:
+        raise InputError(f"start_time_s = {ts:g} is invalid: expected a time before the frame after start_frame "
+                         f"({hi:g} s)")
+    th_s = th[k0] if start_theta_deg is None else check_number("start_theta_deg", start_theta_deg, ge=-1e9, le=1e9)
+    dt = t[k0 + 1:] - ts
+    th[k0 + 1:] = th_s + w * dt
+    c[k0 + 1:] = c[k0] + (v * dt)[:, None] * np.array([math.cos(d), -math.sin(d)])
     return th, c
