@@ -22,7 +22,7 @@ import warnings
 from pathlib import Path
 
 from rotrack.errors import InputError
-from rotrack.validate import one_line
+from rotrack.validate import fmt_value, one_line
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_TRUNCATED = 0, 1, 2, 3
 
@@ -215,8 +215,9 @@ def cmd_calibrate_colour(args: argparse.Namespace) -> int:
     video = Path(args.video)
     out = Path(args.out)
     with OutputSet.for_files(out, inputs=[video], command="calibrate colour", parameters=_parameters(args)) as outset:
+        staged = outset.file(out)  # refuses an output over the input before any work
         check = learn_colour_at(video, at_xy=args.at, frame=args.frame, name=args.name)
-        write_colour_file(check.learned, outset.file(out),
+        write_colour_file(check.learned, staged,
                           extra={"video": str(video), "frame": args.frame, "pattern_dots": check.n_dots})
     print(check.text())
     print(f"wrote {out} (use: rotrack track VIDEO --colour {out})")
@@ -265,13 +266,6 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _g(x, unit: str = "", fmt: str = ".3g") -> str:
-    """A value that may be absent (None/NaN) for a summary line."""
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "n/a"
-    return f"{x:{fmt}}" + (f" {unit}" if unit else "")
-
-
 def cmd_calibrate_plane(args: argparse.Namespace) -> int:
     from rotrack.analysis.outputs import OutputSet
     from rotrack.calibration.camera import CameraModel
@@ -293,8 +287,8 @@ def cmd_calibrate_plane(args: argparse.Namespace) -> int:
                                     camera=cam, source=f"{args.video} frame {args.frame}")
         pl.to_json(staged)
     print(
-        f"plane map ({pl.method}, {pl.n_points} points, units {pl.units}): tilt {_g(pl.tilt_deg, 'deg', '.1f')}, "
-        f"residual RMS {_g(pl.residual_rms, pl.units)}"
+        f"plane map ({pl.method}, {pl.n_points} points, units {pl.units}): tilt {fmt_value(pl.tilt_deg, '.1f', ' deg')}, "
+        f"residual RMS {fmt_value(pl.residual_rms, '.3g', ' ' + pl.units)}"
     )
     print(f"wrote {args.out} (use: rotrack track VIDEO --plane {args.out})")
     return EXIT_OK

@@ -26,7 +26,7 @@ import pandas as pd
 
 from rotrack.analysis.outputs import find_table, marker_ids, read_table, read_theta_table
 from rotrack.errors import InputError
-from rotrack.validate import check_number
+from rotrack.validate import check_number, fmt_value
 
 __all__ = [
     "STATUS_BGR",
@@ -183,14 +183,6 @@ def _label(img: np.ndarray, text: str, org: tuple[int, int], scale: float, colou
     cv2.putText(img, text, org, _FONT, scale, colour, thick, cv2.LINE_AA)
 
 
-def _fmt(v: Any, spec: str, unit: str) -> str:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return "-"
-    return f"{f:{spec}}{unit}" if math.isfinite(f) else "-"
-
-
 def _timeline(width: int, status: np.ndarray, events: dict[str, int], n_total: int) -> np.ndarray:
     """(8, width, 3) strip: the status of every frame of the range, event ticks."""
     idx = np.minimum((np.arange(width) * n_total) // max(width, 1), n_total - 1)
@@ -259,14 +251,14 @@ def draw_overlay(img: np.ndarray, row: Mapping[str, Any], *, ids: list[int], sca
 
     # text panel
     theta = row.get("theta_deg")
-    lines = [(f"frame {frame}   t = {_fmt(row.get('time_s'), '.3f', ' s')}", (255, 255, 255)),
-             (f"theta = {_fmt(theta, '+.2f', ' deg')}   {status.upper()}", colour)]
+    lines = [(f"frame {frame}   t = {fmt_value(row.get('time_s'), '.3f', ' s', missing='-')}", (255, 255, 255)),
+             (f"theta = {fmt_value(theta, '+.2f', ' deg', missing='-')}   {status.upper()}", colour)]
     if sync_row is not None:
         fn = sync_row.get("normal_N")
         has_fn = fn is not None and isinstance(fn, (int, float)) and math.isfinite(float(fn))
-        force = (f"f_n = {_fmt(fn, '.2f', ' N')}" if has_fn  # what the sensor read; else a finger table's f_p
-                 else f"f_p = {_fmt(sync_row.get('preload_N'), '.2f', ' N')}")
-        lines.append((f"p = {_fmt(sync_row.get('pressure_bar'), '.3f', ' bar')}   {force}", (255, 230, 160)))
+        force = (f"f_n = {fmt_value(fn, '.2f', ' N', missing='-')}" if has_fn  # what the sensor read; else a finger table's f_p
+                 else f"f_p = {fmt_value(sync_row.get('preload_N'), '.2f', ' N', missing='-')}")
+        lines.append((f"p = {fmt_value(sync_row.get('pressure_bar'), '.3f', ' bar', missing='-')}   {force}", (255, 230, 160)))
     for key, label in (("onset", "rotation onset"), ("flipout", "flip-out")):
         if key in events:
             mark = "  <<" if frame == events[key] else ""

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +44,7 @@ from rotrack.analysis.outputs import OutputSet, table_path, write_table, write_t
 from rotrack.analysis.results import EVENTS_KEYS, Events, events_to_json, write_events_json
 from rotrack.analysis.sync import SyncEstimate, SyncParams, build_synced, estimate_offset
 from rotrack.errors import InputError
+from rotrack.validate import fmt_value
 from rotrack.calibration.logs import coverage_warnings
 from rotrack.calibration.plane import load_point_map
 from rotrack.tracker.markers import SeededTracking, choose_tracking, track_markers
@@ -136,14 +136,14 @@ class ProcessResult:
                 lines.append(f"{label}: none")
                 continue
             lines.append(
-                f"{label}: frame {v.frame} (t = {v.time_s:.3f} s), theta {_fmt(v.theta_deg, 'deg', 4)}, "
-                f"pressure {_fmt(v.pressure_bar, 'bar')}, normal force {_fmt(v.normal_N, 'N')}, "
-                f"preload {_fmt(v.preload_N, 'N')}" + (f" ({v.preload_source})" if v.preload_source else "")
+                f"{label}: frame {v.frame} (t = {v.time_s:.3f} s), theta {fmt_value(v.theta_deg, '.4g', ' deg')}, "
+                f"pressure {fmt_value(v.pressure_bar, '.3g', ' bar')}, normal force {fmt_value(v.normal_N, '.3g', ' N')}, "
+                f"preload {fmt_value(v.preload_N, '.3g', ' N')}" + (f" ({v.preload_source})" if v.preload_source else "")
             )
             if key == "flipout":
                 lines.append(
                     f"  slip at t = {v.slip_time_s:.4f} s ± {v.slip_time_uncertainty_s * 1e3:.1f} ms "
-                    f"({v.slip_time_from}, method {v.method}), theta at slip {_fmt(v.theta_at_slip_deg, 'deg', 4)}"
+                    f"({v.slip_time_from}, method {v.method}), theta at slip {fmt_value(v.theta_at_slip_deg, '.4g', ' deg')}"
                     + ("" if v.theta_at_slip_uncertainty_deg is None else f" ± {v.theta_at_slip_uncertainty_deg:.2g}")
                 )
         lines.append(f"rest angles: {len(e.rest_angles)} plateau(s)")
@@ -154,16 +154,12 @@ class ProcessResult:
                 if v is not None:
                     src = f"preload from {v.preload_source}" if v.preload_source else \
                         "no measured preload: [model] constants need an F/T log, or give a finger table"
-                    lines.append(f"model vs measured, {k}: {_fmt(v.predicted, v.unit)} vs {_fmt(v.measured, v.unit)}"
+                    lines.append(f"model vs measured, {k}: {fmt_value(v.predicted, '.3g', ' ' + v.unit)} vs {fmt_value(v.measured, '.3g', ' ' + v.unit)}"
                                  f" ({src})")
         lines.append(f"outputs in {self.out_dir}")
         if self.recording is not None:
             lines.append(f"open the recording with: rerun {self.recording}")
         return "\n".join(lines)
-
-
-def _fmt(x, unit: str, digits: int = 3) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}g} {unit}"
 
 
 #: [markers] key of each tracker field (messages name the key the value came from).
@@ -365,4 +361,6 @@ def process_experiment(
                                     progress=bar)
             finally:
                 close_bar()
+    if ov is not None:  # the overlay was written into the staging folder; say where it is now
+        ov = dataclasses.replace(ov, path=out / "overlay.mp4")
     return dataclasses.replace(result, recording=rec_path, figures=figures, overlay=ov)

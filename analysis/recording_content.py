@@ -18,12 +18,12 @@ import numpy as np
 import pandas as pd
 
 from rotrack.errors import InputError
+from rotrack.validate import fmt_value
 
 __all__ = [
     "RecordingInputs",
     "PHASES",
     "to_nanos",
-    "fmt_value",
     "get_field",
     "require_columns",
     "resolve_video_start",
@@ -123,17 +123,6 @@ def to_nanos(seconds: Any) -> np.ndarray:
     """
     s = np.asarray(seconds, dtype=np.float64)
     return np.round(s * 1e9).astype(np.int64).astype("timedelta64[ns]")
-
-
-def fmt_value(v: Any, spec: str, unit: str = "", *, missing: str = "n/a") -> str:
-    """``v`` formatted with ``spec`` and ``unit``; ``missing`` for None/NaN, ``?`` for a non-number."""
-    if v is None:
-        return missing
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return "?"
-    return f"{f:{spec}}{unit}" if math.isfinite(f) else missing
 
 
 def get_field(obj: Any, key: str) -> Any:

@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
 from rotrack.analysis.outputs import OutputSet, table_path, write_theta_table
-from rotrack.tracker.markers import SeededTracking, track_markers
+from rotrack.tracker import markers
+from rotrack.tracker.markers import SeededTracking
 from rotrack.tracker.series import TrackSummary, write_track_json
 from rotrack.tracker.track import TrackParams
 
@@ -90,7 +91,7 @@ def track_to_folder(
     outset = OutputSet(out_dir, names=TRACK_OUTPUTS, inputs=[video, *inputs], command="track",
                        parameters=dict(parameters or {}))
     with outset:
-        df, summary = track_markers(video, tracking, progress=progress)
+        df, summary = markers.track_markers(video, tracking, progress=progress)
         if summary.truncated:
             outset.status = "truncated"
             outset.warn(summary.truncated)

@@ -21,7 +21,7 @@ from typing import Any, Iterator, Mapping
 
 from rotrack.errors import InputError
 
-__all__ = ["check_number", "check_type", "show", "fmt_g", "one_line", "named", "rename_field"]
+__all__ = ["check_number", "check_type", "show", "fmt_g", "fmt_value", "one_line", "named", "rename_field"]
 
 
 def one_line(text: str) -> str:
@@ -70,6 +70,21 @@ def fmt_g(x: float, digits: int = 4) -> str:
     ('5.877', 'nan')
     """
     return f"{float(x):.{digits}g}"
+
+
+def fmt_value(v: Any, spec: str = ".3g", unit: str = "", *, missing: str = "n/a") -> str:
+    """``v`` formatted with ``spec`` and ``unit`` (appended as given); ``missing`` for None/NaN, ``?`` for a non-number.
+
+    >>> fmt_value(4.1449, ".3f", " N"), fmt_value(None, ".3f", " N"), fmt_value(float("nan"), missing="-")
+    ('4.145 N', 'n/a', '-')
+    """
+    if v is None:
+        return missing
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "?"
+    return f"{f:{spec}}{unit}" if math.isfinite(f) else missing
 
 
 def check_number(

@@ -432,12 +432,12 @@ def test_calibrate_stiffness_into_a_missing_folder(tmp_path, capsys):
 def test_os_error_at_the_top_is_one_line_with_the_path(exp, tmp_path, capsys, monkeypatch):
     import errno
 
-    import rotrack.analysis.outputs as outputs
+    import rotrack.analysis.track_run as track_run
 
     def full_disk(df, path):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(outputs, "write_theta_table", full_disk)
+    monkeypatch.setattr(track_run, "write_theta_table", full_disk)  # where `rotrack track` writes its table
     code, _, err = run(capsys, "track", exp / "video.mp4", "--out", tmp_path / "o", "-q")
     line = one_error_line(err)
     assert code == 2 and "theta.csv: No space left on device" in line
