@@ -305,11 +305,12 @@ def test_seed_on_a_later_frame(spin_video):
 
 @pytest.mark.parametrize("n_seeds", [1, 2])
 def test_reseed_keeps_theta_continuous(tmp_path, n_seeds):
-    """A long occlusion of everything (the tracker loses the print and its turn count), then a second seed set
-    on a later frame: θ from there continues in the first set's frame of reference (the angle between the sets
-    from the seeds' geometry with two seeds, from the old template found at the new seed with one)."""
+    """A long occlusion of everything (1 s), then a second seed set on a later frame: θ from there continues in
+    the first set's frame of reference (the angle between the sets from the seeds' geometry with two seeds, from
+    the old template found at the new seed with one).  At 30 deg/s the object cannot have made a whole turn
+    while hidden (turn_speed_deg_s = 90: (30 + 90) deg/s x 1 s < 180 deg), so the turn count is believed."""
     n = 100
-    theta = np.concatenate([[0.0], np.cumsum(np.full(n - 1, 3.0))])
+    theta = np.concatenate([[0.0], np.cumsum(np.full(n - 1, 1.0))])
     occ = {k: (120, 60, 420, 300) for k in range(30, 60)}  # the pinwheel and the cross both hidden
     path = tmp_path / "reseed.mp4"
     write(path, theta, occlude=occ)
@@ -326,11 +327,29 @@ def test_reseed_keeps_theta_continuous(tmp_path, n_seeds):
     ok = st == "tracked"
     assert np.abs(err[ok]).max() <= 0.6
     assert "frame 0, frame 70" in summary.details
-    # before the re-seed, the whole-circle search after the long loss found the print again: the constant
-    # speed carried the turn count, but the summary says it could not be checked
+    # before the re-seed, the whole-circle search after the long loss found the print again
     assert (st[62:70] == "tracked").all()
-    assert re.search(r"warning: theta resumed after long losses on frames 6[0-2] without its turn count",
-                     summary.details)
+    assert re.search(r"theta resumed after losses on frames 6[0-2] by a whole-circle search", summary.details)
+    assert "modulo 360" not in summary.details
+
+
+def test_a_loss_long_enough_for_a_whole_turn_loses_the_rest(tmp_path):
+    """At 90 deg/s a 1 s occlusion could hide a whole turn ((90 + 90) x 1 >= 180 deg): the print found again is
+    not believed (θ is known only modulo 360 deg), neither is a later re-seed: every frame from there is lost."""
+    n = 100
+    theta = np.concatenate([[0.0], np.cumsum(np.full(n - 1, 3.0))])
+    occ = {k: (120, 60, 420, 300) for k in range(30, 60)}
+    path = tmp_path / "turns.mp4"
+    write(path, theta, occlude=occ)
+    a = math.radians(theta[70])
+    df, summary = track_video_template(path, [f"{CX},{CY};{CX + CROSS_R},{CY}",
+                                              f"{CX},{CY};{CX + CROSS_R * math.cos(a)},{CY - CROSS_R * math.sin(a)}"],
+                                       seed_frame=[0, 70])
+    st = df["status"].to_numpy()
+    assert (st[:30] == "tracked").all() and not (st[30:] == "tracked").any()
+    err = df["theta_deg"].to_numpy()[:30] - theta[:30]
+    assert np.abs(err).max() <= 0.6
+    assert re.search(r"warning: from frame 6[0-2] on every frame is lost: .* modulo 360 deg", summary.details)
 
 
 def test_seed_set_errors(spin_video):

@@ -90,7 +90,8 @@ _FINE_TOL_PX = 1e-3
 #: alignment failed or left the searched angles).  Per frame: ``geometry`` (rigid-fit residual),
 #: ``angle`` (templates disagree on the rotation), ``unconfirmed`` (a tentative match whose
 #: confirmation failed: its frames were set back to lost).
-REJECT_REASONS = ("score", "background", "ambiguous", "edge", "alignment", "geometry", "angle", "unconfirmed")
+REJECT_REASONS = ("score", "background", "ambiguous", "edge", "alignment", "geometry", "angle", "unconfirmed",
+                  "turns")
 
 
 @dataclass(frozen=True)
@@ -168,6 +169,15 @@ class TemplateParams:
         prediction; what it finds is tentative.
     reacquire_px : float or None
         Largest search margin of that search, px; None: 2 × ``template_px``.
+    turn_speed_deg_s : float
+        Fastest change of the rotation speed assumed while the markers are
+        lost, deg/s.  A whole-circle re-acquisition after a loss of Δt s is
+        believed only while ``(|ω_last| + turn_speed_deg_s) · Δt < 180°``
+        (ω_last: the last measured speed): then the turn nearest the
+        prediction is the only one the object can have made.  Otherwise the
+        whole turns made while lost are unknown, θ is known only modulo 360°,
+        and that frame and every later one are ``lost`` (counted as
+        ``turns``; the summary says from which frame).
     fine_sigma_px : float
         Gaussian smoothing (σ, px) of the reference and of the frame before
         the fine alignment (0: none); it suppresses noise, codec blocks and
@@ -196,6 +206,7 @@ class TemplateParams:
     max_gap_frames: int = 6
     reacquire_every: int = 5
     reacquire_px: float | None = None
+    turn_speed_deg_s: float = 90.0
     fine_sigma_px: float = 1.0
     point_map: Callable[[np.ndarray], np.ndarray] | None = None
 
@@ -221,6 +232,7 @@ class TemplateParams:
         check_number("reacquire_every", self.reacquire_every, ge=1, integer=True)
         if self.reacquire_px is not None:
             check_number("reacquire_px", self.reacquire_px, gt=0, unit="px")
+        check_number("turn_speed_deg_s", self.turn_speed_deg_s, gt=0, unit="deg/s")
         check_number("fine_sigma_px", self.fine_sigma_px, ge=0, unit="px")
         if self.point_map is not None and not callable(self.point_map):
             raise InputError(f"point_map = {show(self.point_map)} is invalid: expected a function (N, 2) -> (N, 2) or None")
@@ -640,6 +652,8 @@ class TemplateTracker:
         self.rejected = {k: 0 for k in REJECT_REASONS}
         #: frames where θ was re-acquired by a whole-circle search after a long loss (turn count not known)
         self.resumed: list[int] = []
+        #: first frame from which θ is unknown by whole turns (every frame from it on is lost), or None
+        self.turns_lost_from: int | None = None
         self._match_rows: list[tuple] = []
         self._next_set = 0
         self._templates: list[_Seed] = []
@@ -755,6 +769,9 @@ class TemplateTracker:
         self._pos, self._theta, self._plane_last = pts.copy(), theta, plane
         self._t_last, self._last_index, self._lost_run = time_s, index, 0
         self._next_set += 1
+        if self.turns_lost_from is not None:  # the angle between the sets is known only modulo 360° too
+            self.log.add(index, time_s, "lost", np.nan, 0, np.nan, None)
+            return "lost"
         self.log.add(index, time_s, "tracked", plane, self.n, np.nan if self.n == 1 else 0.0, pts.copy(),
                      match_score=1.0, match_ratio=float(np.min([_ratio(s.background, 1.0) for s in self._templates])))
         return "tracked"
@@ -870,6 +887,9 @@ class TemplateTracker:
         index, time_s = frame.index, frame.time_s
         if self._next_set < len(self.sets) and index == self.sets[self._next_set].frame:
             return self._reseed(frame, self.sets[self._next_set])
+        if self.turns_lost_from is not None:  # θ is known only modulo 360° from there on
+            self.log.add(index, time_s, "lost", np.nan, 0, np.nan, None)
+            return "lost"
         if not self._templates or getattr(frame, "damaged", False):
             if self._templates:
                 self._lost(index, time_s)
@@ -914,7 +934,14 @@ class TemplateTracker:
             self._lost(index, time_s)
             return "lost"
         theta, xy, used, res, score, ratio = out
-        if whole_circle:  # the turns made while lost could not be counted
+        if whole_circle:  # the turns made while lost are counted only if the object cannot have made one
+            gap_s = max(time_s - self._t_last, 0.0)
+            w_last = abs(self._omega) if self._omega_known else 0.0
+            if (w_last + p.turn_speed_deg_s) * gap_s >= 180.0:
+                self._lost(index, time_s)
+                self.rejected["turns"] += 1
+                self.turns_lost_from = index
+                return "lost"
             self.resumed.append(index)
         if wide and p.confirm_frames > 0:
             if self._chain is None:
@@ -1161,6 +1188,10 @@ def _details(df: pd.DataFrame, tracker: TemplateTracker) -> str:
     parts.append(f"rejected: {rej}" if rej else "rejected: none")
     if tracker.resumed:
         shown = ", ".join(map(str, tracker.resumed[:8])) + (" ..." if len(tracker.resumed) > 8 else "")
-        parts.append(f"warning: theta resumed after long losses on frames {shown} without its turn count "
-                     f"(whole turns made while lost are not counted)")
+        parts.append(f"theta resumed after losses on frames {shown} by a whole-circle search (the object could "
+                     f"not have made a whole turn while lost)")
+    if tracker.turns_lost_from is not None:
+        parts.append(f"warning: from frame {tracker.turns_lost_from} on every frame is lost: the markers were "
+                     f"found again after a loss long enough for whole turns (turn_speed_deg_s = "
+                     f"{tracker.tparams.turn_speed_deg_s:g}), so theta would be known only modulo 360 deg")
     return "; ".join(parts) + "."
