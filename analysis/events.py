@@ -555,13 +555,30 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
     return VideoLoss(last_held, first_lost, wild, True, thr, mid, u, "video_interval")
 
 
+def _found_again_in_place(before: np.ndarray, after: np.ndarray) -> bool:
+    """Whether the markers seen on both frames ((n, 2) px, NaN = unseen) moved by less than half the
+    pattern's span: a held object turned while hidden, not one lying elsewhere after a flight.
+    False when fewer than one marker is seen on both (then θ alone decides)."""
+    both = np.isfinite(before).all(axis=1) & np.isfinite(after).all(axis=1)
+    seen = np.isfinite(before).all(axis=1)
+    if not both.any() or seen.sum() < 2:
+        return False
+    pts = before[seen]
+    span = float(np.max(np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))))
+    moved = float(np.median(np.hypot(*(after[both] - before[both]).T)))
+    return moved < 0.5 * span
+
+
 def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> tuple[VideoLoss | None, VideoLoss | None]:
     """``(first loss with a visible departure, first loss without one)`` from the video.
 
     A loss qualifies when it lasts to the end of the video (at least
     ``min_lost_frames`` after a wild frame, ``min_lost_s`` without one) or
     lasts ``min_lost_s`` and the pattern is then found again turned by at
-    least ``resume_change_deg``.  Used by :func:`detect_flipout` and by the
+    least ``resume_change_deg`` *and* away from where it was held (its
+    markers moved by at least half the pattern's span; found again in place
+    and turned, the object was only hidden while held).  Used by
+    :func:`detect_flipout` and by the
     force-drop sync (:func:`analysis.sync.estimate_offset`).
     """
     n = len(fr.t)
@@ -580,6 +597,8 @@ def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> 
             prev = np.flatnonzero(fr.measured[:a])[-1]
             if abs(fr.theta[b + 1] - fr.theta[prev]) < prm.resume_change_deg:
                 continue
+            if xy is not None and _found_again_in_place(xy[prev], xy[b + 1]):
+                continue  # the pattern is found again where it was held, turned: an occlusion, not a flip-out
             long_enough = True
         loss = _hold_end(fr, xy, a, prm)
         if loss is None:
