@@ -41,7 +41,6 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-import matplotlib as mpl
 import matplotlib.style
 import numpy as np
 import pandas as pd
@@ -206,6 +205,16 @@ def _f(x) -> np.ndarray:
     return pd.to_numeric(pd.Series(x), errors="coerce").to_numpy(dtype=float)
 
 
+def _axis_label(ax, which: str) -> str:
+    """The ``which`` ("x" or "y") label of ``ax``, or of an axes sharing that axis when ``ax`` has none."""
+    own = getattr(ax, f"get_{which}label")()
+    if own:
+        return own
+    group = getattr(ax, f"get_shared_{which}_axes")()
+    shared = [o for o in group.get_siblings(ax) if o is not ax and getattr(o, f"get_{which}label")()]
+    return getattr(shared[0], f"get_{which}label")() if shared else own
+
+
 def figure_problems(fig: Figure) -> list[str]:
     """What keeps ``fig`` from a journal page (empty when nothing).
 
@@ -224,18 +233,10 @@ def figure_problems(fig: Figure) -> list[str]:
             problems.append(f"text {t.get_text()!r} is {t.get_fontsize():g} pt < {MIN_FONT_PT:g} pt")
     axes = [ax for ax in fig.axes if ax.get_visible() and (ax.lines or ax.collections or ax.patches or ax.images)]
     for ax in axes:
-        ylab = ax.get_ylabel()
-        shared_y = [o for o in ax.get_shared_y_axes().get_siblings(ax) if o is not ax and o.get_ylabel()]
-        if not ylab and shared_y:
-            ylab = shared_y[0].get_ylabel()
-        if "[" not in ylab or "]" not in ylab:
-            problems.append(f"axes {ax.get_title(loc='left')!r}: y label {ylab!r} has no unit in brackets")
-        xlab = ax.get_xlabel()
-        shared = [o for o in ax.get_shared_x_axes().get_siblings(ax) if o is not ax and o.get_xlabel()]
-        if not xlab and shared:
-            xlab = shared[0].get_xlabel()
-        if "[" not in xlab or "]" not in xlab:
-            problems.append(f"axes {ax.get_title(loc='left')!r}: x label {xlab!r} has no unit in brackets")
+        for which in ("y", "x"):
+            lab = _axis_label(ax, which)
+            if "[" not in lab or "]" not in lab:
+                problems.append(f"axes {ax.get_title(loc='left')!r}: {which} label {lab!r} has no unit in brackets")
     if len(axes) > 1:
         letters = {ax.get_title(loc="left") for ax in axes}
         want = {f"({c})" for c in "abcdefghijklmnopqrstuvwxyz"[: len(axes)]}
