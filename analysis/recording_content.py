@@ -125,6 +125,12 @@ def to_nanos(seconds: Any) -> np.ndarray:
     return np.round(s * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
 
+def _forces_text(ev: Any) -> str:
+    """``f_n = … N (sensor), f_p = … N`` of an event: what the sensor read and the preload at θ = 0."""
+    return (f"f_n = {fmt_value(get_field(ev, 'normal_N'), '.3f', ' N')} (sensor), "
+            f"f_p = {fmt_value(get_field(ev, 'preload_N'), '.3f', ' N')}")
+
+
 def get_field(obj: Any, key: str) -> Any:
     """``obj[key]`` of a mapping (events.json) or ``obj.key`` of a typed event; None if absent."""
     if obj is None:
@@ -238,9 +244,7 @@ def event_entries(events: Any, theta_df: pd.DataFrame, video_start_s: float | No
         texts.append((t, level,
                       f"{label}: θ = {fmt_value(get_field(ev, 'theta_deg'), '.2f', '°')}, "
                       f"p = {fmt_value(get_field(ev, 'pressure_bar'), '.3f', ' bar')}, "
-                      f"f_n = {fmt_value(get_field(ev, 'normal_N'), '.3f', ' N')} (sensor), "
-                      f"f_p = {fmt_value(get_field(ev, 'preload_N'), '.3f', ' N')} "
-                      f"(frame {fr if fr is not None else '?'}, t = {t:.3f} s)"))
+                      f"{_forces_text(ev)} (frame {fr if fr is not None else '?'}, t = {t:.3f} s)"))
         th = get_field(ev, "theta_deg")
         if th is not None and math.isfinite(float(th)):
             marks.append((t, float(th)))
@@ -255,8 +259,7 @@ def event_entries(events: Any, theta_df: pd.DataFrame, video_start_s: float | No
                       f"rest angle: θ = {fmt_value(get_field(ra, 'theta_deg'), '.2f', '°')} ± "
                       f"{fmt_value(get_field(ra, 'theta_spread_deg'), '.2f', '°')} at "
                       f"p = {fmt_value(get_field(ra, 'pressure_bar'), '.3f', ' bar')}, "
-                      f"f_n = {fmt_value(get_field(ra, 'normal_N'), '.3f', ' N')} (sensor), "
-                      f"f_p = {fmt_value(get_field(ra, 'preload_N'), '.3f', ' N')} ({span})"))
+                      f"{_forces_text(ra)} ({span})"))
         th = get_field(ra, "theta_deg")
         if th is not None and math.isfinite(float(th)):
             for t in (t0, t1):
