@@ -218,8 +218,8 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
         flat = _one_row(bgr)
         hsv = cv2.cvtColor(flat, cv2.COLOR_BGR2HSV)
         mask = None
-        for lo, hi in spec.hsv_ranges:
-            m = cv2.inRange(hsv, np.array(lo, np.uint8), np.array(hi, np.uint8))
+        for lo, hi in _hsv_bounds(spec.hsv_ranges):
+            m = cv2.inRange(hsv, lo, hi)
             mask = m if mask is None else cv2.bitwise_or(mask, m)
         return mask.reshape(h, w)
     grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
@@ -233,7 +233,21 @@ def candidate_mask(bgr: np.ndarray, spec: ColourSpec, *, radius_px: float) -> np
     return mask
 
 
+_BOUNDS: dict[tuple, list] = {}
+
+
+def _hsv_bounds(ranges: tuple) -> list:
+    """The HSV boxes as uint8 arrays for cv2.inRange (made once per set of boxes)."""
+    b = _BOUNDS.get(ranges)
+    if b is None:
+        if len(_BOUNDS) > 64:
+            _BOUNDS.clear()
+        b = _BOUNDS[ranges] = [(np.array(lo, np.uint8), np.array(hi, np.uint8)) for lo, hi in ranges]
+    return b
+
+
 _SQRT3 = float(np.sqrt(3.0))
+_TINY32 = float(np.float32(1e-6))  # 1e-6 as a float32 compares it
 
 
 def coverage_stack(
@@ -287,12 +301,14 @@ def coverage_stack(
     g8 = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s * s)
     core = np.flatnonzero(core) if core.dtype == bool else core
     border = np.flatnonzero(border) if border.dtype == bool else border
-    ring = np.sort(g8[:, border], axis=1)  # uint8: quartiles and median of the body ring
+    ring = np.take(g8, border, axis=1)
+    ring.sort(axis=1)  # uint8: quartiles and median of the body ring
     n = ring.shape[1]
-    q1, bg, q3 = ring[:, n // 4].astype(np.float32), ring[:, n // 2].astype(np.float32), ring[:, (3 * n) // 4]
-    noise = (q3 - q1) / 1.349
+    qs = np.take(ring, [n // 4, n // 2, (3 * n) // 4], axis=1).astype(np.float32)
+    bg = qs[:, 1]
+    noise = (qs[:, 2] - qs[:, 0]) / 1.349
     grey = g8.astype(np.float32)
-    con = grey[:, core].sum(axis=1) / len(core) - bg
+    con = np.take(grey, core, axis=1).sum(axis=1) / len(core) - bg
     if luma is None:
         luma = np.ones(m, bool)
         if spec.mode == "hsv":
@@ -300,8 +316,11 @@ def coverage_stack(
             d = w[:, core].mean(axis=1) - np.median(w[:, border], axis=1)
             norm = np.sqrt(np.einsum("ij,ij->i", d, d))
             luma = np.abs(d.mean(axis=1)) * _SQRT3 >= 0.5 * norm
-    safe = np.where(np.abs(con) > 1e-6, con, 1.0)
-    alpha = ((grey - bg[:, None]) / safe[:, None]).reshape(m, s, s)
+    safe = np.array([c if abs(c) > _TINY32 else 1.0 for c in con.tolist()], np.float32)
+    alpha = grey
+    np.subtract(alpha, bg[:, None], out=alpha)
+    np.divide(alpha, safe[:, None], out=alpha)
+    alpha = alpha.reshape(m, s, s)
     if not luma.all():
         w = windows.astype(np.float32).reshape(m, s * s, 3)
         for j in np.flatnonzero(~luma):

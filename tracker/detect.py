@@ -205,7 +205,7 @@ def centre_blobs(
     *,
     reach: int,
     radius_px: float,
-) -> tuple[Blobs, np.ndarray]:
+) -> tuple[list, bool, np.ndarray, int]:
     """The marker-coloured pixels in the central square of each window, as one blob each.
 
     The fast path of the tracker: once a dot's position is predicted (the
@@ -213,13 +213,13 @@ def centre_blobs(
     (a square of side ``2 reach + 1``) normally are that dot alone, and their
     moments give its centroid, size and shape without labelling.  A square
     holding two blobs (a look-alike, a finger edge) shows as one elongated or
-    ragged blob: its window is reported in ``unclear``, for the caller to
-    label properly (:func:`window_blobs`).
+    ragged blob: then ``unclear`` is set, for the caller to label the
+    windows properly (:func:`window_blobs`).
 
     Parameters
     ----------
     stack : ndarray, shape (K, S, S, 3), uint8
-        BGR windows, S odd.
+        BGR windows, S odd, C-contiguous.
     spec : ColourSpec
     gate : BlobGate
     reach : int
@@ -229,11 +229,13 @@ def centre_blobs(
 
     Returns
     -------
-    blobs : Blobs
-        At most one per window (``window`` its index), passing ``gate``;
-        ``xy`` in px of the window.
-    unclear : ndarray (K,) bool
-        Windows whose square held candidate pixels that failed the gate.
+    blobs : list of (x, y, radius) or None, length K
+        Per window, the blob its square's candidate pixels form, passing
+        ``gate`` (``x, y`` px of the window, ``radius`` the equivalent-disc
+        radius, px); None where the square has no candidate pixel or they
+        fail the gate.
+    unclear : bool
+        Some window's square held candidate pixels that failed the gate.
     mask : ndarray (K, Q, Q) uint8
         The candidate mask of the squares (for :func:`refine_centroids`).
     offset : int
@@ -244,15 +246,16 @@ def centre_blobs(
     o = c - min(int(reach), c)
     q = s - 2 * o
     if spec.mode == "hsv":
-        sub = np.ascontiguousarray(stack[:, o:o + q, o:o + q]).reshape(k * q, q, 3)
-        mask = candidate_mask(sub, spec, radius_px=radius_px).reshape(k, q, q)
+        sub = stack if o == 0 else np.ascontiguousarray(stack[:, o:o + q, o:o + q])
+        mask = candidate_mask(sub.reshape(k * q, q, 3), spec, radius_px=radius_px).reshape(k, q, q)
     else:  # the local envelope filter needs the whole window around the square
         mask = np.stack([candidate_mask(stack[i], spec, radius_px=radius_px)[o:o + q, o:o + q] for i in range(k)])
-    unclear = np.zeros(k, bool)
+    unclear = False
     # raw moments of every square at once: [1, x, y, x^2, y^2, xy] summed over its candidate pixels
     mo = (mask.reshape(k, q * q) > 0).astype(np.float32) @ _moment_coords(q, o)
-    rows = []
+    out: list = [None] * k
     amin, amax = math.pi * gate.min_radius_px**2, math.pi * gate.max_radius_px**2
+    max_el, min_fill = gate.max_elongation, gate.min_fill
     for i, (a, sx, sy, sxx, syy, sxy) in enumerate(mo.tolist()):
         if a <= 0:
             continue
@@ -265,14 +268,11 @@ def centre_blobs(
         l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 1e-9)
         elong = math.sqrt(l1 / l2)
         fill = a / (4 * math.pi * math.sqrt(max(l1 * l2, 1e-12)))
-        if amin <= a <= amax and elong <= gate.max_elongation and fill >= gate.min_fill:
-            rows.append((mx, my, math.sqrt(a / math.pi), elong, fill, i))
+        if amin <= a <= amax and elong <= max_el and fill >= min_fill:
+            out[i] = (mx, my, math.sqrt(a / math.pi))
         else:
-            unclear[i] = True
-    if not rows:
-        return _empty(), unclear, mask, o
-    r = np.array(rows)
-    return Blobs(r[:, :2], r[:, 2], r[:, 3], r[:, 4], r[:, 5].astype(np.intp)), unclear, mask, o
+            unclear = True
+    return out, unclear, mask, o
 
 
 _MOMENTS: dict[tuple[int, int], np.ndarray] = {}
@@ -411,77 +411,92 @@ def refine_centroids(
     implies; the tracker combines it with the noise its rigid-fit residuals
     show (docs/theta-csv.md, ``theta_sd_deg``).
     """
+    which = which.tolist() if isinstance(which, np.ndarray) else [int(w) for w in which]
+    xyl = xy.tolist() if isinstance(xy, np.ndarray) else xy
     m = len(which)
-    half = int(np.ceil(radius + 3))
+    half = math.ceil(radius + 3)
     side = 2 * half + 1
     xx, yy, d2, core, border, (ring_dy, ring_dx), reach, geo, coords, disc_coords = _geometry(half, radius)
     if m == 0:
         z = np.zeros(0)
         return Centroids(np.zeros((0, 2)), z, z, np.zeros(0, bool), z)
     wins = np.empty((m, side, side, 3), np.uint8)
-    ok = np.ones(m, bool)
-    cxl = [math.floor(v + 0.5) for v in xy[:, 0].tolist()]
-    cyl = [math.floor(v + 0.5) for v in xy[:, 1].tolist()]
-    for j, (ix, iy, w) in enumerate(zip(cxl, cyl, which.tolist())):
+    cxl = [math.floor(x + 0.5) for x, _ in xyl]
+    cyl = [math.floor(y + 0.5) for _, y in xyl]
+    okl = [False] * m
+    for j, (ix, iy, w) in enumerate(zip(cxl, cyl, which)):
         img = images[w]
         x0, y0 = ix - half, iy - half
         if x0 >= 0 and y0 >= 0 and x0 + side <= img.shape[1] and y0 + side <= img.shape[0]:
             wins[j] = img[y0:y0 + side, x0:x0 + side]
-        else:
-            ok[j] = False
-    cx, cy = np.array(cxl, np.intp), np.array(cyl, np.intp)
-    if not ok.all():
-        if not ok.any():
-            nan = np.full(m, np.nan)
-            return Centroids(np.full((m, 2), np.nan), nan, nan.copy(), np.ones(m, bool), nan.copy())
-        idx = np.flatnonzero(ok)
+            okl[j] = True
+    idx = [j for j in range(m) if okl[j]]
+    if not idx:
+        nan = np.full(m, np.nan)
+        return Centroids(np.full((m, 2), np.nan), nan, nan.copy(), np.ones(m, bool), nan.copy())
+    if len(idx) < m:
         wins = wins[idx]
-        luma = None if luma is None else luma[idx]
-    else:
-        idx = slice(None)
-    k = len(wins)
+        luma = None if luma is None else np.asarray(luma)[idx]
+    k = len(idx)
     alpha, con, noise, lu = coverage_stack(wins, core, border, spec, luma=luma)
     a = alpha.reshape(k, side * side)
     n_ring = len(ring_dy)
     # another dot-like blob touching this one: ring pixels covered as fully as the dot itself
     # (a dot's own blur streak covers its ring only partly)
-    strong = a[:, border] > 0.75
+    strong = np.take(a, border, axis=1) > 0.75
+    cx = [cxl[j] for j in idx]
+    cy = [cyl[j] for j in idx]
     if spec.mode != "hsv":  # dark/light dots: as far from the body as the dot
         frac = strong.sum(axis=1) / n_ring
-    elif masks is not None and _ring_in_masks(masks, cx, cy, which, half, ok):
-        # ... and of the markers' colour (from the masks already made)
+    elif masks is not None and _ring_in_masks(masks, cx, cy, [which[j] for j in idx], half):
+        # ... and of the markers' colour (from the masks already made): the ring's pixels, flat in the masks
         mk, mo = masks
-        ii, jj = cx[idx] - half - mo, cy[idx] - half - mo
-        inmask = mk[which[idx][:, None], jj[:, None] + ring_dy, ii[:, None] + ring_dx] > 0
+        qm = mk.shape[1]
+        base = [w * qm * qm + (y - half - mo) * qm + (x - half - mo) for x, y, w in zip(cx, cy, (which[j] for j in idx))]
+        inmask = np.take(mk, np.add.outer(base, _ring_offsets(half, radius, qm, ring_dy, ring_dx))) > 0
         frac = (inmask & strong).sum(axis=1) / n_ring
     else:
         rpx = wins.reshape(k, side * side, 3)[:, border]
         inmask = (candidate_mask(rpx.reshape(-1, 1, 3), spec, radius_px=radius) > 0).reshape(k, -1)
         frac = (inmask & strong).sum(axis=1) / n_ring
-    # weights within radius + 1.5 of the window's centre (the rounded start)
+    # weights within radius + 1.5 of the window's centre (the rounded start); float32 throughout
+    # (the comparisons with Python floats below are those of the float32 values, as NumPy's)
     mom = a @ disc_coords  # (k, 3): weight, sum a x, sum a y
-    s = mom[:, 0]
-    good = s >= 0.125 * np.pi * radius**2
-    s = np.where(good, s, 1.0)
-    ex, ey = mom[:, 1] / s, mom[:, 2] / s
-    if (np.abs(ex) > 1.0).any() or (np.abs(ey) > 1.0).any():
+    least = float(np.float32(0.125 * np.pi * radius**2))
+    ml = mom.tolist()
+    if all(w >= least for w, _, _ in ml):
+        s = mom[:, 0]
+        e = mom[:, 1:] / mom[:, :1]
+        good = None
+    else:
+        good = mom[:, 0] >= least
+        s = np.where(good, mom[:, 0], 1.0)
+        e = mom[:, 1:] / s[:, None]
+    el = e.tolist()
+    if any(abs(ex) > 1.0 or abs(ey) > 1.0 for ex, ey in el):
         # the centroid lies more than a pixel from the start: the disc around it, once more
+        ex, ey = e[:, 0], e[:, 1]
         r2 = reach * reach
         ex32, ey32 = ex.astype(np.float32), ey.astype(np.float32)
         near = d2 - 2 * (ex32[:, None] * xx + ey32[:, None] * yy) <= (r2 - ex32 * ex32 - ey32 * ey32)[:, None]
         mom = (a * near) @ coords
-        s = mom[:, 0]
-        good = s >= 0.125 * np.pi * radius**2
-        s = np.where(good, s, 1.0)
-        ex, ey = mom[:, 1] / s, mom[:, 2] / s
-    good &= np.abs(con) > 1e-6
-    sig = (noise / np.where(good, np.abs(con), 1.0)) * geo / s
-    res = np.column_stack([cx[idx] + ex, cy[idx] + ey])
-    if not good.all():
-        res[~good] = np.nan
-        con = np.where(good, con, np.nan)
-        sig = np.where(good, sig, np.nan)
-    if isinstance(idx, slice):
+        good = mom[:, 0] >= least
+        s = np.where(good, mom[:, 0], 1.0)
+        e = mom[:, 1:] / s[:, None]
+        el = e.tolist()
+    acon = np.abs(con)
+    if good is None and all(v > _TINY32 for v in acon.tolist()):
+        sig = noise / acon * geo / s
+        res = np.array([(x + ex, y + ey) for x, y, (ex, ey) in zip(cx, cy, el)])
+    else:
+        good = (np.ones(k, bool) if good is None else good) & (acon > 1e-6)
+        sig = (noise / np.where(good, acon, 1.0)) * geo / s
+        res = np.array([(x + ex, y + ey) for x, y, (ex, ey) in zip(cx, cy, el)])
+        if not good.all():
+            res[~good] = np.nan
+            con = np.where(good, con, np.nan)
+            sig = np.where(good, sig, np.nan)
+    if k == m:
         return Centroids(res, con, sig, lu, frac)
     out = np.full((m, 2), np.nan)
     contrast, sigma, ring = np.full(m, np.nan), np.full(m, np.nan), np.full(m, np.nan)
@@ -490,13 +505,27 @@ def refine_centroids(
     return Centroids(out, contrast, sigma, use, ring)
 
 
-def _ring_in_masks(masks, cx, cy, which, half, ok) -> bool:
+_TINY32 = float(np.float32(1e-6))  # 1e-6 as a float32 compares it (NumPy compares float32 arrays so)
+_RING_OFFSETS: dict[tuple, np.ndarray] = {}
+
+
+def _ring_offsets(half: int, radius: float, q: int, ring_dy: np.ndarray, ring_dx: np.ndarray) -> np.ndarray:
+    """Flat offsets of the ring pixels of a dot window in a (Q, Q) mask (cached like :func:`_geometry`)."""
+    key = (half, round(radius, 2), q)
+    off = _RING_OFFSETS.get(key)
+    if off is None:
+        if len(_RING_OFFSETS) > 64:
+            _RING_OFFSETS.clear()
+        off = _RING_OFFSETS[key] = ring_dy * q + ring_dx
+    return off
+
+
+def _ring_in_masks(masks, cx, cy, which, half) -> bool:
     """Do all the dots' windows lie inside the given masks?"""
     mk, mo = masks
     hi = mk.shape[1] - 2 * half - 1 + mo
     lo = half + mo
-    return all(lo <= x <= hi + half and lo <= y <= hi + half for x, y, k in zip(cx.tolist(), cy.tolist(), ok.tolist())
-               if k)
+    return all(lo <= x <= hi + half and lo <= y <= hi + half for x, y in zip(cx, cy))
 
 
 def refine_centroid(

@@ -342,7 +342,7 @@ def _procrustes(ref, cur, idx):
 
 
 class _Meas:
-    """One frame's measurement of the pattern (internal)."""
+    """One frame's measurement of the pattern (internal; ``offset``: [[dx, dy]] per dot, px)."""
 
     __slots__ = ("theta", "c", "xy", "used", "res", "sd", "sigma", "contrast", "radius", "rv", "offset", "others",
                  "ring")
@@ -532,17 +532,23 @@ class PatternTracker:
         return min(tol_th, math.radians(45.0)), tol_c
 
     # ------------------------------------------------------------------ measurement
-    def _windows(self, frame: Frame, pred: np.ndarray, half: int):
-        """Equal-sized BGR windows around the predicted dots: (stack (N, S, S, 3), origins (N, 2), inside (N,))."""
+    def _windows(self, frame: Frame, predl: list, half: int):
+        """Equal-sized BGR windows around the predicted dots.
+
+        Returns (stack (N, S, S, 3), origins [(x, y)] px, inside): ``inside``
+        is None when every window lies within the search region (one
+        conversion for all, :meth:`Frame.bgr_windows`), else a list of bools
+        (windows at the region's edge are padded by replicating the edge; a
+        window with less than 3 px inside is blank and not inside).
+        """
         x0b, y0b, x1b, y1b = self._bounds
         s = 2 * half + 1
-        n = len(pred)
-        stack = np.empty((n, s, s, 3), np.uint8)
-        orgl = []
-        inside = np.ones(n, bool)
-        for i, (px, py) in enumerate(pred.tolist()):
-            ix, iy = math.floor(px + 0.5) - half, math.floor(py + 0.5) - half
-            orgl.append((ix, iy))
+        orgl = [(math.floor(px + 0.5) - half, math.floor(py + 0.5) - half) for px, py in predl]
+        if all(x0b <= ix and ix + s <= x1b and y0b <= iy and iy + s <= y1b for ix, iy in orgl):
+            return frame.bgr_windows(orgl, s), orgl, None
+        stack = np.empty((len(orgl), s, s, 3), np.uint8)
+        inside = [True] * len(orgl)
+        for i, (ix, iy) in enumerate(orgl):
             cx0, cy0, cx1, cy1 = max(ix, x0b), max(iy, y0b), min(ix + s, x1b), min(iy + s, y1b)
             if cx1 - cx0 < 3 or cy1 - cy0 < 3:
                 stack[i] = 0
@@ -554,36 +560,45 @@ class PatternTracker:
             else:  # at the frame (or roi) edge: replicate the edge into the rest of the window
                 stack[i] = cv2.copyMakeBorder(np.ascontiguousarray(win), cy0 - iy, iy + s - cy1, cx0 - ix,
                                               ix + s - cx1, cv2.BORDER_REPLICATE)
-        return stack, np.array(orgl, np.intp), inside
+        return stack, orgl, inside
 
     def _measure(self, frame: Frame, th_p: float, cx_p: float, cy_p: float, tol_th: float, tol_c: float,
-                 scale: float, anchor: np.ndarray) -> tuple[_Meas | None, str]:
+                 scale: float, anchor) -> tuple[_Meas | None, str]:
         """Measure the pattern near a predicted pose; (measurement, '') or (None, reason).
 
         The dots are expected where the rigid model puts them plus their offset
         from it in ``anchor`` (the last verified frame, (N, 2) px), so that what
         is not rigid in the image (a tilted view, motion blur) is carried on.
+        Plain Python for the handful of dots (NumPy's per-call overhead is the
+        cost at this size); the pixels are handled in one pass for all windows.
         """
         p = self.params
-        rot = rotation_matrix(th_p)
-        pred = self._ref_c @ rot.T + (cx_p, cy_p) + anchor
-        search = scale * (self._a_len * tol_th + tol_c) + 1.0
-        smax = float(search.max())
-        half = min(int(math.ceil(smax)) + self._pad, self._max_half)
-        stack, org, inside = self._windows(frame, pred, half)
         n = self._n
+        co, si = math.cos(th_p), math.sin(th_p)
+        anc = anchor.tolist() if isinstance(anchor, np.ndarray) else anchor
+        # the rigid model turned by th_p (rotation_matrix), moved to the predicted centroid, plus the anchor
+        predl = [(x * co + y * si + cx_p + ax, -x * si + y * co + cy_p + ay)
+                 for (x, y), (ax, ay) in zip(self._ref_im_c, anc)]
+        srch = [scale * (a * tol_th + tol_c) + 1.0 for a in self._a_len.tolist()]
+        smax = max(srch)
+        half = min(int(math.ceil(smax)) + self._pad, self._max_half)
+        stack, orgl, inside = self._windows(frame, predl, half)
         sr = p.size_ratio
-        rad_i = self._rad_i
+        rad_i = self._rad_i.tolist()
         # fast path: the candidate pixels around each predicted dot are that dot alone
         reach = int(math.ceil(smax + sr * self._rmax + 1.0))
-        blobs, unclear, mask, mo = centre_blobs(stack, p.colour, self._track_gate, reach=reach,
-                                                radius_px=self._track_gate.max_radius_px)
+        cblobs, unclear, mask, mo = centre_blobs(stack, p.colour, self._track_gate, reach=reach,
+                                                 radius_px=self._track_gate.max_radius_px)
         others: list = []
-        if not unclear.any():
+        if not unclear:
             dots, bxy, brad, reason = [], [], [], ""
-            orgl, predl, srch = org.tolist(), pred.tolist(), search.tolist()
-            for (x, y), r, w in zip(blobs.xy.tolist(), blobs.radius.tolist(), blobs.window.tolist()):
-                if not inside[w] or math.hypot(x + orgl[w][0] - predl[w][0], y + orgl[w][1] - predl[w][1]) > srch[w]:
+            for w, b in enumerate(cblobs):
+                if b is None:
+                    continue
+                x, y, r = b
+                if (inside is not None and not inside[w]) \
+                        or math.hypot(x + orgl[w][0] - predl[w][0], y + orgl[w][1] - predl[w][1]) > srch[w]:
+                    unclear = True  # a blob outside its gate: label the windows properly
                     break
                 if not rad_i[w] / sr - 0.75 <= r <= rad_i[w] * sr + 0.75:
                     reason = "appearance"
@@ -594,13 +609,11 @@ class PatternTracker:
             else:
                 if len(dots) < 2:
                     return None, reason
-                dots = np.array(dots, np.intp)
-                bxy = np.array(bxy)
-                brad = np.array(brad)
-                unclear = None
-        if unclear is not None:
+        if unclear:
             # something else is close to a dot (its pixels joined the dot's in the square, or
             # formed a blob of their own): label the windows properly
+            pred, org, search = np.array(predl), np.array(orgl, np.intp), np.array(srch)
+            inside_a = np.ones(n, bool) if inside is None else np.array(inside)
             blobs = window_blobs(stack, p.colour, self._track_gate, radius_px=self._track_gate.max_radius_px)
             if len(blobs) == 0:
                 return None, ""
@@ -608,9 +621,9 @@ class PatternTracker:
             gx = blobs.xy[:, 0] + org[win, 0]
             gy = blobs.xy[:, 1] + org[win, 1]
             d = np.hypot(gx - pred[win, 0], gy - pred[win, 1])
-            ri = rad_i[win]
+            ri = self._rad_i[win]
             size_ok = (blobs.radius >= ri / sr - 0.75) & (blobs.radius <= ri * sr + 0.75)
-            near = (d <= search[win]) & inside[win]
+            near = (d <= search[win]) & inside_a[win]
             ok = near & size_ok
             reason = "appearance" if (near & ~size_ok).any() else ""
             if not ok.any():
@@ -625,7 +638,8 @@ class PatternTracker:
                 chosen, dots = self._resolve(order, win, gx, gy, d, search, chosen, dots)
             if len(chosen) < 2:
                 return None, reason
-            bxy, brad = blobs.xy[chosen], blobs.radius[chosen]
+            bxy, brad = blobs.xy[chosen].tolist(), blobs.radius[chosen].tolist()
+            dots = dots.tolist()
             # dot-like blobs beside the pattern: remembered if the frame is verified, in case
             # they later complete a false pattern
             rest = np.setdiff1d(np.flatnonzero(size_ok), chosen)
@@ -638,9 +652,8 @@ class PatternTracker:
         sigma, contrast, ring, radius = [nan] * n, [nan] * n, [nan] * n, [nan] * n
         k = 0
         cxy, con, sig, rng = c.xy.tolist(), c.contrast.tolist(), c.sigma_px.tolist(), c.ring.tolist()
-        orgl = org.tolist()
-        con_i, ring_i = self._con_i, self._ring_i
-        for j, (i, r) in enumerate(zip(dots.tolist(), brad.tolist())):
+        con_i, ring_i = self._con_i.tolist(), self._ring_i.tolist()
+        for j, (i, r) in enumerate(zip(dots, brad)):
             q = con[j] / con_i[i]
             if not (1.0 / cr <= q <= cr):  # NaN fails too
                 reason = "appearance"
@@ -655,8 +668,7 @@ class PatternTracker:
             k += 1
         if k < 2:
             return None, reason
-        xy = np.array(xyl)
-        m, why = self._fit(xy, sigma, contrast, radius, th_p, ring)
+        m, why = self._fit(np.array(xyl), sigma, contrast, radius, th_p, ring, xyl=xyl)
         if m is not None:
             m.others = others
         return m, why
@@ -692,7 +704,7 @@ class PatternTracker:
         srt = np.argsort(out_d)
         return np.asarray(out_c, np.intp)[srt], np.asarray(out_d, np.intp)[srt]
 
-    def _fit(self, xy, sigma, contrast, radius, th_p, ring=None) -> tuple[_Meas | None, str]:
+    def _fit(self, xy, sigma, contrast, radius, th_p, ring=None, *, xyl=None) -> tuple[_Meas | None, str]:
         """Rigid fit with the geometry gate (dropping the worst dot while >= 3); θ unwrapped near ``th_p``.
 
         The gate: the fit's residual vectors, turned into the pattern's own
@@ -701,11 +713,13 @@ class PatternTracker:
         ``gate_sigmas`` x the centroid noise (at least ``min_residual_px``),
         and the RMS residual itself is at most ``max_residual_px``.
         Written in plain Python: for a handful of dots that is several times
-        faster than NumPy's per-call overhead.
+        faster than NumPy's per-call overhead.  ``xyl``: ``xy.tolist()`` when
+        the caller has it.
         """
         p = self.params
         n = self._n
-        xyl = xy.tolist()
+        if xyl is None:
+            xyl = xy.tolist()
         seen = [i for i in range(n) if xyl[i][0] == xyl[i][0]]
         mapped = p.point_map is not None
         if mapped:
@@ -773,7 +787,7 @@ class PatternTracker:
             den += a2
             num += max(sig[i], self._sig2t) * a2
         sd = math.sqrt(num) / den if den > 0 else math.inf
-        m = _Meas(theta, (cx, cy), xy, k, res, sd, math.sqrt(s2), contrast, radius, rv, np.array(off))
+        m = _Meas(theta, (cx, cy), xy, k, res, sd, math.sqrt(s2), contrast, radius, rv, off)
         if ring is not None:
             m.ring = ring
         return m, ""

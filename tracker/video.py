@@ -162,10 +162,9 @@ def _layout(av_frame) -> _Layout:
     return lay
 
 
-def _plane(av_frame, k: int, dtype, width: int, height: int) -> np.ndarray:
-    """Plane k as a (height, width) array view (no copy)."""
-    p = av_frame.planes[k]
-    item = np.dtype(dtype).itemsize
+def _plane(p, dtype, width: int, height: int) -> np.ndarray:
+    """A PyAV plane as a (height, width) array view (no copy)."""
+    item = 1 if dtype is np.uint8 else np.dtype(dtype).itemsize
     a = np.frombuffer(p, dtype)
     return a.reshape(-1, p.line_size // item)[:height, :width]
 
@@ -329,6 +328,38 @@ class Frame:
             uv.append(c)
         return _ycbcr_to_bgr(y, uv[0], uv[1], lay)
 
+    def bgr_windows(self, origins, side: int) -> np.ndarray:
+        """BGR pixels of N square windows at once: (N, side, side, 3) uint8.
+
+        Window i is ``bgr((x, y, x + side, y + side))`` for ``(x, y) =
+        origins[i]`` (its top-left pixel, px); every window must lie inside
+        the frame.  On ``yuv420p`` frames the windows' planes are stacked
+        into one buffer and converted with one OpenCV call (the same pixels
+        as converting each window alone: the conversion is per 2 x 2 block);
+        the tracker's per-frame windows come from here.
+
+        Raises
+        ------
+        ValueError
+            A window not inside the frame.
+        DamagedFrameError
+            On a placeholder (``damaged``) frame.
+        """
+        w, h = self.width, self.height
+        for x, y in origins:
+            if x < 0 or y < 0 or x + side > w or y + side > h:
+                raise ValueError(f"window ({x}, {y}) of side {side} px is not inside the {w}x{h} frame")
+        if self._full is None and self._av is not None:
+            lay, planes = self._planes or self._views()
+            if lay.kind == "i420":
+                out = _i420_windows(planes, origins, side, w, h)
+                if out is not None:
+                    return out
+        out = np.empty((len(origins), side, side, 3), np.uint8)
+        for i, (x, y) in enumerate(origins):
+            out[i] = self.bgr((x, y, x + side, y + side))
+        return out
+
     def _views(self) -> tuple:
         """(layout, plane views): what :meth:`bgr` reads, made once per frame."""
         f = self._av
@@ -336,10 +367,11 @@ class Frame:
         planes: tuple = ()
         if lay.kind is not None:
             w, h = self.width, self.height
-            planes = (_plane(f, 0, lay.dtype, w, h),)
+            avp = f.planes  # PyAV builds the plane list on every access
+            planes = (_plane(avp[0], lay.dtype, w, h),)
             if lay.kind != "gray":
                 cw, ch = -((-w) >> lay.sx), -((-h) >> lay.sy)
-                planes += (_plane(f, 1, lay.dtype, cw, ch), _plane(f, 2, lay.dtype, cw, ch))
+                planes += (_plane(avp[1], lay.dtype, cw, ch), _plane(avp[2], lay.dtype, cw, ch))
         self._planes = (lay, planes)
         return self._planes
 
@@ -362,6 +394,42 @@ def _i420_box(planes: tuple, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
     flat[n:].reshape(bh // 2, bw // 2)[:] = vp[ey0 // 2: ey1 // 2, ex0 // 2: ex1 // 2]
     out = cv2.cvtColor(buf, cv2.COLOR_YUV2BGR_I420)
     return out[y0 - ey0: y1 - ey0, x0 - ex0: x1 - ex0]
+
+
+def _i420_windows(planes: tuple, origins, side: int, width: int, height: int) -> np.ndarray | None:
+    """:func:`_i420_box` of N equal windows in one OpenCV call, or None where one's even box leaves the frame.
+
+    Each window's even-aligned box (side ``e``, the smallest even side that
+    covers the window wherever it starts) is copied into one I420 buffer,
+    the boxes side by side (Y, then U, then V, as OpenCV lays I420 out):
+    4:2:0 chroma is per 2 x 2 block, so converting them together gives each
+    box the pixels it gets alone, and OpenCV's row-wise vector code runs on
+    rows N boxes long (a tall stack of narrow boxes converts ~4x slower).
+    """
+    yp, up, vp = planes
+    n = len(origins)
+    e = (side + 2) & ~1
+    he = e // 2
+    buf = np.empty((e * 3 // 2, n * e), np.uint8)
+    ys = buf[:e]
+    flat = buf[e:].reshape(-1)
+    us = flat[:he * n * he].reshape(he, n * he)
+    vs = flat[he * n * he:].reshape(he, n * he)
+    crops = []
+    for i, (x, y) in enumerate(origins):
+        ex, ey = x & ~1, y & ~1
+        if ex + e > width or ey + e > height:
+            return None
+        ys[:, i * e:(i + 1) * e] = yp[ey:ey + e, ex:ex + e]
+        cx, cy = ex >> 1, ey >> 1
+        us[:, i * he:(i + 1) * he] = up[cy:cy + he, cx:cx + he]
+        vs[:, i * he:(i + 1) * he] = vp[cy:cy + he, cx:cx + he]
+        crops.append((y - ey, i * e + x - ex))
+    conv = cv2.cvtColor(buf, cv2.COLOR_YUV2BGR_I420)
+    out = np.empty((n, side, side, 3), np.uint8)
+    for i, (dy, dx) in enumerate(crops):
+        out[i] = conv[dy:dy + side, dx:dx + side]
+    return out
 
 
 # --------------------------------------------------------------------------
