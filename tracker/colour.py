@@ -301,14 +301,14 @@ def coverage_stack(
     g8 = cv2.cvtColor(_one_row(windows.reshape(m * s, s, 3)), cv2.COLOR_BGR2GRAY).reshape(m, s * s)
     core = np.flatnonzero(core) if core.dtype == bool else core
     border = np.flatnonzero(border) if border.dtype == bool else border
-    ring = np.take(g8, border, axis=1)
+    ring = g8.take(border, axis=1)
     ring.sort(axis=1)  # uint8: quartiles and median of the body ring
     n = ring.shape[1]
-    qs = np.take(ring, [n // 4, n // 2, (3 * n) // 4], axis=1).astype(np.float32)
+    qs = ring.take((n // 4, n // 2, (3 * n) // 4), axis=1).astype(np.float32)
     bg = qs[:, 1]
     noise = (qs[:, 2] - qs[:, 0]) / 1.349
     grey = g8.astype(np.float32)
-    con = np.take(grey, core, axis=1).sum(axis=1) / len(core) - bg
+    con = grey.take(core, axis=1).sum(axis=1) / len(core) - bg
     if luma is None:
         luma = np.ones(m, bool)
         if spec.mode == "hsv":

@@ -329,6 +329,9 @@ _GEOMETRY: dict[tuple[int, float], tuple] = {}
 
 def _geometry(half: int, radius: float):
     """Per-window constants for :func:`refine_centroids` (cached by window size and radius)."""
+    last = _LAST_GEOMETRY
+    if last[0] == half and last[1] == radius:  # the tracker asks for the same one every frame
+        return last[2]
     key = (half, round(radius, 2))
     g = _GEOMETRY.get(key)
     if g is None:
@@ -352,7 +355,11 @@ def _geometry(half: int, radius: float):
         if len(_GEOMETRY) > 64:
             _GEOMETRY.clear()
         _GEOMETRY[key] = g
+    last[:] = [half, radius, g]
     return g
+
+
+_LAST_GEOMETRY: list = [None, None, None]  # half, radius and the geometry last asked for
 
 
 def refine_centroids(
@@ -443,17 +450,17 @@ def refine_centroids(
     n_ring = len(ring_dy)
     # another dot-like blob touching this one: ring pixels covered as fully as the dot itself
     # (a dot's own blur streak covers its ring only partly)
-    strong = np.take(a, border, axis=1) > 0.75
+    strong = a.take(border, axis=1) > 0.75
     cx = [cxl[j] for j in idx]
     cy = [cyl[j] for j in idx]
     if spec.mode != "hsv":  # dark/light dots: as far from the body as the dot
         frac = strong.sum(axis=1) / n_ring
-    elif masks is not None and _ring_in_masks(masks, cx, cy, [which[j] for j in idx], half):
+    elif masks is not None and _ring_in_masks(masks, cx, cy, half):
         # ... and of the markers' colour (from the masks already made): the ring's pixels, flat in the masks
         mk, mo = masks
         qm = mk.shape[1]
         base = [w * qm * qm + (y - half - mo) * qm + (x - half - mo) for x, y, w in zip(cx, cy, (which[j] for j in idx))]
-        inmask = np.take(mk, np.add.outer(base, _ring_offsets(half, radius, qm, ring_dy, ring_dx))) > 0
+        inmask = mk.take(np.add.outer(base, _ring_offsets(half, radius, qm, ring_dy, ring_dx))) > 0
         frac = (inmask & strong).sum(axis=1) / n_ring
     else:
         rpx = wins.reshape(k, side * side, 3)[:, border]
@@ -462,7 +469,7 @@ def refine_centroids(
     # weights within radius + 1.5 of the window's centre (the rounded start); float32 throughout
     # (the comparisons with Python floats below are those of the float32 values, as NumPy's)
     mom = a @ disc_coords  # (k, 3): weight, sum a x, sum a y
-    least = float(np.float32(0.125 * np.pi * radius**2))
+    least = _least_weight(radius)
     ml = mom.tolist()
     if all(w >= least for w, _, _ in ml):
         s = mom[:, 0]
@@ -520,12 +527,24 @@ def _ring_offsets(half: int, radius: float, q: int, ring_dy: np.ndarray, ring_dx
     return off
 
 
-def _ring_in_masks(masks, cx, cy, which, half) -> bool:
-    """Do all the dots' windows lie inside the given masks?"""
+def _least_weight(radius: float) -> float:
+    """The smallest weight sum a measured dot has, as the float32 the weights are summed in (cached)."""
+    v = _LEAST.get(radius)
+    if v is None:
+        if len(_LEAST) > 64:
+            _LEAST.clear()
+        v = _LEAST[radius] = float(np.float32(0.125 * np.pi * radius**2))
+    return v
+
+
+_LEAST: dict[float, float] = {}
+
+
+def _ring_in_masks(masks, cx, cy, half) -> bool:
+    """Do all the dots' windows (centres ``cx``, ``cy``, half side ``half``) lie inside the given masks?"""
     mk, mo = masks
-    hi = mk.shape[1] - 2 * half - 1 + mo
-    lo = half + mo
-    return all(lo <= x <= hi + half and lo <= y <= hi + half for x, y in zip(cx, cy))
+    lo, hi = half + mo, mk.shape[1] - half - 1 + mo
+    return lo <= min(cx) and max(cx) <= hi and lo <= min(cy) and max(cy) <= hi
 
 
 def refine_centroid(

@@ -1184,6 +1184,8 @@ class _Activity:
         half = self.PATCH // 2
         self.centres = [((i + 0.5) * w / gx, (j + 0.5) * h / gy) for j in range(gy) for i in range(gx)]
         self.boxes = [(int(cx) - half, int(cy) - half, int(cx) + half, int(cy) + half) for cx, cy in self.centres]
+        self.origins = [(x0, y0) for x0, y0, _, _ in self.boxes]
+        self.inside = all(x0 >= 0 and y0 >= 0 and x1 <= w and y1 <= h for x0, y0, x1, y1 in self.boxes)
         self.prev: np.ndarray | None = None
         self.acc: np.ndarray | None = None
         self.count = 0
@@ -1191,7 +1193,10 @@ class _Activity:
     def see(self, frame: Frame) -> None:
         if frame.index % self.stride or frame.damaged or self.count > self.SAMPLES:
             return
-        luma = np.array([float(frame.bgr(b).mean()) for b in self.boxes])
+        if self.inside:  # all patches in one conversion (the same pixels as one by one)
+            luma = frame.bgr_windows(self.origins, self.PATCH).reshape(len(self.origins), -1).mean(axis=1)
+        else:
+            luma = np.array([float(frame.bgr(b).mean()) for b in self.boxes])
         if self.prev is not None:
             d = np.abs(luma - self.prev)
             self.acc = d if self.acc is None else self.acc + d

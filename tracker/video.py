@@ -813,32 +813,59 @@ class VideoReader:
             yield fr
 
     def _prefetched(self, frames: Iterator[Frame]) -> Iterator[Frame]:
-        """``frames`` decoded in a background thread, up to ``prefetch`` ahead of the consumer."""
-        import queue
-        import threading
+        """``frames`` decoded in a background thread, up to ``prefetch`` ahead of the consumer.
 
-        q: queue.Queue = queue.Queue(maxsize=self.prefetch)
-        stop = threading.Event()
+        The hand-over is a deque under one lock; a side that has to wait is
+        woken only when there is something for it: the consumer by the next
+        frame, the producer (once ``prefetch`` frames are waiting) only when
+        the consumer has taken half of them, so that it refills in bursts
+        instead of being woken for every frame the tracker takes.
+        """
+        import threading
+        from collections import deque
+
+        buf: deque = deque()
+        cond = threading.Condition(threading.Lock())
+        hi = self.prefetch
+        lo = hi // 2
+        flags = [False, False, False]  # consumer waiting, producer waiting, stop
         end = object()
+
+        def put(item) -> None:
+            with cond:
+                while len(buf) >= hi and not flags[2]:
+                    flags[1] = True
+                    cond.wait()
+                    flags[1] = False
+                buf.append(item)
+                if flags[0]:
+                    cond.notify()
 
         def produce() -> None:
             try:
                 for fr in frames:
-                    q.put(fr)
-                    if stop.is_set():
+                    put(fr)
+                    if flags[2]:
                         break
             except BaseException as exc:  # handed over to the consumer, raised there
-                q.put(_Failure(exc))
+                put(_Failure(exc))
                 return
             finally:
                 frames.close()   # an early stop closes the file
-            q.put(end)
+            put(end)
 
         th = threading.Thread(target=produce, name=f"rotrack-decode {self.path.name}", daemon=True)
         th.start()
         try:
             while True:
-                fr = q.get()
+                with cond:
+                    while not buf:
+                        flags[0] = True
+                        cond.wait()
+                        flags[0] = False
+                    fr = buf.popleft()
+                    if flags[1] and len(buf) <= lo:
+                        cond.notify()
                 if fr is end:
                     break
                 if isinstance(fr, _Failure):
@@ -846,12 +873,11 @@ class VideoReader:
                 self.frames_read += 1
                 yield fr
         finally:
-            stop.set()
-            while th.is_alive():   # let a producer blocked on a full queue see the stop
-                try:
-                    q.get_nowait()
-                except queue.Empty:
-                    th.join(0.01)
+            with cond:
+                flags[2] = True   # a producer waiting for room sees the stop
+                buf.clear()
+                cond.notify_all()
+            th.join()
 
     def _decode(self) -> Iterator[Frame]:
         import av
