@@ -435,6 +435,19 @@ def test_bgr_of_a_box_matches_ffmpeg(tmp_path, codec, pix_fmt, size, ext, option
     flat = d[130:160, 5:30]     # a flat patch of background
     assert flat.max() <= 3
     assert fr.bgr((10, 10, 10, 30)).shape == (20, 0, 3)
+    # many windows in one conversion: exactly the pixels of each box converted alone, at odd and
+    # even corners and sides, up to the frame's edges
+    fr2 = [f for f in VideoReader(path)][2]
+    rng = np.random.default_rng(5)
+    for side in (5, 6, 29, 30):
+        origins = [(int(rng.integers(0, w - side + 1)), int(rng.integers(0, h - side + 1))) for _ in range(5)]
+        origins += [(0, 0), (w - side, h - side), (w - side - 1, 1)]
+        wins = fr2.bgr_windows(origins, side)
+        assert wins.shape == (len(origins), side, side, 3) and wins.dtype == np.uint8
+        for (x, y), win in zip(origins, wins):
+            assert np.array_equal(win, fr2.bgr((x, y, x + side, y + side))), (side, x, y)
+    with pytest.raises(ValueError, match=r"not inside the"):
+        fr2.bgr_windows([(w - 4, 0)], 5)
 
 
 # --------------------------------------------------------------------------

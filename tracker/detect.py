@@ -453,7 +453,9 @@ def refine_centroids(
     strong = a.take(border, axis=1) > 0.75
     cx = [cxl[j] for j in idx]
     cy = [cyl[j] for j in idx]
-    if spec.mode != "hsv":  # dark/light dots: as far from the body as the dot
+    if not strong.any():  # the common case, a lone dot: nothing on its ring is covered that fully
+        frac = np.zeros(k)
+    elif spec.mode != "hsv":  # dark/light dots: as far from the body as the dot
         frac = strong.sum(axis=1) / n_ring
     elif masks is not None and _ring_in_masks(masks, cx, cy, half):
         # ... and of the markers' colour (from the masks already made): the ring's pixels, flat in the masks
