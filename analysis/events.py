@@ -124,10 +124,22 @@ class Onset(_FrameEvent):
     preload_source : str or None
         Where ``preload_N`` came from (``docs/model.md``): ``"finger_table"``,
         ``"ft_log+model_kn"``, or None.
+    earliest_frame, earliest_time_s : int, float
+        The onset lies between this frame and ``frame``: the frame after the
+        last measurement below the threshold.  Equal to ``frame`` when the
+        frame before it was measured; earlier when θ crossed the threshold
+        while the pattern was lost (an occlusion): the crossing was not seen.
     """
 
     preload_N: float | None = None
     preload_source: str | None = None
+    earliest_frame: int | None = None
+    earliest_time_s: float | None = None
+
+    @property
+    def unseen_frames(self) -> int:
+        """How many frames before ``frame`` the onset may lie (0: the crossing was seen)."""
+        return 0 if self.earliest_frame is None else self.frame - self.earliest_frame
 
 
 @dataclass(frozen=True)
@@ -295,8 +307,9 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
     Returns
     -------
     Onset or None
-        The run's first frame, or ``None`` when θ never crosses the
-        threshold persistently.
+        The run's first frame (and, in ``earliest_frame``, the frame after
+        the last measurement below the threshold: the onset lies between
+        them), or ``None`` when θ never crosses the threshold persistently.
 
     Raises
     ------
@@ -329,7 +342,10 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
         span = tm[j] - tm[k]
         truncated = j + 1 >= n or (tm[j + 1] - tm[j] - fr.dt) > hold + 1e-9
         if span >= hold - 1e-9 or (truncated and j > k):
-            return Onset(**_event_fields(fr, int(idx[k])))
+            i = int(idx[k])
+            e = int(idx[k - 1]) + 1 if k > 0 else 0  # the frame after the last measurement below
+            e = min(e, i)
+            return Onset(**_event_fields(fr, i), earliest_frame=int(fr.frame[e]), earliest_time_s=float(fr.t[e]))
         k = j + 1
     return None
 

@@ -140,6 +140,9 @@ class ProcessResult:
                 f"pressure {fmt_value(v.pressure_bar, '.3g', ' bar')}, normal force {fmt_value(v.normal_N, '.3g', ' N')}, "
                 f"preload {fmt_value(v.preload_N, '.3g', ' N')}" + (f" ({v.preload_source})" if v.preload_source else "")
             )
+            if key == "onset" and v.unseen_frames > 0:
+                lines.append(f"  the crossing was not seen (pattern lost): the onset lies between frame "
+                             f"{v.earliest_frame} (t = {v.earliest_time_s:.3f} s) and frame {v.frame}")
             if key == "flipout":
                 lines.append(
                     f"  slip at t = {v.slip_time_s:.4f} s ± {v.slip_time_uncertainty_s * 1e3:.1f} ms "

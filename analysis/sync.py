@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
-from scipy.signal import fftconvolve, lfilter
+from scipy.signal import fftconvolve, find_peaks, lfilter
 from scipy.special import erf
 
 from rotrack.analysis.events import FlipoutParams, VideoLoss, detect_onset, video_losses
@@ -146,9 +146,18 @@ class SyncParams:
     max_peak_ratio : float
         A second peak at least this fraction of the first is "two comparable
         peaks": undecidable.  Default 0.8.
+    min_steps : int
+        The pressure steps the best lag must put under the rotating part of
+        the video, at least.  Default 2: with one step the rotation's delay
+        after it (a first rotation grows slowly from the instability) cannot
+        be told from the clock offset -- undecidable.
     agree_frames : float
         (a) and (b) agree when within ``max(agree_frames * dt_frame,
         3 * combined uncertainty)``.  Default 3.
+    alt_peak_ratio : float
+        When (a) and (b) disagree, (a) is kept if the correlation scores at
+        least this fraction of its peak within that tolerance of (a)'s value
+        (the correlation has a second peak there).  Default 0.5.
     flipout : FlipoutParams
         Thresholds for the flip-out in the video and the force drop in the
         F/T log (``drop_fraction``, ``drop_start_fraction``,
@@ -165,7 +174,9 @@ class SyncParams:
     pre_rotation_s: float = 0.2
     min_corr: float = 0.3
     max_peak_ratio: float = 0.8
+    min_steps: int = 2
     agree_frames: float = 3.0
+    alt_peak_ratio: float = 0.5
     flipout: FlipoutParams = FlipoutParams()
 
     def __post_init__(self) -> None:
@@ -190,7 +201,9 @@ class SyncParams:
         check_number("pre_rotation_s", self.pre_rotation_s, ge=0)
         check_number("min_corr", self.min_corr, ge=0, le=1)
         check_number("max_peak_ratio", self.max_peak_ratio, gt=0, le=1)
+        check_number("min_steps", self.min_steps, ge=1, integer=True)
         check_number("agree_frames", self.agree_frames, ge=0)
+        check_number("alt_peak_ratio", self.alt_peak_ratio, ge=0, le=1)
         if not isinstance(self.flipout, FlipoutParams):
             raise InputError(f"flipout: expected a FlipoutParams, got {type(self.flipout).__name__}")
 
@@ -206,6 +219,17 @@ class _Est:
     u: float
     conf: float
     text: str
+    #: the correlation's scores per lag (``video_start`` values, s; cosine similarity) -- correlation only
+    starts_s: np.ndarray | None = None
+    scores: np.ndarray | None = None
+
+    def score_near(self, value: float, tol: float) -> float:
+        """The best correlation score within ``value ± tol`` (0 where no lag was admissible)."""
+        if self.scores is None:
+            return math.nan
+        near = np.abs(self.starts_s - value) <= tol
+        vals = self.scores[near]
+        return float(np.nanmax(vals)) if near.any() and np.isfinite(vals).any() else 0.0
 
 
 def _force_estimate(loss: VideoLoss, drop: LogDrop, dt_frame: float) -> _Est:
@@ -392,6 +416,21 @@ def _correlation_estimate(fr, loss: VideoLoss | None, pressure_log: pd.DataFrame
             f"auto sync: cannot estimate video_start: two comparable correlation peaks, at {value:.3f} s "
             f"({r1:.2f}) and {s2:.3f} s ({r2:.2f}), the staircase may be too regular (narrow [sync] search_s); {_HINT}"
         )
+    # the pressure steps the chosen lag puts under the used video: one step is one edge, whose delay
+    # (a first rotation grows slowly from the instability, ~0.5-1 s after its step) cannot be told
+    # from the clock offset -- measured: such estimates were 0.6-0.9 s off (docs/sync.md)
+    steps, _ = find_peaks(np.concatenate(([0.0], hp, [0.0])), prominence=0.5,
+                          distance=max(1, int(round(prm.hump_window_s / h))))
+    steps = steps - 1
+    used = np.flatnonzero(mv)
+    lag = int(lags[i1])
+    n_steps = int(np.count_nonzero((steps >= used[0] + lag) & (steps <= used[-1] + lag))) if used.size else 0
+    if n_steps < prm.min_steps:
+        raise InputError(
+            f"auto sync: cannot estimate video_start: the rotation in the video follows {n_steps} pressure step"
+            f"{'' if n_steps == 1 else 's'} only (best match at {value:.3f} s), and the delay of a rotation after "
+            f"its step is not known; {_HINT}"
+        )
     dt_frame = fr.dt
     u = math.hypot(h / math.sqrt(12.0), _CORR_U_FRAMES * dt_frame)
     conf = float(erf(dt_frame / (math.sqrt(2.0) * u))) * (1.0 - r2 / r1)
@@ -399,9 +438,9 @@ def _correlation_estimate(fr, loss: VideoLoss | None, pressure_log: pd.DataFrame
         f"θ-edge / pressure-step correlation peak {r1:.2f} at {value:.4f} s "
         f"(response lag {1e3 * tau:.0f} ms, lobe half-width {hwhm:.3f} s; next best {r2:.2f}"
         + ("" if not math.isfinite(s2) else f" at {s2:.3f} s")
-        + ")"
+        + f"; {n_steps} pressure steps under the rotation)"
     )
-    return _Est(value, u, conf, text)
+    return _Est(value, u, conf, text, starts_s=starts, scores=r)
 
 
 #: Correlation uncertainty ``u = hypot(grid/sqrt(12), _CORR_U_FRAMES * dt_frame)`` (docs/sync.md).
@@ -526,6 +565,16 @@ def estimate_offset(
             return SyncEstimate(
                 force.value, "force-drop+pressure-correlation", float(conf), force.u,
                 f"{force.text}; agrees with the {corr.text} (difference {diff:+.3f} s)",
+            )
+        r_force = corr.score_near(force.value, tol)
+        r_best = float(np.nanmax(corr.scores))
+        if r_force >= params.alt_peak_ratio * r_best:
+            # the correlation fits the force drop too (a second peak there): the force drop is one physical
+            # event, the correlation's best peak a coincidence of step intervals (measured: docs/sync.md)
+            return SyncEstimate(
+                force.value, "force-drop", 0.5 * force.conf, force.u,
+                f"{force.text}; WARNING the {corr.text} disagrees by {diff:+.3f} s, but the correlation fits the "
+                f"force drop's value too ({r_force:.2f}), so the force drop is used",
             )
         if loss is not None and not loss.motion:
             # the video shows only a loss (no jump): it may have been an occlusion before the flip-out

@@ -193,6 +193,36 @@ def test_auto_sync_early_bare_loss_defers_to_the_pressure(slip):
     assert abs(err(est, slip)) <= 2 * DT
 
 
+def test_auto_sync_disagreement_keeps_a_force_drop_the_correlation_also_fits(slip_bare):
+    """A bare loss (no jump seen) and a correlation whose best peak is a coincidence elsewhere.
+
+    The pressure log holds an exact copy of the staircase 1 s before its start (the best match, r 0.91) and
+    the real staircase with one pressure blip the video does not answer (r 0.67 there): the force drop
+    agrees with the second peak, so it is kept -- before, the bare loss sent the choice to the correlation,
+    24 s off with a stated ± of 0.07 s (bench_varied seeds 49 and 99: 4.1 s and 3.0 s off).
+    """
+    sim = slip_bare
+    p = sim.pressure_log
+    t = p["log_time_s"].to_numpy()
+    starts = [q["start_s"] for q in sim.truth["plateaus"]]
+    mid = 0.5 * (starts[2] + starts[3])
+    blip = p["pressure_bar"].to_numpy() + np.where((t > mid) & (t < mid + 0.3), 0.4, 0.0)
+    log = pd.concat([p.assign(log_time_s=t - (t[-1] - t[0] + 1.0)), p.assign(pressure_bar=blip)], ignore_index=True)
+    corr = estimate_offset(sim.theta_df, pressure_log=log)
+    assert abs(err(corr, sim)) > 10.0  # the correlation alone takes the copy
+    est = estimate_offset(sim.theta_df, pressure_log=log, ft_log=sim.ft_log)
+    assert est.method == "force-drop" and "fits the force drop" in est.details
+    assert abs(err(est, sim)) <= DT and est.confidence < 0.6
+
+
+def test_auto_sync_refuses_a_correlation_on_one_rotating_step():
+    """One rotating step: its delay after the pressure step is unknown, so the lag is (was 0.83 s off)."""
+    sim = simulate_tracked_run(HOLD_LEVELS[:3], DURATIONS[:3], seed=25, video_start_s=1.3)
+    with pytest.raises(InputError, match=r"follows 1 pressure step only .*\[sync\] video_start") as exc:
+        estimate_offset(sim.theta_df, pressure_log=sim.pressure_log)
+    assert "\n" not in str(exc.value)
+
+
 def test_auto_sync_several_force_drops(slip):
     ft = slip.ft_log.copy()
     late = (ft["log_time_s"] > 6.0) & (ft["log_time_s"] < 6.6)  # the sensor unloaded for 0.6 s
