@@ -16,7 +16,10 @@ exactly right / within a tolerance, and the worst case with its seed:
 - onset frame, flip-out frame (detected - truth; plus missed / spurious);
 - flip-out angle: θ on the detected flip-out frame - θ on the true last
   held frame; θ at the slip (when events.json carries ``theta_at_slip_deg``)
-  - the model's angle at the slip instant;
+  - the model's angle at the slip instant, and whether the stated ± (2 ×
+  ``theta_at_slip_uncertainty_deg``) covers that error;
+- onset: for one more than a frame off, whether the truth lies in the
+  reported range ``[earliest_frame, frame]`` (a crossing not seen);
 - rest angle: per plateau seen in the video, detected - the settled θ;
 - sync offset: found ``video_start`` - the true one, per sync mode (a fixed
   one is given to the pipeline, so only ``auto`` and ``metadata`` can err);
@@ -108,6 +111,15 @@ def score(truth, res, spec) -> dict:
     at_slip = fl.get("theta_at_slip_deg") if fl else None
     out["slip_theta_err_deg"] = (at_slip - truth.slip_theta_deg
                                  if (at_slip is not None and truth.slip_theta_deg is not None) else None)
+    # the stated uncertainties: does the 95 % interval (2 standard uncertainties) hold the truth?
+    sd = fl.get("theta_at_slip_uncertainty_deg") if fl else None
+    out["slip_theta_sd_deg"] = sd
+    out["slip_theta_covered"] = (bool(abs(out["slip_theta_err_deg"]) <= 2.0 * sd)
+                                 if (out["slip_theta_err_deg"] is not None and sd is not None) else None)
+    # an onset whose crossing was not seen carries the range [earliest_frame, frame]
+    out["onset_earliest"] = on.get("earliest_frame") if on else None
+    out["onset_bracketed"] = (bool(out["onset_earliest"] <= truth.onset_frame <= on["frame"])
+                              if (on and truth.onset_frame is not None and out["onset_earliest"] is not None) else None)
     # rest angles: match detected plateaus to true ones by overlap on the log clock
     origin = truth.log_clock_origin_posix_s or 0.0
     errs, matched = [], 0
@@ -233,6 +245,12 @@ def summarise(rows: list[dict]) -> dict:
         out[f"{key}_spurious"] = [r["seed"] for r in ok if r.get(f"{key}_spurious")]
     cov = [r for r in ok if r.get("sync_covered") is not None]
     out["sync_auto_covered"] = (sum(r["sync_covered"] for r in cov) / len(cov)) if cov else None
+    out["sync_auto_missed"] = [r["seed"] for r in cov if not r["sync_covered"]]
+    cov = [r for r in ok if r.get("slip_theta_covered") is not None]
+    out["slip_theta_covered"] = (sum(r["slip_theta_covered"] for r in cov) / len(cov)) if cov else None
+    out["slip_theta_missed"] = [r["seed"] for r in cov if not r["slip_theta_covered"]]
+    late = [r for r in ok if r.get("onset_frame_err") not in (None, 0, 1, -1)]
+    out["onset_off_bracketed"] = [(r["seed"], r.get("onset_bracketed")) for r in late]
     out["rest_plateaus"] = sum(r.get("rest_plateaus", 0) for r in ok)
     out["rest_matched"] = sum(r.get("rest_matched", 0) for r in ok)
     out["failures"] = [{"seed": r["seed"], "stage": r["failed"], "reason": r["reason"]} for r in rows if "failed" in r]
@@ -270,7 +288,14 @@ def report(summary: dict) -> str:
         lines.append(f"{key}: missed in seeds {summary[f'{key}_missed'] or '-'}; "
                      f"spurious in seeds {summary[f'{key}_spurious'] or '-'}")
     if summary["sync_auto_covered"] is not None:
-        lines.append(f"auto sync: the stated ± covers the error in {summary['sync_auto_covered']:.0%}")
+        lines.append(f"auto sync: the stated ± covers the error in {summary['sync_auto_covered']:.0%} "
+                     f"(not in seeds {summary['sync_auto_missed'] or '-'})")
+    if summary.get("slip_theta_covered") is not None:
+        lines.append(f"θ at slip: the stated ± (2 standard uncertainties) covers the error in "
+                     f"{summary['slip_theta_covered']:.0%} (not in seeds {summary['slip_theta_missed'] or '-'})")
+    if summary.get("onset_off_bracketed"):
+        lines.append("onsets more than 1 frame off, (seed, truth within [earliest_frame, frame]): "
+                     + ", ".join(f"({s}, {b})" for s, b in summary["onset_off_bracketed"]))
     lines.append(f"rest angles: {summary['rest_matched']} of {summary['rest_plateaus']} plateaus in the videos found")
     if summary["failures"]:
         lines += ["", "failed experiments:"]
