@@ -12,7 +12,9 @@ Parts (all by default), each printed as a table and written to
     "AUTO"``, iterate ``container.decode``, touch nothing), the bare
     ``cv2.VideoCapture().read()`` loop, ``track_video`` in-process, and
     ``python -m rotrack track`` as a whole process; ratios to the limit (and
-    of the process to the cv2 loop); peak RSS of the process.
+    of the process to the cv2 loop); peak RSS of the process; the CPU time
+    of ``track_video``'s own thread per frame (decoding runs in other
+    threads: steadier than the wall ratio on a loaded machine).
 ``perframe``
     CPU time of ``PatternTracker.update`` per frame after decoding (thread
     time, frames decoded beforehand), 1080p 3-dot pattern, best of 5 passes.
@@ -95,10 +97,11 @@ def cv2_loop(path: Path) -> float:
     return time.perf_counter() - t
 
 
-def in_process(path: Path) -> float:
-    t = time.perf_counter()
+def in_process(path: Path) -> tuple[float, float]:
+    """(wall s, CPU s of this -- the tracking -- thread) of ``track_video``."""
+    t, c = time.perf_counter(), time.thread_time()
     track_video(path)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.thread_time() - c
 
 
 def as_process(path: Path, out: Path) -> tuple[float, float]:
@@ -143,11 +146,13 @@ def speed(work: Path, quick: bool) -> dict:
     for name, path in files.items():
         n = sum(1 for _ in VideoReader(path))
         runs = {"pyav": [], "cv2": [], "track_video": [], "process": []}
-        rss = []
+        rss, main_cpu = [], []
         for _ in range(reps):  # alternating, so a load spike hits every kind alike
             runs["pyav"].append(pyav_decode(path))
             runs["cv2"].append(cv2_loop(path))
-            runs["track_video"].append(in_process(path))
+            w, c = in_process(path)
+            runs["track_video"].append(w)
+            main_cpu.append(c)
             w, r = as_process(path, work / "out")
             runs["process"].append(w)
             rss.append(r)
@@ -157,6 +162,8 @@ def speed(work: Path, quick: bool) -> dict:
             "median_s": {k: round(v, 3) for k, v in med.items()},
             "frames_per_s": {k: round(n / v, 1) for k, v in med.items()},
             "track_video_vs_limit": round(med["pyav"] / med["track_video"], 3),
+            # steadier than wall time on a loaded machine: the tracking thread's own CPU per frame
+            "track_video_main_thread_us_per_frame": round(1e6 * statistics.median(main_cpu) / n, 1),
             "process_vs_limit": round(med["pyav"] / med["process"], 3),
             "process_vs_cv2": round(med["cv2"] / med["process"], 3),
             "cv2_vs_limit": round(med["pyav"] / med["cv2"], 3),

@@ -462,7 +462,7 @@ def refine_centroids(
         mk, mo = masks
         qm = mk.shape[1]
         base = [w * qm * qm + (y - half - mo) * qm + (x - half - mo) for x, y, w in zip(cx, cy, (which[j] for j in idx))]
-        inmask = mk.take(np.add.outer(base, _ring_offsets(half, radius, qm, ring_dy, ring_dx))) > 0
+        inmask = mk.take(np.add.outer(base, ring_dy * qm + ring_dx)) > 0
         frac = (inmask & strong).sum(axis=1) / n_ring
     else:
         rpx = wins.reshape(k, side * side, 3)[:, border]
@@ -515,20 +515,6 @@ def refine_centroids(
 
 
 _TINY32 = float(np.float32(1e-6))  # 1e-6 as a float32 compares it (NumPy compares float32 arrays so)
-_RING_OFFSETS: dict[tuple, np.ndarray] = {}
-
-
-def _ring_offsets(half: int, radius: float, q: int, ring_dy: np.ndarray, ring_dx: np.ndarray) -> np.ndarray:
-    """Flat offsets of the ring pixels of a dot window in a (Q, Q) mask (cached like :func:`_geometry`)."""
-    key = (half, round(radius, 2), q)
-    off = _RING_OFFSETS.get(key)
-    if off is None:
-        if len(_RING_OFFSETS) > 64:
-            _RING_OFFSETS.clear()
-        off = _RING_OFFSETS[key] = ring_dy * q + ring_dx
-    return off
-
-
 def _least_weight(radius: float) -> float:
     """The smallest weight sum a measured dot has, as the float32 the weights are summed in (cached)."""
     v = _LEAST.get(radius)
