@@ -32,6 +32,7 @@ __all__ = ["PreviewResult", "find_candidates", "draw_preview", "preview"]
 
 _CAND_BGR = (0, 230, 255)
 _PATTERN_BGR = (255, 60, 255)
+_TIED_BGR = (0, 140, 255)
 _GRID_BGR = (255, 255, 255)
 _FONT = 0  # cv2.FONT_HERSHEY_SIMPLEX
 
@@ -65,6 +66,11 @@ class PreviewResult:
         template tracker).  Empty without a pattern.
     colour : str
         The colour's name.
+    tied_xy : tuple of ndarray (N, 2)
+        Other patterns that fit the frame exactly as well as ``pattern_xy``
+        (e.g. a look-alike at the stick dot's distance), px: the frame alone
+        cannot tell them apart; ``rotrack track`` follows them all until the
+        motion does (docs/tracking.md).  Empty when the pattern is unambiguous.
     """
 
     video: str
@@ -79,6 +85,7 @@ class PreviewResult:
     at: str
     seed: str
     colour: str = field(default="red")
+    tied_xy: tuple[np.ndarray, ...] = ()
 
     def text(self) -> str:
         n = len(self.candidates)
@@ -89,7 +96,16 @@ class PreviewResult:
         ids = ", ".join(map(str, self.pattern_ids))
         return (f"{head}; the tracker picks a {len(self.pattern_xy)}-dot pattern: candidates {ids} "
                 f"(dot radius {self.dot_radius_px:.1f} px)\n"
-                f"  --roi {self.roi}\n  --at {self.at}\n  --seed \"{self.seed}\"")
+                + (f"  {self.tied_text()}\n" if self.tied_xy else "")
+                + f"  --roi {self.roi}\n  --at {self.at}\n  --seed \"{self.seed}\"")
+
+    def tied_text(self) -> str:
+        """One line naming the patterns tied with the one picked ('' when there are none)."""
+        if not self.tied_xy:
+            return ""
+        pats = "; ".join("-".join(f"({x:.0f}, {y:.0f})" for x, y in xy.tolist()) + " px" for xy in self.tied_xy)
+        return (f"ambiguous: {len(self.tied_xy)} other pattern(s) fit this frame as well (orange): {pats}; "
+                "track follows them all until the motion tells them apart")
 
 
 def _gate(params, width: int, height: int):
@@ -100,7 +116,8 @@ def _gate(params, width: int, height: int):
     return BlobGate(params.min_radius_px, max_r, params.max_elongation, params.min_fill)
 
 
-def find_candidates(image: np.ndarray, params=None) -> tuple[pd.DataFrame, np.ndarray | None, float]:
+def find_candidates(image: np.ndarray, params=None) -> tuple[pd.DataFrame, np.ndarray | None, float,
+                                                              tuple[np.ndarray, ...]]:
     """The gated candidate blobs of ``image`` and the pattern the dot tracker picks on it.
 
     Parameters
@@ -116,12 +133,14 @@ def find_candidates(image: np.ndarray, params=None) -> tuple[pd.DataFrame, np.nd
         ``id, x_px, y_px, radius_px, elongation, fill`` (px).
     pattern_xy : ndarray (N, 2) or None
         The pattern found by :class:`~rotrack.tracker.track.PatternTracker`
-        on this frame as its first frame (refined centres, pattern order).
+        on this frame as its first frame (refined centres, pattern order):
+        its whole-frame search, :func:`~rotrack.tracker.track.find_pattern_in_image`.
     dot_radius_px : float
+    tied_xy : tuple of ndarray (N, 2)
+        Other patterns that fit the frame equally well (``FoundPattern.tied``), px.
     """
     from rotrack.tracker.detect import find_blobs
-    from rotrack.tracker.track import PatternTracker, TrackParams
-    from rotrack.tracker.video import Frame
+    from rotrack.tracker.track import TrackParams, find_pattern_in_image
 
     params = params or TrackParams()
     h, w = image.shape[:2]
@@ -136,12 +155,12 @@ def find_candidates(image: np.ndarray, params=None) -> tuple[pd.DataFrame, np.nd
     cands = pd.DataFrame({"id": np.arange(len(blobs), dtype=np.int64), "x_px": blobs.xy[:, 0],
                           "y_px": blobs.xy[:, 1], "radius_px": blobs.radius, "elongation": blobs.elongation,
                           "fill": blobs.fill})
-    # the tracker itself decides which blobs form the pattern
-    tracker = PatternTracker(params, (w, h), source="preview")
-    tracker.update(Frame.from_array(0, 0.0, image))
-    if tracker.ref is None:
-        return cands, None, float("nan")
-    return cands, np.array(tracker.ref, dtype=np.float64), float(tracker.radius)
+    # the tracker's own first-frame search decides which blobs form the pattern
+    found = find_pattern_in_image(image, params)
+    if found is None:
+        return cands, None, float("nan"), ()
+    tied = tuple(np.array(f.xy, dtype=np.float64) for f in found.tied)
+    return cands, np.array(found.xy, dtype=np.float64), float(np.median(found.radius_px)), tied
 
 
 def _copy_texts(xy: np.ndarray, radius: float, width: int, height: int) -> tuple[str, str, str]:
@@ -194,6 +213,10 @@ def draw_preview(image: np.ndarray, result: PreviewResult) -> np.ndarray:
         cv2.circle(img, fixed((r.x_px, r.y_px)), int(round(rr_ * 16)), _CAND_BGR, 1, cv2.LINE_AA, shift=4)
         cv2.putText(img, f"#{r.id} r{r.radius_px:.1f}", (int(r.x_px + rr_ + 2), int(r.y_px + rr_ + 10 * fs)),
                     _FONT, fs * 0.55, _CAND_BGR, 1, cv2.LINE_AA)
+    for xy in result.tied_xy:  # equally good patterns: drawn under the one picked
+        cv2.polylines(img, [np.array([fixed(p) for p in xy], np.int32)], False, _TIED_BGR, 1, cv2.LINE_AA, shift=4)
+        for p in xy:
+            cv2.circle(img, fixed(p), int(round((result.dot_radius_px + 5) * 16)), _TIED_BGR, 1, cv2.LINE_AA, shift=4)
     if result.pattern_xy is not None:
         xy = result.pattern_xy
         cv2.polylines(img, [np.array([fixed(p) for p in xy], np.int32)], False, _PATTERN_BGR, 2, cv2.LINE_AA, shift=4)
@@ -214,6 +237,10 @@ def draw_preview(image: np.ndarray, result: PreviewResult) -> np.ndarray:
                   f"dot radius {result.dot_radius_px:.1f} px",
                   f"--roi {result.roi}      --at {result.at}",
                   f"--seed \"{result.seed}\""]
+        if result.tied_xy:
+            lines.append(f"ambiguous: {len(result.tied_xy)} other pattern(s) fit as well (orange); "
+                         "track lets the motion decide:")
+            lines += ["  " + "-".join(f"({x:.0f}, {y:.0f})" for x, y in xy.tolist()) + " px" for xy in result.tied_xy]
     lh = int(34 * fs) + 4
     panel = np.full((lh * len(lines) + 12, w, 3), 30, np.uint8)
     for k, t in enumerate(lines):
@@ -250,14 +277,15 @@ def preview(video: str | os.PathLike, out: str | os.PathLike | None = None, *, f
 
     image = read_frame(video, frame)
     h, w = image.shape[:2]
-    cands, xy, radius = find_candidates(image, params)
+    cands, xy, radius, tied = find_candidates(image, params)
     ids: tuple[int, ...] = ()
     roi = at = seed = ""
     if xy is not None:
         d = np.hypot(cands["x_px"].to_numpy()[None, :] - xy[:, :1], cands["y_px"].to_numpy()[None, :] - xy[:, 1:])
         ids = tuple(int(cands["id"].iloc[k]) for k in np.argmin(d, axis=1)) if len(cands) else ()
         roi, at, seed = _copy_texts(xy, radius, w, h)
-    res = PreviewResult(str(video), int(frame), w, h, cands, xy, ids, radius, roi, at, seed, params.colour.name)
+    res = PreviewResult(str(video), int(frame), w, h, cands, xy, ids, radius, roi, at, seed, params.colour.name,
+                        tied)
     if out is not None:
         out = Path(out)
         if out.suffix.lower() != ".png":

@@ -1,6 +1,6 @@
 """Tracker benchmarks: speed against the decoder, per-frame cost, start-up, batch scaling, accuracy.
 
-Run:  python benchmarks/bench_tracker.py [--quick] [--work DIR] [--only PART[,PART...]]
+Run:  python benchmarks/bench_tracker.py [--quick] [--work DIR] [--only PART[,PART...]] [--scene TEXT]
 
 Parts (all by default), each printed as a table and written to
 ``WORK/results.json``:
@@ -26,7 +26,10 @@ Parts (all by default), each printed as a table and written to
 ``accuracy``
     θ against the known θ(t) on generated scenes (clean, blur, VFR, AV1,
     1080p, look-alikes) and the real clips (R1, carom): RMSE, max error,
-    tracked / interpolated / lost shares.
+    tracked / interpolated / lost shares.  ``--scene TEXT`` runs only the
+    scenes whose name contains TEXT (e.g. ``--scene "in front"``, ``--scene
+    real``).  The scene with a blob in front also gives the share tracked
+    of the frames where the stick dot is clear of the blob (not behind it).
 
 Figures measured on a loaded machine are relative: compare the ratios within
 one run, not the absolute rates across runs.
@@ -262,8 +265,8 @@ def _score(df, truth):
     }
 
 
-def accuracy(work: Path, quick: bool) -> list[dict]:
-    from rotrack.tracker.foreground import ForegroundBlob, add_foreground
+def accuracy(work: Path, quick: bool, scene: str = "") -> list[dict]:
+    from rotrack.tracker.foreground import ForegroundBlob, add_foreground, foreground_positions
 
     n, fps = (150, 30.0) if quick else (600, 30.0)
     th = lab_theta(n, fps)
@@ -286,6 +289,8 @@ def accuracy(work: Path, quick: bool) -> list[dict]:
     ]
     rows = []
     for k, (name, spec, kw) in enumerate(cases):
+        if scene not in name:
+            continue
         path = work / f"acc{k}_{n}.mp4"
         kw = dict(kw)
         crf, codec, front = kw.pop("crf", 24), kw.pop("codec", "h264"), kw.pop("front", ())
@@ -294,15 +299,22 @@ def accuracy(work: Path, quick: bool) -> list[dict]:
             write_video(path, add_foreground(frames, truth, spec, front, seed=k), fps=fps,
                         times_s=None if "times_s" not in kw else kw["times_s"] - kw["times_s"][0], crf=crf, codec=codec)
         df, _ = track_video(path)
-        rows.append({"scene": name, **_score(df, truth)})
-    rows.extend(real_footage(work))
+        row = {"scene": name, **_score(df, truth)}
+        for blob, xy in zip(front, foreground_positions(truth, spec, front)):
+            i = blob.dot % spec.n_markers
+            clear = np.hypot(truth[f"m{i}_x_px"] - xy[0], truth[f"m{i}_y_px"] - xy[1]).to_numpy() \
+                > 2 * spec.marker_radius_px + 2
+            row["tracked_pct_where_the_dot_is_clear_of_the_blob"] = round(
+                100 * float((df["status"] == "tracked").to_numpy()[clear].mean()), 2)
+        rows.append(row)
+    rows.extend(real_footage(work, scene))
     return rows
 
 
-def real_footage(work: Path) -> list[dict]:
+def real_footage(work: Path, scene: str = "") -> list[dict]:
     out = []
     r1 = REAL / "phystrack_pivot_disc" / "R1.MP4"
-    if r1.exists():
+    if r1.exists() and scene in "R1.MP4 --colour dark (real)":
         df, s = track_video(r1, TrackParams(colour=PRESETS["dark"]))
         d = np.hypot(df["m0_x_px"] - df["m1_x_px"], df["m0_y_px"] - df["m1_y_px"]).dropna()
         th = df["theta_deg"].to_numpy()
@@ -314,7 +326,8 @@ def real_footage(work: Path) -> list[dict]:
                     "turns": round((np.nanmax(th) - np.nanmin(th)) / 360, 2),
                     "max_step_change_deg": round(float(np.nanmax(np.abs(np.diff(np.diff(th))))), 3)})
     carom = REAL / "phystrack_carom_puck" / "Rotation.MP4"
-    if carom.exists():
+    if carom.exists() and (scene in "carom --colour learned (real)"
+                           or scene in "carom --colour learned --roi 120,90,60,50 (piece A) (real)"):
         from rotrack.analysis.cli import main
         from rotrack.tracker.colour import parse_colour
 
@@ -322,6 +335,8 @@ def real_footage(work: Path) -> list[dict]:
         main(["calibrate", "colour", str(carom), "--at", "144,110", "--out", str(cfile)])
         for roi in (None, (120, 90, 60, 50)):
             row = {"scene": f"carom --colour learned{'' if roi is None else ' --roi 120,90,60,50 (piece A)'} (real)"}
+            if scene not in row["scene"]:
+                continue
             try:
                 df, s = track_video(carom, TrackParams(colour=parse_colour(str(cfile)), roi=roi))
             except Exception as exc:  # noqa: BLE001 - reported, not raised
@@ -349,12 +364,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="shorter files and fewer repeats (a smoke run)")
     ap.add_argument("--work", type=Path, default=None, help="folder for the generated files (kept; default: a temp dir)")
     ap.add_argument("--only", default=",".join(PARTS), help=f"comma-separated parts: {', '.join(PARTS)}")
+    ap.add_argument("--scene", default="", help="accuracy: only the scenes whose name contains this text")
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="rotrack-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     res = {"machine": f"{os.cpu_count()} cores; load average at start {os.getloadavg()[0]:.1f}"}
     for part in args.only.split(","):
-        res[part] = PARTS[part](work, args.quick)
+        res[part] = PARTS[part](work, args.quick, args.scene) if part == "accuracy" else PARTS[part](work, args.quick)
         print(f"\n== {part} ==")
         rows = res[part] if isinstance(res[part], list) else [res[part]]
         for r in rows:

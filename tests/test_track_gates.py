@@ -11,6 +11,7 @@ column, the summary's facts, and the real carom clip.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -247,3 +248,59 @@ def test_carom_piece_a_does_not_turn_before_frame_230(tmp_path):
         if roi is not None:
             xs = before.loc[before["status"] == "tracked", ["m0_x_px", "m1_x_px"]].to_numpy()
             assert np.all((xs > 135) & (xs < 165))
+
+
+FRONT = ForegroundBlob(30.0)  # the stick dot's distance from the centre dot, 30° round, in front from frame 0
+
+
+def clear_of(truth, spec, blob):
+    """Frames on which the stick dot is clear of ``blob`` (not behind or touching it: > 2 radii + 2 px apart)."""
+    x, y = foreground_positions(truth, spec, [blob])[0]
+    i = blob.dot % spec.n_markers
+    return (np.hypot(truth[f"m{i}_x_px"] - x, truth[f"m{i}_y_px"] - y) > 2 * spec.marker_radius_px + 2).to_numpy()
+
+
+def test_a_blob_in_front_from_frame_0_is_told_apart_by_the_motion(tmp_path):
+    """Issue 8's last case: on frame 0 the centre dot, the stick dot and a blob in front at the stick dot's
+    distance make three equally good two-dot patterns (the stick dot and the blob the most compact).  The
+    tracker follows all three until the object turns: the pair that turns as a rigid pattern is the object
+    (the stick dot and the blob do not keep their spacing; the centre dot and the blob stay put); its frames
+    before the decision become tracked with its own θ."""
+    path, truth = lookalike_scene(tmp_path, "front0", TWO, STEPS, [FRONT])
+    df, summary = track_video(path)
+    bad, _ = judge(df, truth)
+    assert bad.size == 0, f"tracked more than 2° off on frames {bad.tolist()}"
+    tracked = (df["status"] == "tracked").to_numpy()
+    clear = clear_of(truth, TWO, FRONT)  # behind the blob the stick dot is hidden: those frames may be lost
+    assert clear.sum() >= 0.75 * N and tracked[clear].mean() >= 0.90, tracked[clear].mean()
+    assert tracked[:15].all()  # the still frames before the object turned (and the decision) carry θ = 0
+    # the pattern followed is the true pair: each tracked dot within 1 px of a true dot where it is clear of
+    # the blob (beside it, the blob pulls the stick dot by up to 2 px; the blob itself is 41 or 80 px away)
+    sel = tracked & clear
+    true = truth[["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px"]].to_numpy().reshape(-1, 2, 2)[sel]
+    got = df[["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px"]].to_numpy().reshape(-1, 2, 2)[sel]
+    d = np.minimum(np.abs(got - true).max(axis=(1, 2)), np.abs(got[:, ::-1] - true).max(axis=(1, 2)))
+    assert np.nanmax(d) < 1.0
+    assert summary.warnings == () and summary.first_tracked_frame == 0
+
+
+def test_a_tie_the_motion_never_decides_is_named_in_the_summary(tmp_path):
+    """The object never turns: the three tied patterns stay equally good to the end.  θ is the same (0) for
+    all of them, so the frames stay tracked, and the summary (track.json's warnings) names the tied
+    patterns in px; `rotrack preview` draws them."""
+    from rotrack.analysis.preview import preview
+
+    path, truth = lookalike_scene(tmp_path, "front-still", TWO, np.zeros(40), [FRONT])
+    df, summary = track_video(path)
+    assert (df["status"] == "tracked").all() and np.abs(df["theta_deg"]).max() < 0.5
+    (line,) = [w for w in summary.warnings if "ambiguous" in w]
+    named = np.array(re.findall(r"\((\d+), (\d+)\)", line), float)  # the dots of the tied patterns, px
+    assert len(named) == 6 and "3 patterns" in line and line in summary.to_dict()["warnings"]
+    blobs = np.vstack([truth[["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px"]].to_numpy()[0].reshape(2, 2),
+                       foreground_positions(truth, TWO, [FRONT])])
+    d = np.hypot(*(named[:, None, :] - blobs[None, :, :]).transpose(2, 0, 1))
+    assert d.min(axis=1).max() < 1.5  # every named dot is one of the three blobs ...
+    pairs = {tuple(sorted(np.argmin(d, axis=1)[k:k + 2])) for k in (0, 2, 4)}
+    assert pairs == {(0, 1), (0, 2), (1, 2)}  # ... and the three pairs are named
+    res = preview(path, tmp_path / "p.png", frame=0)
+    assert len(res.tied_xy) == 2 and "ambiguous" in res.text()

@@ -14,7 +14,7 @@ import numpy as np
 
 from rotrack.tracker.detect import Blobs
 
-__all__ = ["rigid_fit", "rigid_fit_residuals", "rotation_matrix", "find_pattern", "order_along_line"]
+__all__ = ["rigid_fit", "rigid_fit_residuals", "rotation_matrix", "find_pattern", "find_patterns", "order_along_line"]
 
 
 def rigid_fit(ref: np.ndarray, cur: np.ndarray) -> tuple[float, np.ndarray, float]:
@@ -80,7 +80,20 @@ def order_along_line(xy: np.ndarray) -> np.ndarray:
     return np.argsort(c @ vt[0])
 
 
-def find_pattern(
+def find_pattern(blobs: Blobs, **options) -> np.ndarray | None:
+    """The marker pattern in a first frame: the best group of :func:`find_patterns` (same options), or None.
+
+    Returns
+    -------
+    ndarray of int or None
+        Indices into ``blobs`` ordered along the stick, or None if no group
+        of >= 2 (or exactly ``n_dots``) dots exists.
+    """
+    groups = find_patterns(blobs, **{**options, "max_ties": 0})
+    return groups[0] if groups else None
+
+
+def find_patterns(
     blobs: Blobs,
     *,
     n_dots: int | None = None,
@@ -88,16 +101,23 @@ def find_pattern(
     line_tol: float = 0.06,
     max_radius_ratio: float = 1.8,
     max_candidates: int = 40,
-) -> np.ndarray | None:
-    """Pick the blobs that form the marker pattern in a first frame.
+    max_ties: int = 5,
+) -> list[np.ndarray]:
+    """The groups of blobs that could be the marker pattern in a first frame: the best and those tied with it.
 
     The pattern is a centre dot and the dots on the indicating stick: 2..N
     dots of similar size on one straight line.  Every pair of similar-sized
     candidates defines a line; the candidates within ``line_tol`` × the
     pair's distance of it (and of similar size) join it.  The largest such
-    group wins (``n_dots`` fixes its size); ties go to the group of the
-    most similar sizes (log-radius spread to 0.1) and then the most compact one.  Red fingers, tape and
-    cables never reach this stage (see :class:`tracker.detect.BlobGate`).
+    group wins (``n_dots`` fixes its size), then the group of the most
+    similar sizes (log-radius spread to 0.1).  Red fingers, tape and cables
+    never reach this stage (see :class:`tracker.detect.BlobGate`).
+
+    Groups with as many dots and sizes as uniform as the best are *tied*
+    with it: the frame alone cannot tell them apart (e.g. a centre dot, its
+    stick dot and a look-alike at the stick dot's distance form three
+    equally good two-dot patterns); they come after it, the most compact
+    first (the best is the most compact of all).
 
     Parameters
     ----------
@@ -113,19 +133,22 @@ def find_pattern(
         Largest ratio between two pattern dots' radii.
     max_candidates : int
         Only the roundest candidates are considered (bounded cost).
+    max_ties : int
+        At most this many tied groups besides the best one.
 
     Returns
     -------
-    ndarray of int or None
-        Indices into ``blobs`` ordered along the stick, or None if no group
-        of >= 2 (or exactly ``n_dots``) dots exists.
+    list of ndarray of int
+        Each: indices into ``blobs`` ordered along the stick; the best group
+        first; empty when there is no group of >= 2 (or exactly ``n_dots``)
+        dots.
     """
     m = len(blobs)
     if m < 2:
-        return None
+        return []
     cand = np.argsort(blobs.elongation)[:max_candidates]
     xy, rad = blobs.xy[cand], blobs.radius[cand]
-    best_key, best = None, None
+    found: list[tuple[tuple, np.ndarray]] = []
     seen: set[tuple[int, ...]] = set()
     for i, j in itertools.combinations(range(len(cand)), 2):
         ratio = max(rad[i], rad[j]) / min(rad[i], rad[j])
@@ -164,9 +187,17 @@ def find_pattern(
         span = float(np.ptp(along[sel]))
         # sizes within ~10 % count as equal (small dots' radii are quantised by their pixels)
         key = (k, -round(spread, 1), -span)
-        if best_key is None or key > best_key:
-            best_key, best = key, sel
-    if best is None:
-        return None
-    idx = cand[best]
-    return idx[order_along_line(blobs.xy[idx])]
+        found.append((key, sel))
+    if not found:
+        return []
+    found.sort(key=lambda e: e[0], reverse=True)
+    top = found[0][0][:2]
+    out = []
+    for key, sel in found:
+        if key[:2] != top or len(out) > max_ties:
+            break
+        if tuple(sorted(int(k) for k in sel)) in {tuple(sorted(int(k) for k in g)) for g in out}:
+            continue
+        out.append(sel)
+    groups = [cand[sel] for sel in out]
+    return [idx[order_along_line(blobs.xy[idx])] for idx in groups]

@@ -116,6 +116,29 @@ class FrameLog:
         row[2], row[3], row[4], row[5], row[6] = theta_deg, status, dots_used, residual_px, theta_sd_deg
         self._xy[pos] = xy
 
+    def status(self, pos: int) -> str:
+        """The status of the row at position ``pos``."""
+        return self._rows[pos][3]
+
+    def frame(self, pos: int) -> int:
+        """The frame index of the row at position ``pos``."""
+        return self._rows[pos][0]
+
+    def replace_from(self, pos: int, other: "FrameLog") -> None:
+        """Replace the rows from position ``pos`` on by ``other``'s rows (a log of the same frames from there).
+
+        Used when one of several trackers that followed the same frames is
+        chosen: its rows become this log's.
+        """
+        if len(self._rows) - pos != len(other._rows) or self.extra != other.extra:
+            raise ValueError(f"FrameLog.replace_from: {len(other._rows)} rows of {other.extra} for "
+                             f"{len(self._rows) - pos} rows of {self.extra}")
+        self._rows[pos:] = [list(r) for r in other._rows]
+        self._xy[pos:] = list(other._xy)
+        self._flags[pos:] = list(other._flags)
+        if self.extra:
+            self._extra[pos:] = list(other._extra)
+
     def flag_last(self, *, damaged: bool = False, time_estimated: bool = False) -> None:
         """Set the reader's flags (``Frame.damaged``, ``Frame.time_estimated``) of the last row."""
         if self._rows:
@@ -414,12 +437,13 @@ def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracke
               truncated: str | None, t_start: float, marker_kind: str = "dots",
               rejected: dict | None = None, damaged_ranges=(), time_warning: str | None = None,
               frame_size: tuple[int, int] | None = None, activity_px=None,
-              details: str = "") -> TrackSummary:
+              details: str = "", warnings: Iterable[str] = ()) -> TrackSummary:
     """The :class:`TrackSummary` of a finished run (``t_start``: its ``time.perf_counter()`` start).
 
     The location facts (position, span, movement, largest step) are read off
     the table's tracked rows; ``warnings`` are derived from all facts (see
-    docs/track-json.md for the limits).
+    docs/track-json.md for the limits), after the tracker's own ``warnings``
+    (lines it found doubtful itself, e.g. an ambiguity it could not decide).
     """
     counts = df["status"].value_counts()
     th = df["theta_deg"].dropna()
@@ -455,7 +479,7 @@ def summarise(df, *, path, n_markers: int, marker_radius_px: float, first_tracke
         details=details,
     )
     duration = float(df["time_s"].iloc[-1] - df["time_s"].iloc[0]) if len(df) > 1 else 0.0
-    return replace(s, warnings=_warnings(s, duration))
+    return replace(s, warnings=tuple(warnings) + _warnings(s, duration))
 
 
 def _warnings(s: TrackSummary, duration_s: float) -> tuple[str, ...]:

@@ -29,7 +29,11 @@ with a motion that starts from the velocity the jump implies
 (``verify_frames`` frames in all); a lone spike or a look-alike that stays
 put never is.  After a loss longer than ``max_gap_frames`` the whole frame is
 searched again and a pattern found there is confirmed the same way over
-``confirm_frames`` frames.  Runs of at most ``max_gap_frames`` lost frames
+``confirm_frames`` frames.  When several patterns fit the first frame
+equally well (``FoundPattern.tied``: a look-alike at a dot's distance), each
+is followed by a tracker of its own until the motion tells them apart (the
+one that turns as a rigid pattern is the object); its frames since then
+become this tracker's.  Runs of at most ``max_gap_frames`` lost frames
 between two verified frames are filled by linear interpolation
 (``interpolated``); nothing else is ever invented, and velocities come from
 verified frames only.
@@ -40,7 +44,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -51,7 +55,7 @@ from rotrack.errors import InputError
 from rotrack.validate import check_number, check_type, show
 from rotrack.tracker.colour import PRESETS, ColourSpec
 from rotrack.tracker.detect import BlobGate, centre_blobs, find_blobs, refine_centroids, window_blobs
-from rotrack.tracker.pattern import find_pattern, rigid_fit, rotation_matrix
+from rotrack.tracker.pattern import find_pattern, find_patterns, rigid_fit, rotation_matrix
 from rotrack.tracker.series import FrameLog, TrackSummary, run_frames, summarise
 from rotrack.tracker.video import Frame, VideoReader
 
@@ -62,7 +66,7 @@ __all__ = ["TrackParams", "TRACK_OPTIONS", "MANIFEST_KEYS", "PatternTracker", "F
            "set_decode_threads", "GATES"]
 
 #: The gates a measurement can fail, as counted in the summary and track.json.
-GATES = ("geometry", "appearance", "motion", "uncertainty", "unverified", "unconfirmed", "damaged")
+GATES = ("geometry", "appearance", "motion", "uncertainty", "unverified", "unconfirmed", "ambiguous", "damaged")
 
 _TWO_PI = 2.0 * math.pi
 
@@ -255,6 +259,12 @@ class FoundPattern:
         :class:`tracker.detect.Centroids`).
     n_candidates : int
         Blobs that passed the colour, size and shape gates in the image.
+    tied : tuple of FoundPattern
+        Other patterns that fit the image equally well (as many dots, sizes
+        as uniform: e.g. a look-alike at the stick dot's distance from the
+        centre dot), the most compact first.  The image alone cannot tell
+        them apart; the tracker follows them all until the motion does
+        (docs/tracking.md).  Empty when the pattern is unambiguous.
     """
 
     xy: np.ndarray
@@ -264,6 +274,7 @@ class FoundPattern:
     luma: np.ndarray
     ring: np.ndarray
     n_candidates: int
+    tied: tuple["FoundPattern", ...] = ()
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -271,19 +282,28 @@ class FoundPattern:
 
 def _find(bgr: np.ndarray, offset: tuple[int, int], params: TrackParams, gate: BlobGate, max_span: float,
           n_dots: int | None) -> tuple[FoundPattern | None, int]:
+    """The whole-region search: the best pattern, with the ones tied with it in ``tied``; and the blob count."""
     blobs = find_blobs(bgr, params.colour, gate, offset_xy=offset)
-    idx = find_pattern(blobs, n_dots=n_dots, max_span_px=max_span)
-    if idx is None:
+    groups = find_patterns(blobs, n_dots=n_dots, max_span_px=max_span)
+    if not groups:
         return None, len(blobs)
-    rad = blobs.radius[idx]
-    r = float(np.median(rad))
-    local = blobs.xy[idx] - np.asarray(offset, np.float64)
-    c = refine_centroids([bgr], np.zeros(len(idx), np.intp), local, r, params.colour)
-    good = ~np.isnan(c.xy[:, 0])
-    if good.sum() < 2 or (n_dots is not None and not good.all()):
+    off = np.asarray(offset, np.float64)
+    uniq = np.unique(np.concatenate(groups))
+    where = {int(u): k for k, u in enumerate(uniq)}
+    r = float(np.median(blobs.radius[groups[0]]))
+    c = refine_centroids([bgr], np.zeros(len(uniq), np.intp), blobs.xy[uniq] - off, r, params.colour)
+    out = []
+    for idx in groups:
+        k = np.array([where[int(i)] for i in idx], np.intp)
+        good = ~np.isnan(c.xy[k, 0])
+        if good.sum() < 2 or (n_dots is not None and not good.all()):
+            continue
+        k = k[good]
+        out.append(FoundPattern(c.xy[k] + off, blobs.radius[idx][good], c.contrast[k], c.sigma_px[k], c.luma[k],
+                                c.ring[k], len(blobs)))
+    if not out:
         return None, len(blobs)
-    return FoundPattern(c.xy[good] + np.asarray(offset, np.float64), rad[good], c.contrast[good],
-                        c.sigma_px[good], c.luma[good], c.ring[good], len(blobs)), len(blobs)
+    return replace(out[0], tied=tuple(out[1:])), len(blobs)
 
 
 def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) -> FoundPattern | None:
@@ -428,6 +448,14 @@ class PatternTracker:
         self._reason: list[str] = []  # per row: the gate that rejected it ('' none)
         self._flags = (False, False)  # the current frame's damaged / time_estimated
         self._last_sd = 0.0
+        # an ambiguous first find (FoundPattern.tied): one hypothesis tracker per pattern, until the motion decides
+        self._hyps: list[PatternTracker] | None = None
+        self._hyp_pos = 0  # log position of the frame they were found on
+        self._hyp_split: dict = {}  # (id, id) of two of them -> first frame on which they measured different θ
+        self._hyp_xy: list[np.ndarray] = []  # the tied patterns as found, px
+        self._is_hyp = False  # this tracker is one hypothesis of another: it never searches on its own
+        #: One line each: what the tracker itself found doubtful (e.g. an ambiguity it could not decide).
+        self.warnings: list[str] = []
 
     # ------------------------------------------------------------------ setup
     def _init_pattern(self, found: FoundPattern, index: int, t: float) -> None:
@@ -792,6 +820,8 @@ class PatternTracker:
             From :class:`tracker.video.VideoReader`, or
             ``Frame.from_array(index, time_s, bgr)`` for an array.
         """
+        if self._hyps is not None:  # an ambiguous first find: its hypotheses take the frame
+            return self._pending(frame)
         index, t = frame.index, frame.time_s
         self._flags = (bool(frame.damaged), bool(frame.time_estimated))
         if frame.damaged:  # a placeholder: no pixels; it breaks motion continuity like any lost frame
@@ -800,15 +830,7 @@ class PatternTracker:
                 self._reject_tentative()
             return "lost"
         if self.ref is None:
-            found = self._acquire(frame)
-            if found is None:
-                self._lost(index, t, "")
-                return "lost"
-            self._init_pattern(found, index, t)
-            self.first_tracked, self._first_pos = index, len(self.log)
-            self._confirm_left = self.params.confirm_frames - 1
-            self._record(index, t, "tracked", 0.0, len(found), 0.0, found.xy, math.degrees(self._last_sd))
-            return "tracked"
+            return self._first_find(frame, index, t)
 
         p = self.params
         cand = self._cand
@@ -864,6 +886,153 @@ class PatternTracker:
         self._lost(index, t, reason)
         self._lost_run += 1
         return "lost"
+
+    # first find -------------------------------------------------------------
+    def _first_find(self, frame: Frame, index: int, t: float) -> str:
+        """Search the whole region for the pattern; start following it (or its tied alternatives)."""
+        if self._is_hyp:  # a hypothesis whose pattern failed: it is dead, it does not search
+            self._lost(index, t, "unconfirmed")
+            return "lost"
+        found = self._acquire(frame)
+        if found is None:
+            self._lost(index, t, "")
+            return "lost"
+        if found.tied:
+            return self._start_hypotheses(found, index, t)
+        self._start(found, index, t)
+        return "tracked"
+
+    def _start(self, found: FoundPattern, index: int, t: float) -> None:
+        """Take ``found`` as the pattern (θ = 0 here), to be confirmed over ``confirm_frames`` frames."""
+        self._init_pattern(found, index, t)
+        self.first_tracked, self._first_pos = index, len(self.log)
+        self._confirm_left = self.params.confirm_frames - 1
+        self._record(index, t, "tracked", 0.0, len(found), 0.0, found.xy, math.degrees(self._last_sd))
+
+    # ambiguous first find: hypotheses ------------------------------------------
+    #: A hypothesis has turned when |θ| exceeds this (and 8 of its θ standard deviations), rad.
+    _TURNED = math.radians(3.0)
+    #: Two hypotheses agree on a frame when their θ differ by at most this (and 4 combined sd), rad.
+    _AGREE = math.radians(1.0)
+
+    def _start_hypotheses(self, found: FoundPattern, index: int, t: float) -> str:
+        """Several patterns fit the frame equally well: follow each with its own tracker (this frame pending).
+
+        Each hypothesis is a :class:`PatternTracker` of its own, started on
+        one of the tied patterns; this tracker's rows stay ``lost`` until the
+        motion tells them apart (:meth:`_pending`), then the winner's rows
+        and state become this tracker's.
+        """
+        fps = 1.0 / self._dt_nominal
+        self._hyps = []
+        self._hyp_xy = []
+        for f in (replace(found, tied=()), *found.tied):
+            h = PatternTracker(self.params, (self.width, self.height), source=self.source, fps=fps)
+            h._is_hyp = True
+            h._distractors.extend(self._distractors)
+            h._flags = self._flags
+            h._start(f, index, t)
+            self._hyps.append(h)
+            self._hyp_xy.append(f.xy.copy())
+        self._hyp_pos, self._hyp_split = len(self.log), {}
+        self._lost(index, t, "unconfirmed")
+        return "lost"
+
+    def _pending(self, frame: Frame) -> str:
+        """One frame while the tied patterns are undecided: every hypothesis measures it; decide if possible.
+
+        A hypothesis dies when its pattern is not confirmed or is lost for
+        longer than ``max_gap_frames`` (a look-alike and a dot of the object
+        do not keep their spacing once the object moves).  The last one alive
+        wins; so does one that has turned (:attr:`_TURNED`) as a rigid pattern
+        through every gate while every other one measured on this frame
+        either agrees with it (the same body: a look-alike printed on the
+        object) or has not turned (a pair with a blob in front of the object
+        stays put while the object turns).
+        """
+        index, t = frame.index, frame.time_s
+        self._flags = (bool(frame.damaged), bool(frame.time_estimated))
+        self._lost(index, t, "unconfirmed")
+        limit = self.params.max_gap_frames
+        live = []
+        for h in self._hyps:
+            h.update(frame)
+            if h.ref is not None and h._lost_run <= limit:
+                live.append(h)
+        self._hyps = live
+        if not live:
+            self._hyps = None  # none held: searched again from the next frame
+            return "lost"
+        now = [(h, h._hist[-1][2], h._last_sd) for h in live if h._hist and h._hist[-1][0] == index]
+        for a in range(len(now)):
+            for b in range(a + 1, len(now)):
+                if not self._agree(now[a], now[b]):
+                    self._hyp_split.setdefault((id(now[a][0]), id(now[b][0])), index)
+        if len(live) == 1:
+            return self._adopt(live[0])
+        turned = [e for e in now if e[0]._confirm_left == 0 and abs(e[1]) > max(self._TURNED, 8.0 * e[2])]
+        if turned:
+            w = turned[0]
+            if all(self._agree(w, e) for e in turned[1:]):
+                return self._adopt(w[0])
+        return "lost"
+
+    def finish(self) -> None:
+        """The video has ended: settle what it left undecided (called by :meth:`table`; idempotent).
+
+        Tied patterns (``FoundPattern.tied``) that the motion never told
+        apart: the first still followed is taken, and :attr:`warnings` names
+        them all, px.  Where their θ never differed (nothing turned, or they
+        all turned alike) its θ is everybody's; from the first frame on
+        which two of them measured different θ, its frames are ``lost``
+        (gate ``ambiguous``).
+        """
+        if self._hyps is None:
+            return
+        live, f0 = self._hyps, self.log.frame(self._hyp_pos)
+        ids = {id(h) for h in live}
+        split = min((f for (a, b), f in self._hyp_split.items() if a in ids and b in ids), default=None)
+        pats = "; ".join("-".join(f"({x:.0f}, {y:.0f})" for x, y in h.ref.tolist()) + " px" for h in live)
+        self._adopt(live[0])
+        line = (f"the pattern is ambiguous: {len(live)} patterns fit frame {f0} equally well and the motion never "
+                f"told them apart: {pats}; the first is taken")
+        if split is None:
+            line += ", its theta is the same for all of them on every frame they were measured on"
+        else:
+            for j in range(self._hyp_pos, len(self._reason)):
+                if self.log.frame(j) >= split and self.log.status(j) == "tracked":
+                    self._reason[j] = "ambiguous"
+            self.log.unmark_from(split)
+            line += f"; their theta differ from frame {split} on: those frames are lost"
+        self.warnings.append(line)
+
+    def _agree(self, a, b) -> bool:
+        """Do two hypotheses' (tracker, θ rad, sd rad) measured on one frame agree?"""
+        return abs(a[1] - b[1]) <= max(self._AGREE, self._ns * math.hypot(a[2], b[2]))
+
+    def _adopt(self, w: PatternTracker) -> str:
+        """Hypothesis ``w`` is the pattern: its rows (from the frame it was found on) and state become this tracker's.
+
+        The other hypotheses' dots that are not ``w``'s are remembered as
+        look-alikes.  Returns the current frame's status.
+        """
+        p0, log, reason, warnings = self._hyp_pos, self.log, self._reason, self.warnings
+        state = {k: v for k, v in w.__dict__.items()
+                 if k not in ("log", "_reason", "warnings", "_hyps", "_hyp_pos", "_hyp_split", "_hyp_xy", "_is_hyp")}
+        self.__dict__.update(state)
+        log.replace_from(p0, w.log)
+        reason[p0:] = w._reason
+        self._hyps = None
+        if self.first_tracked is not None:
+            self._first_pos += p0
+        if self._cand is not None:
+            self._cand.entries = [(pos + p0, i, tt, m) for pos, i, tt, m in self._cand.entries]
+        own = self.ref  # w's dots where they were found
+        for xy in self._hyp_xy:
+            for x, y in xy.tolist():
+                if float(np.min(np.hypot(own[:, 0] - x, own[:, 1] - y))) > 2.0 * self._rmax:
+                    self._remember(x, y)
+        return log.status(len(log) - 1)
 
     # candidates -----------------------------------------------------------
     def _start_candidate(self, m: _Meas, index: int, t: float, need: int, kind: str) -> None:
@@ -968,8 +1137,12 @@ class PatternTracker:
                 self._sig2t = self._sig2
         self._rv_last = rv
         self._last_sd = m.sd
-        for x, y in m.others:
-            self._remember(x, y)
+        if m.others:
+            # windows that overlap see a dot of the pattern in a neighbour's window too: not a look-alike
+            dots = m.xy[~np.isnan(m.xy[:, 0])]
+            for x, y in m.others:
+                if float(np.min(np.hypot(dots[:, 0] - x, dots[:, 1] - y))) > 2.0 * self._rmax:
+                    self._remember(x, y)
         seen = ~np.isnan(m.xy[:, 0]) if self.params.point_map is not None else None
         self._lost_run = 0
         self._anchor = m.offset
@@ -1140,10 +1313,12 @@ class PatternTracker:
         Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
         theta_sd_deg, m{i}_x_px, m{i}_y_px`` for each dot i of the pattern
         (measured, empty where not seen), ``damaged, time_estimated``.
-        Short gaps between verified frames are interpolated here.
+        Short gaps between verified frames are interpolated here; what the
+        end of the video left undecided is settled first (:meth:`finish`).
         """
         if not len(self.log):
             raise InputError(f"{self.source}: no frames were processed")
+        self.finish()
         n = 0 if self.ref is None else len(self.ref)
         return self.log.table(n_markers=n, max_gap_frames=self.params.max_gap_frames)
 
@@ -1256,6 +1431,7 @@ def track_video(
         run_frames(_Watch(tracker, activity), reader, progress)
     finally:
         cv2.setNumThreads(cv_threads)
+    tracker.finish()
     if tracker.ref is None:
         raise InputError(
             f"{path}: no marker pattern ({params.colour.name} dots) found in any of its "
@@ -1267,7 +1443,8 @@ def track_video(
                         marker_kind="dots", rejected=tracker.rejected(),
                         damaged_ranges=getattr(reader, "damaged_ranges", ()),
                         time_warning=getattr(reader, "time_warning", None),
-                        frame_size=(info.width, info.height), activity_px=activity.centre())
+                        frame_size=(info.width, info.height), activity_px=activity.centre(),
+                        warnings=tracker.warnings)
     return df, summary
 
 
