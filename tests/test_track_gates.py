@@ -260,28 +260,34 @@ def clear_of(truth, spec, blob):
     return (np.hypot(truth[f"m{i}_x_px"] - x, truth[f"m{i}_y_px"] - y) > 2 * spec.marker_radius_px + 2).to_numpy()
 
 
-def test_a_blob_in_front_from_frame_0_is_told_apart_by_the_motion(tmp_path):
+@pytest.mark.parametrize("spec,blob", [(TWO, FRONT), (TWO, ForegroundBlob(180.0)), (SMALL, ForegroundBlob(180.0, dot=1))],
+                         ids=["2dots-30deg", "2dots-180deg", "3dots-180deg"])
+def test_a_blob_in_front_from_frame_0_is_told_apart_by_the_motion(tmp_path, spec, blob):
     """Issue 8's last case: on frame 0 the centre dot, the stick dot and a blob in front at the stick dot's
     distance make three equally good two-dot patterns (the stick dot and the blob the most compact).  The
     tracker follows all three until the object turns: the pair that turns as a rigid pattern is the object
     (the stick dot and the blob do not keep their spacing; the centre dot and the blob stay put); its frames
-    before the decision become tracked with its own θ."""
-    path, truth = lookalike_scene(tmp_path, "front0", TWO, STEPS, [FRONT])
+    before the decision become tracked with its own θ.  Opposite the stick (180°) the blob lies on the
+    stick's line and joins the pattern as one more collinear dot: the group without it is followed too
+    (before: 29 frames tracked 5-15° off with two dots, 27 with three)."""
+    path, truth = lookalike_scene(tmp_path, "front", spec, STEPS, [blob])
     df, summary = track_video(path)
     bad, _ = judge(df, truth)
     assert bad.size == 0, f"tracked more than 2° off on frames {bad.tolist()}"
     tracked = (df["status"] == "tracked").to_numpy()
-    clear = clear_of(truth, TWO, FRONT)  # behind the blob the stick dot is hidden: those frames may be lost
+    clear = clear_of(truth, spec, blob)  # behind the blob the stick dot is hidden: those frames may be lost
     assert clear.sum() >= 0.75 * N and tracked[clear].mean() >= 0.90, tracked[clear].mean()
     assert tracked[:15].all()  # the still frames before the object turned (and the decision) carry θ = 0
-    # the pattern followed is the true pair: each tracked dot within 1 px of a true dot where it is clear of
-    # the blob (beside it, the blob pulls the stick dot by up to 2 px; the blob itself is 41 or 80 px away)
+    # the pattern followed is the true one: each tracked dot within 1 px of a true dot where the stick dot is
+    # clear of the blob (beside it, the blob pulls the stick dot by up to 2 px; the blob is >= 41 px away)
+    n = spec.n_markers
+    assert summary.n_dots == n and summary.warnings == () and summary.first_tracked_frame == 0
+    cols = [f"m{i}_{a}_px" for i in range(n) for a in "xy"]
     sel = tracked & clear
-    true = truth[["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px"]].to_numpy().reshape(-1, 2, 2)[sel]
-    got = df[["m0_x_px", "m0_y_px", "m1_x_px", "m1_y_px"]].to_numpy().reshape(-1, 2, 2)[sel]
-    d = np.minimum(np.abs(got - true).max(axis=(1, 2)), np.abs(got[:, ::-1] - true).max(axis=(1, 2)))
-    assert np.nanmax(d) < 1.0
-    assert summary.warnings == () and summary.first_tracked_frame == 0
+    true = truth[cols].to_numpy().reshape(-1, n, 2)[sel]
+    got = df[cols].to_numpy().reshape(-1, n, 2)[sel]
+    d = np.hypot(*(got[:, :, None, :] - true[:, None, :, :]).transpose(3, 0, 1, 2))  # (frames, got, true)
+    assert np.nanmax(d.min(axis=2)) < 1.0 and np.nanmax(d.min(axis=1)) < 1.0
 
 
 def test_a_tie_the_motion_never_decides_is_named_in_the_summary(tmp_path):

@@ -185,6 +185,9 @@ class ColourCheck:
             where = (f" at ({cx:.0f}, {cy:.0f}) px, "
                      + ("including the clicked one" if self.includes_clicked
                         else "NOT including the clicked one (try --roi)"))
+            if self.found.tied:
+                where += (f" ({len(self.found.tied)} other pattern(s) fit the frame as well: track follows them "
+                          "all until the motion tells them apart; rotrack preview draws them)")
         return (f"learned '{lc.name}' from the dot at {lc.seed_xy[0]:.0f},{lc.seed_xy[1]:.0f} of frame {self.frame} "
                 f"(radius {lc.marker_radius_px:.1f} px, {lc.n_pixels} px): {boxes}; {lc.n_similar_blobs} other "
                 f"blob(s) look alike; the tracker's pattern search finds {self.n_dots} dot(s) with it{where}.")

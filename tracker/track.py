@@ -287,6 +287,8 @@ def _find(bgr: np.ndarray, offset: tuple[int, int], params: TrackParams, gate: B
     groups = find_patterns(blobs, n_dots=n_dots, max_span_px=max_span)
     if not groups:
         return None, len(blobs)
+    if n_dots is None and len(groups[0]) >= 3:
+        groups = groups[:1] + _mirrored(blobs.xy, groups[0]) + groups[1:]
     off = np.asarray(offset, np.float64)
     uniq = np.unique(np.concatenate(groups))
     where = {int(u): k for k, u in enumerate(uniq)}
@@ -304,6 +306,29 @@ def _find(bgr: np.ndarray, offset: tuple[int, int], params: TrackParams, gate: B
     if not out:
         return None, len(blobs)
     return replace(out[0], tied=tuple(out[1:])), len(blobs)
+
+
+def _mirrored(xy: np.ndarray, group: np.ndarray, tol_px: float = 2.0) -> list[np.ndarray]:
+    """The group without an end dot that mirrors another dot of it about an inner dot (within ``tol_px``).
+
+    A look-alike opposite a stick dot, at its distance from the centre dot,
+    lies on the stick's line: it joins the pattern as one more collinear
+    dot.  When an end dot is as far from an inner dot as a dot on that
+    inner dot's other side, the group without that end is as good a pattern
+    (the tracker lets the motion decide, and prefers the group whose dots
+    all fit).  ``group`` is ordered along its line.
+    """
+    p = xy[group]
+    k = len(group)
+    out = []
+    for end, inner in ((0, range(1, k - 1)), (k - 1, range(k - 2, 0, -1))):
+        for j in inner:
+            d_end = float(np.hypot(*(p[end] - p[j])))
+            other = range(j + 1, k) if end == 0 else range(0, j)
+            if any(abs(float(np.hypot(*(p[o] - p[j]))) - d_end) <= tol_px for o in other):
+                out.append(np.delete(group, end))
+                break
+    return out
 
 
 def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) -> FoundPattern | None:
@@ -511,6 +536,7 @@ class PatternTracker:
         self._hist.append((index, t, 0.0, float(xy[:, 0].mean()), float(xy[:, 1].mean())))
         a2 = (self._ref_c**2).sum(axis=1)
         self._last_sd = float(np.sqrt(np.sum(np.maximum(found.sigma_px**2, self._sig2) * a2)) / a2.sum())
+        self._last_used = n  # dots used by the last verified frame
 
     def _to_plane(self, xy: np.ndarray) -> np.ndarray:
         if self.params.point_map is None:
@@ -971,10 +997,10 @@ class PatternTracker:
         if len(live) == 1:
             return self._adopt(live[0])
         turned = [e for e in now if e[0]._confirm_left == 0 and abs(e[1]) > max(self._TURNED, 8.0 * e[2])]
-        if turned:
-            w = turned[0]
-            if all(self._agree(w, e) for e in turned[1:]):
-                return self._adopt(w[0])
+        if turned and all(self._agree(turned[0], e) for e in turned[1:]):
+            # the same motion: the pattern whose dots all fit it, then the one of the most dots
+            w = max(turned, key=lambda e: (e[0]._last_used == e[0]._n, e[0]._n))
+            return self._adopt(w[0])
         return "lost"
 
     def finish(self) -> None:
@@ -1137,6 +1163,7 @@ class PatternTracker:
                 self._sig2t = self._sig2
         self._rv_last = rv
         self._last_sd = m.sd
+        self._last_used = k
         if m.others:
             # windows that overlap see a dot of the pattern in a neighbour's window too: not a look-alike
             dots = m.xy[~np.isnan(m.xy[:, 0])]
