@@ -31,6 +31,7 @@ from scipy.ndimage import median_filter
 from rotrack.analysis.signals import (
     MEASURED_STATUSES,
     FrameArrays,
+    aligned_column,
     column,
     finite_or_none,
     frame_arrays,
@@ -671,20 +672,40 @@ def _force_events(fr: FrameArrays, ft_log: pd.DataFrame | None, prm: FlipoutPara
     return out
 
 
+#: θ at the slip: the measured θ's own error counts as this many times the tracker's ``theta_sd_deg``
+#: (which holds the centroid noise only, not blur or compression: on the fast frames before the slips
+#: of bench_varied the measured error was up to 3.5 of it), plus half the rotation of one frame
+#: interval (a frame shows the angle somewhere in its exposure). docs/events.md.
+_SLIP_SD_FACTOR = 2.0
+_SLIP_STEP_SHARE = 0.5
+
+
+def _measurement_u(fr: FrameArrays, sd: np.ndarray, rows: list[int], w: float) -> float:
+    """The measured θ's own share of the uncertainty of θ at the slip, degrees (see the constants above)."""
+    s = sd[rows]
+    s = s[np.isfinite(s)]
+    return math.hypot(_SLIP_SD_FACTOR * float(s.max()) if s.size else 0.0, _SLIP_STEP_SHARE * abs(w) * fr.dt)
+
+
 def _theta_at(fr: FrameArrays, t_slip: float, u_t: float, k: int,
-              held_after: int | None = None) -> tuple[float | None, float | None]:
+              held_after: int | None = None, sd: np.ndarray | None = None) -> tuple[float | None, float | None]:
     """θ at ``t_slip`` and its uncertainty, from the held frames around it.
 
     Between row k and ``held_after`` (a later frame the video still shows
     held): linear interpolation.  Otherwise linear extrapolation from the
     last two measured frames up to row k (over at most 1.5 frame intervals),
-    its uncertainty from the timing and the curvature of θ.
+    its uncertainty from the timing and the curvature of θ.  Both add the
+    measured θ's own error (``sd``: the tracker's ``theta_sd_deg`` per row,
+    NaN where unknown; and half a frame's rotation).
     """
+    if sd is None:
+        sd = np.full(len(fr.t), np.nan)
     if held_after is not None and held_after > k and fr.measured[k] and fr.measured[held_after] \
             and fr.t[k] <= t_slip <= fr.t[held_after]:
         t0, t1 = fr.t[k], fr.t[held_after]
         w = (fr.theta[held_after] - fr.theta[k]) / (t1 - t0)
-        return float(fr.theta[k] + w * (t_slip - t0)), float(abs(w) * u_t)
+        return float(fr.theta[k] + w * (t_slip - t0)), float(math.hypot(abs(w) * u_t,
+                                                                        _measurement_u(fr, sd, [k, held_after], w)))
     m = np.flatnonzero(fr.measured[: k + 1])
     if m.size == 0:
         return None, None
@@ -697,8 +718,9 @@ def _theta_at(fr: FrameArrays, t_slip: float, u_t: float, k: int,
     a = int(m[-2])
     w = (fr.theta[b] - fr.theta[a]) / (fr.t[b] - fr.t[a])
     linear = float(fr.theta[b] + w * tau)
+    u_meas = _measurement_u(fr, sd, [a, b], w)
     if m.size < 3 or fr.t[a] - fr.t[m[-3]] > 2.5 * fr.dt:
-        return linear, float(abs(w) * u_t)
+        return linear, float(math.hypot(abs(w) * u_t, u_meas))
     # the linear and the constant-acceleration (three held frames) extrapolations
     # bracket a rotation that speeds up towards the slip: their mean, half their
     # difference as the model's doubt (on simulated fast final steps the mean was
@@ -707,7 +729,7 @@ def _theta_at(fr: FrameArrays, t_slip: float, u_t: float, k: int,
     c2, c1, c0 = np.polyfit(ts, ys, 2)
     quad = float(c0 + c1 * tau + c2 * tau * tau)
     rate = abs(c1 + c2 * tau) if tau > 0 else abs(w)
-    return 0.5 * (linear + quad), float(math.hypot(rate * u_t, 0.5 * (quad - linear)))
+    return 0.5 * (linear + quad), float(math.hypot(rate * u_t, 0.5 * (quad - linear), u_meas))
 
 
 def detect_flipout(
@@ -788,6 +810,7 @@ def detect_flipout(
     if len(fr.t) < 3:
         return None
     xy = marker_array(markers, fr)
+    sd = aligned_column(synced if "theta_sd_deg" in synced.columns else markers, "theta_sd_deg", fr)
     motion, bare = video_losses(fr, xy, params)
     forces = [replace(f, slip_time_uncertainty_s=math.hypot(f.slip_time_uncertainty_s, u_clock))
               for f in _force_events(fr, ft_log, params)]
@@ -810,7 +833,7 @@ def detect_flipout(
         after = None
         if use_force and loss is not None and loss.last_held > k:
             after = int(np.flatnonzero(fr.measured[k + 1 : loss.last_held + 1])[0]) + k + 1
-        th, u_th = _theta_at(fr, src.slip_time_s, src.slip_time_uncertainty_s, k, after)
+        th, u_th = _theta_at(fr, src.slip_time_s, src.slip_time_uncertainty_s, k, after, sd)
         n_wild = 0
         if loss is not None:
             n_wild = int(np.sum(fr.measured[k + 1 : loss.first_lost]))

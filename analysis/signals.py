@@ -196,21 +196,37 @@ def marker_array(markers: pd.DataFrame | None, frames: FrameArrays) -> np.ndarra
     xy = np.stack(
         [np.stack([column(markers, f"m{i}_x_px"), column(markers, f"m{i}_y_px")], axis=-1) for i in range(n)], axis=1
     )
-    if "frame" in markers.columns:
-        mf = column(markers, "frame")
+    return _aligned(markers, xy, frames)
+
+
+def aligned_column(table: pd.DataFrame | None, name: str, frames: FrameArrays) -> np.ndarray:
+    """Column ``name`` of ``table`` (e.g. the tracker's ``theta_sd_deg``) aligned with ``frames``, shape ``(T,)``.
+
+    Aligned on ``frame`` when ``table`` has it, else row by row; all NaN
+    without the table or the column.
+    """
+    if table is None or name not in table.columns:
+        return np.full(len(frames.frame), np.nan)
+    return _aligned(table, column(table, name), frames)
+
+
+def _aligned(table: pd.DataFrame, values: np.ndarray, frames: FrameArrays) -> np.ndarray:
+    """Rows of ``values`` (one per row of ``table``) placed on the frames of ``frames`` (NaN where absent)."""
+    if "frame" in table.columns:
+        mf = column(table, "frame")
         pos = pd.Series(np.arange(len(mf)), index=mf)
         pos = pos[~pos.index.duplicated()]
         take = pos.reindex(frames.frame.astype(np.float64)).to_numpy()
-        out = np.full((len(frames.frame), n, 2), np.nan)
+        out = np.full((len(frames.frame),) + values.shape[1:], np.nan)
         ok = np.isfinite(take)
-        out[ok] = xy[take[ok].astype(np.int64)]
+        out[ok] = values[take[ok].astype(np.int64)]
         return out
-    if len(markers) != len(frames.frame):
+    if len(table) != len(frames.frame):
         raise InputError(
-            f"markers: {len(markers)} rows but the synced table has {len(frames.frame)}; "
+            f"markers: {len(table)} rows but the synced table has {len(frames.frame)}; "
             "give a 'frame' column to align them"
         )
-    return xy
+    return values
 
 
 def rotation_matrices(theta_deg: np.ndarray) -> np.ndarray:
