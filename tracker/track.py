@@ -1012,8 +1012,14 @@ class PatternTracker:
             return self._adopt(live[0])
         turned = [e for e in now if e[0]._confirm_left == 0 and abs(e[1]) > max(self._TURNED, 8.0 * e[2])]
         if turned and all(self._agree(turned[0], e) for e in turned[1:]):
-            # the same motion: the pattern whose dots all fit it, then the one of the most dots
-            w = max(turned, key=lambda e: (e[0]._last_used == e[0]._n, e[0]._n))
+            # the same motion -- every hypothesis that agrees with it is the same body, turned past the
+            # threshold or not yet: the pattern whose dots all fit, then the one of the most dots, then the
+            # acquisition's own order (best size agreement first).  Taking the first past the threshold
+            # instead took a pair with a look-alike printed beside a dot: θ right but 4x noisier
+            # (bench_varied seed 14: RMSE 0.021 -> 0.081 deg)
+            same = [e for e in now if e in turned or self._agree(turned[0], e)]
+            order = {id(h): i for i, h in enumerate(self._hyps)}
+            w = max(same, key=lambda e: (e[0]._last_used == e[0]._n, e[0]._n, -order[id(e[0])]))
             return self._adopt(w[0])
         return "lost"
 
