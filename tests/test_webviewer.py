@@ -67,16 +67,24 @@ def screenshot(rrd: Path, png: Path, *, until=lambda img: True, timeout_s: float
         with playwright.sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=[
                 "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
-            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-            page.goto(f"http://127.0.0.1:{port}/?url={quote(url, safe='')}&renderer=webgl")
-            t0 = time.monotonic()
-            while True:
-                time.sleep(5)
-                page.screenshot(path=str(png))
-                img = cv2.imread(str(png))
-                if until(img) or time.monotonic() - t0 > timeout_s:
-                    break
-            browser.close()
+            try:  # the browser is closed whatever happens: a leftover Chromium spins a core for ever
+                page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+                page.goto(f"http://127.0.0.1:{port}/?url={quote(url, safe='')}&renderer=webgl")
+                t0 = time.monotonic()
+                img = None
+                while True:
+                    time.sleep(5)
+                    try:
+                        page.screenshot(path=str(png))
+                        img = cv2.imread(str(png))
+                    except playwright.TimeoutError:  # a loaded machine: try again until timeout_s
+                        pass
+                    if (img is not None and until(img)) or time.monotonic() - t0 > timeout_s:
+                        break
+            finally:
+                browser.close()
+        if img is None:
+            raise AssertionError(f"no screenshot of the web viewer within {timeout_s:g} s")
     finally:
         proc.terminate()
         proc.wait(10)
