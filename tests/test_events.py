@@ -233,6 +233,21 @@ def test_fast_final_step_flipout_with_ft_log(fast):
     assert abs(on.frame - t["onset_frame"]) <= 1
 
 
+def test_theta_at_slip_uncertainty_includes_the_measured_thetas_own_error(fast):
+    """2 x the tracker's theta_sd_deg and half a frame's rotation count (bench_varied: without them the
+    stated ± held in 86 % of rendered experiments)."""
+    bare = detect_flipout(fast.synced(), markers=fast.theta_df, ft_log=fast.ft_log)
+    noisy = fast.theta_df.assign(theta_sd_deg=0.5)
+    fo = detect_flipout(fast.synced(), markers=noisy, ft_log=fast.ft_log)
+    assert fo.theta_at_slip_deg == pytest.approx(bare.theta_at_slip_deg)  # the value does not change
+    assert fo.theta_at_slip_uncertainty_deg >= 2 * 0.5 - 1e-9
+    assert fo.theta_at_slip_uncertainty_deg > bare.theta_at_slip_uncertainty_deg
+    # without theta_sd_deg, half of the last frame interval's rotation still counts
+    th = fast.theta_df["theta_deg"].to_numpy()
+    k = bare.frame
+    assert bare.theta_at_slip_uncertainty_deg >= 0.5 * abs(th[k] - th[k - 1]) * 0.8
+
+
 def test_fast_final_step_flipout_from_the_video_alone(fast):
     """Without F/T: the centre's translation ends the hold, not the fast rotation."""
     t = fast.truth
