@@ -243,6 +243,11 @@ def figure_problems(fig: Figure) -> list[str]:
         if not want <= letters:
             problems.append(f"panel letters {sorted(want - letters)} missing")
     fig.draw_without_rendering()
+    for leg in fig.legends:
+        box = leg.get_window_extent()
+        if box.x0 < -0.5 or box.x1 > fig.bbox.width + 0.5:
+            problems.append(f"the figure legend is {box.width / fig.dpi * 25.4:.0f} mm wide, wider than the figure "
+                            f"({fig.bbox.width / fig.dpi * 25.4:.0f} mm): cut off at the page edge")
     for ax in axes:
         leg = ax.get_legend()
         if leg is None:
@@ -276,11 +281,20 @@ def _handles(axes) -> tuple[list, list[str]]:
 
 
 def _legend_below(fig: Figure, handles, labels, ncol: int | None = None) -> None:
-    """One figure legend below the panels (outside every axes)."""
+    """One figure legend below the panels (outside every axes), in as many columns as fit the figure's width."""
     if not handles:
         return
-    fig.legend(handles, labels, loc="outside lower center", ncol=ncol or min(len(labels), 3),
-               fontsize=MIN_FONT_PT, handletextpad=0.4, columnspacing=1.0)
+    n = ncol or min(len(labels), 3)
+    while True:
+        leg = fig.legend(handles, labels, loc="outside lower center", ncol=n,
+                         fontsize=MIN_FONT_PT, handletextpad=0.4, columnspacing=1.0)
+        if n == 1:
+            return
+        fig.draw_without_rendering()
+        if leg.get_window_extent().width <= fig.bbox.width:
+            return
+        leg.remove()  # wider than the page column: one column fewer
+        n -= 1
 
 
 # --------------------------------------------------------------------------
@@ -740,8 +754,9 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
                 row = summary[summary["name"] == n].iloc[0]
                 fp, fa = _f([row["flipout_pressure_bar"]])[0], _f([row["flipout_angle_deg"]])[0]
                 if np.isfinite(fp) and np.isfinite(fa):
+                    # an experiment without a rest angle is named by its flip-out (else its colour is nowhere)
                     ax.plot([fp], [abs(fa)], marker="X", ms=7, color=col, mec="k", mew=0.5, ls="none",
-                            label="flip-out (|θ| at slip)")
+                            label="flip-out (|θ| at slip)" if len(p) else f"{n}: flip-out only (|θ| at slip)")
             ax.set_ylabel("rest angle |θ| [deg]")
             ax.set_title(group, loc="right", fontsize=MIN_FONT_PT)
             ax.set_ylim(bottom=0)

@@ -191,3 +191,25 @@ def test_the_checker_finds_what_a_paper_would_not_take():
     assert any("the legend covers" in p for p in probs)
     with pytest.raises(InputError, match="width"):
         new_figure("wide")
+
+
+def test_a_figure_legend_wider_than_the_column_is_a_problem_and_is_avoided():
+    """Found on a campaign of two conditions: the single-column legend in 2 columns was cut at the page edge."""
+    from rotrack.analysis import figures as F
+
+    labels = ["finger SoftGripping, surface rubber, offset 20 mm", "bisector (model = measured) of every panel"]
+    with F.styled():
+        fig = F.new_figure("single", 60.0)
+        ax = fig.subplots()
+        for i, lb in enumerate(labels):
+            ax.plot([0, 1], [i, i + 1], label=lb)
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2)
+        assert any("wider than the figure" in p for p in F.figure_problems(fig))
+    # rotrack's own figures take as many legend columns as fit (friction_figure asks for 2)
+    s = pd.DataFrame({"surface": [labels[0]] * 2 + [labels[1]] * 2, "pressure_bar": [0.4, 0.8] * 2,
+                      "mu": [0.55, 0.6, 0.9, 0.95], "mu_min": [0.5, 0.55, 0.85, 0.9], "mu_max": [0.6, 0.66, 0.95, 1.0]})
+    fig = friction_figure(s)
+    assert figure_problems(fig) == []
+    assert len(fig.legends) == 1
