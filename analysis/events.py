@@ -810,7 +810,8 @@ def detect_flipout(
     if len(fr.t) < 3:
         return None
     xy = marker_array(markers, fr)
-    sd = aligned_column(synced if "theta_sd_deg" in synced.columns else markers, "theta_sd_deg", fr)
+    own = "theta_sd_deg" in synced.columns
+    sd = aligned_column(synced if own else markers, "theta_sd_deg", fr, "synced table" if own else "markers")
     motion, bare = video_losses(fr, xy, params)
     forces = [replace(f, slip_time_uncertainty_s=math.hypot(f.slip_time_uncertainty_s, u_clock))
               for f in _force_events(fr, ft_log, params)]

@@ -196,21 +196,22 @@ def marker_array(markers: pd.DataFrame | None, frames: FrameArrays) -> np.ndarra
     xy = np.stack(
         [np.stack([column(markers, f"m{i}_x_px"), column(markers, f"m{i}_y_px")], axis=-1) for i in range(n)], axis=1
     )
-    return _aligned(markers, xy, frames)
+    return _aligned(markers, xy, frames, "markers")
 
 
-def aligned_column(table: pd.DataFrame | None, name: str, frames: FrameArrays) -> np.ndarray:
+def aligned_column(table: pd.DataFrame | None, name: str, frames: FrameArrays, what: str = "markers") -> np.ndarray:
     """Column ``name`` of ``table`` (e.g. the tracker's ``theta_sd_deg``) aligned with ``frames``, shape ``(T,)``.
 
-    Aligned on ``frame`` when ``table`` has it, else row by row; all NaN
+    Aligned on ``frame`` when ``table`` has it, else row by row (``what``
+    names the table in the error when the row counts differ); all NaN
     without the table or the column.
     """
     if table is None or name not in table.columns:
         return np.full(len(frames.frame), np.nan)
-    return _aligned(table, column(table, name), frames)
+    return _aligned(table, column(table, name), frames, what)
 
 
-def _aligned(table: pd.DataFrame, values: np.ndarray, frames: FrameArrays) -> np.ndarray:
+def _aligned(table: pd.DataFrame, values: np.ndarray, frames: FrameArrays, what: str) -> np.ndarray:
     """Rows of ``values`` (one per row of ``table``) placed on the frames of ``frames`` (NaN where absent)."""
     if "frame" in table.columns:
         mf = column(table, "frame")
@@ -223,7 +224,7 @@ def _aligned(table: pd.DataFrame, values: np.ndarray, frames: FrameArrays) -> np
         return out
     if len(table) != len(frames.frame):
         raise InputError(
-            f"markers: {len(table)} rows but the synced table has {len(frames.frame)}; "
+            f"{what}: {len(table)} rows but the synced table has {len(frames.frame)}; "
             "give a 'frame' column to align them"
         )
     return values

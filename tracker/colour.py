@@ -247,7 +247,8 @@ def _hsv_bounds(ranges: tuple) -> list:
 
 
 _SQRT3 = float(np.sqrt(3.0))
-_TINY32 = float(np.float32(1e-6))  # 1e-6 as a float32 compares it
+#: 1e-6 as a float32 compares it (NumPy compares float32 arrays so): the smallest contrast a dot can have.
+TINY_F32 = float(np.float32(1e-6))
 
 
 def coverage_stack(
@@ -316,7 +317,7 @@ def coverage_stack(
             d = w[:, core].mean(axis=1) - np.median(w[:, border], axis=1)
             norm = np.sqrt(np.einsum("ij,ij->i", d, d))
             luma = np.abs(d.mean(axis=1)) * _SQRT3 >= 0.5 * norm
-    safe = np.array([c if abs(c) > _TINY32 else 1.0 for c in con.tolist()], np.float32)
+    safe = np.array([c if abs(c) > TINY_F32 else 1.0 for c in con.tolist()], np.float32)
     alpha = grey
     np.subtract(alpha, bg[:, None], out=alpha)
     np.divide(alpha, safe[:, None], out=alpha)

@@ -24,7 +24,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from rotrack.tracker.colour import ColourSpec, candidate_mask, coverage_stack
+from rotrack.tracker.colour import TINY_F32, ColourSpec, candidate_mask, coverage_stack
 
 __all__ = ["BlobGate", "Blobs", "Centroids", "find_blobs", "window_blobs", "centre_blobs", "refine_centroids",
            "refine_centroid"]
@@ -494,13 +494,12 @@ def refine_centroids(
         e = mom[:, 1:] / s[:, None]
         el = e.tolist()
     acon = np.abs(con)
-    if good is None and all(v > _TINY32 for v in acon.tolist()):
+    res = np.array([(x + ex, y + ey) for x, y, (ex, ey) in zip(cx, cy, el)])
+    if good is None and all(v > TINY_F32 for v in acon.tolist()):
         sig = noise / acon * geo / s
-        res = np.array([(x + ex, y + ey) for x, y, (ex, ey) in zip(cx, cy, el)])
     else:
         good = (np.ones(k, bool) if good is None else good) & (acon > 1e-6)
         sig = (noise / np.where(good, acon, 1.0)) * geo / s
-        res = np.array([(x + ex, y + ey) for x, y, (ex, ey) in zip(cx, cy, el)])
         if not good.all():
             res[~good] = np.nan
             con = np.where(good, con, np.nan)
@@ -514,7 +513,6 @@ def refine_centroids(
     return Centroids(out, contrast, sigma, use, ring)
 
 
-_TINY32 = float(np.float32(1e-6))  # 1e-6 as a float32 compares it (NumPy compares float32 arrays so)
 def _least_weight(radius: float) -> float:
     """The smallest weight sum a measured dot has, as the float32 the weights are summed in (cached)."""
     v = _LEAST.get(radius)

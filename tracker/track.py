@@ -1017,7 +1017,7 @@ class PatternTracker:
             # acquisition's own order (best size agreement first).  Taking the first past the threshold
             # instead took a pair with a look-alike printed beside a dot: θ right but 4x noisier
             # (bench_varied seed 14: RMSE 0.021 -> 0.081 deg)
-            same = [e for e in now if e in turned or self._agree(turned[0], e)]
+            same = [e for e in now if self._agree(turned[0], e)]  # the turned ones among them
             order = {id(h): i for i, h in enumerate(self._hyps)}
             w = max(same, key=lambda e: (e[0]._last_used == e[0]._n, e[0]._n, -order[id(e[0])]))
             return self._adopt(w[0])
@@ -1073,11 +1073,8 @@ class PatternTracker:
             self._first_pos += p0
         if self._cand is not None:
             self._cand.entries = [(pos + p0, i, tt, m) for pos, i, tt, m in self._cand.entries]
-        own = self.ref  # w's dots where they were found
         for xy in self._hyp_xy:
-            for x, y in xy.tolist():
-                if float(np.min(np.hypot(own[:, 0] - x, own[:, 1] - y))) > 2.0 * self._rmax:
-                    self._remember(x, y)
+            self._remember_beside(xy.tolist(), self.ref)  # w's dots where they were found
         return log.status(len(log) - 1)
 
     # candidates -----------------------------------------------------------
@@ -1186,10 +1183,7 @@ class PatternTracker:
         self._last_used = k
         if m.others:
             # windows that overlap see a dot of the pattern in a neighbour's window too: not a look-alike
-            dots = m.xy[~np.isnan(m.xy[:, 0])]
-            for x, y in m.others:
-                if float(np.min(np.hypot(dots[:, 0] - x, dots[:, 1] - y))) > 2.0 * self._rmax:
-                    self._remember(x, y)
+            self._remember_beside(m.others, m.xy[~np.isnan(m.xy[:, 0])])
         seen = ~np.isnan(m.xy[:, 0]) if self.params.point_map is not None else None
         self._lost_run = 0
         self._anchor = m.offset
@@ -1262,6 +1256,12 @@ class PatternTracker:
             if abs(q[0] - x) <= tol and abs(q[1] - y) <= tol:
                 return
         self._distractors.append((x, y))
+
+    def _remember_beside(self, points, dots: np.ndarray) -> None:
+        """Remember each of ``points`` ((x, y) px) as a look-alike unless it lies within 2 radii of one of ``dots``."""
+        for x, y in points:
+            if float(np.min(np.hypot(dots[:, 0] - x, dots[:, 1] - y))) > 2.0 * self._rmax:
+                self._remember(x, y)
 
     def _is_distractor(self, x: float, y: float) -> bool:
         tol = max(2.0, 0.6 * self.radius)
