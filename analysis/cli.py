@@ -14,6 +14,7 @@ checked against the inputs and locked before any work, written as a set,
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import signal
@@ -493,7 +494,8 @@ def cmd_overlay(args: argparse.Namespace) -> int:
                                      progress=progress)
         finally:
             close()
-    print(summary.text())
+    # rendered into the staging file; say where it is now
+    print(dataclasses.replace(summary, path=out).text())
     return EXIT_OK
 
 

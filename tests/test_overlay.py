@@ -164,6 +164,7 @@ def test_cli_overlay_of_a_result_dir(vfr_track, tmp_path, capsys):
     cap = capsys.readouterr()
     assert code == 0, cap.err
     assert "20 frames" in cap.out and len(_frames(out)) == 20
+    assert f"wrote {out}:" in cap.out and ".part" not in cap.out  # the final file, not the staging one
     code = main(["overlay", str(tmp_path / "nothing"), "--video", str(video), "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and "no such file or folder" in err and err.count("\n") == 1
