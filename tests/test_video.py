@@ -18,7 +18,7 @@ import pytest
 
 from rotrack.errors import InputError
 from rotrack.tracker import artificial as A
-from rotrack.tracker.video import DamagedFrameError, VideoReader, _Clock, probe
+from rotrack.tracker.video import DamagedFrameError, VideoReader, _Clock, probe, write_video
 
 from tests.helpers import SMALL, ramp, realdata
 
@@ -512,6 +512,21 @@ def test_bad_inputs_one_line(tmp_path):
 # --------------------------------------------------------------------------
 # decoding ahead in a background thread
 # --------------------------------------------------------------------------
+
+def test_default_prefetch_is_bounded_in_bytes_and_a_short_video_ends(tmp_path):
+    """The default decodes ahead as many frames as fit in PREFETCH_BYTES (4 to 16); fewer frames than a
+    batch still reach the consumer (the end wakes it)."""
+    from rotrack.tracker.video import PREFETCH, PREFETCH_BYTES, PREFETCH_MAX
+
+    assert VideoReader(SAMPLE).prefetch == PREFETCH_MAX == 16        # 1280x720: 1.4 MB a frame
+    big = tmp_path / "big.mp4"
+    write_video(big, [np.zeros((2160, 3840, 3), np.uint8)] * 3, fps=30.0, preset="ultrafast")
+    r = VideoReader(big)
+    assert r.prefetch == int(PREFETCH_BYTES // (1.5 * 3840 * 2160)) == 5 and r.prefetch >= PREFETCH
+    assert [f.index for f in r] == [0, 1, 2]                             # 3 frames < a batch of 2 + the end
+    assert VideoReader(big, prefetch=2).prefetch == 2
+    assert [f.index for f in VideoReader(big, prefetch=1)] == [0, 1, 2]
+
 
 def test_prefetch_gives_the_same_frames_and_cleans_up(tmp_path, sample_rows):
     import threading

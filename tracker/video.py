@@ -668,8 +668,12 @@ class _Failure:
         self.exc = exc
 
 
-#: Frames decoded ahead in a background thread by default (see ``VideoReader(prefetch=)``).
+#: Fewest frames decoded ahead in a background thread by default (see ``VideoReader(prefetch=)``).
 PREFETCH = 4
+#: Most frames decoded ahead by default.
+PREFETCH_MAX = 16
+#: Decoded bytes the default prefetch may hold (16 frames of 1080p 4:2:0, 5 of 4K).
+PREFETCH_BYTES = 64 << 20
 
 
 class VideoReader:
@@ -694,12 +698,14 @@ class VideoReader:
         default they are delivered as placeholders (``damaged=True`` and
         ``concealed=True``, no pixels): where the scene moved while frames
         were lost, their pixels show it in the wrong place.
-    prefetch : int
+    prefetch : int or None
         Frames decoded ahead in a background thread (0: decode in the
         consumer's thread).  FFmpeg's frame threads decode only as far ahead
         as packets are handed to them; the background thread keeps handing
         them over while the consumer works on a frame.  Costs ``prefetch``
-        decoded frames of memory (12 MB each at 4K).
+        decoded frames of memory.  None (the default): as many as fit in
+        :data:`PREFETCH_BYTES` of decoded frames, from :data:`PREFETCH` to
+        :data:`PREFETCH_MAX` (16 at 1080p, 5 at 4K).
 
     Attributes
     ----------
@@ -741,12 +747,13 @@ class VideoReader:
     """
 
     def __init__(self, path: str | Path, *, threads: int | None = None, keep_concealed: bool = False,
-                 prefetch: int = PREFETCH) -> None:
+                 prefetch: int | None = None) -> None:
         self.path = Path(path)
         if threads is not None:
             threads = int(check_number("threads", threads, ge=1, le=64, integer=True))
         self.threads = threads
-        self.prefetch = int(check_number("prefetch", prefetch, ge=0, le=256, integer=True))
+        if prefetch is not None:
+            prefetch = int(check_number("prefetch", prefetch, ge=0, le=256, integer=True))
         self.keep_concealed = bool(keep_concealed)
         _check_file(self.path)
         container = _open(self.path)
@@ -755,6 +762,10 @@ class VideoReader:
         except BaseException:
             container.close()
             raise
+        if prefetch is None:  # by the decoded size (8-bit 4:2:0: 1.5 bytes a pixel)
+            size = max(1.5 * self.info.width * self.info.height, 1.0)
+            prefetch = min(max(int(PREFETCH_BYTES // size), PREFETCH), PREFETCH_MAX)
+        self.prefetch = prefetch
         self._container = container   # opening costs 10-30 ms (stream probing): reused by the first iteration
         self._reset()
 
@@ -816,10 +827,13 @@ class VideoReader:
         """``frames`` decoded in a background thread, up to ``prefetch`` ahead of the consumer.
 
         The hand-over is a deque under one lock; a side that has to wait is
-        woken only when there is something for it: the consumer by the next
-        frame, the producer (once ``prefetch`` frames are waiting) only when
-        the consumer has taken half of them, so that it refills in bursts
-        instead of being woken for every frame the tracker takes.
+        woken only when there is a batch for it: the consumer (which found
+        no frame waiting) once half of ``prefetch`` frames are waiting or the
+        video has ended, the producer (once ``prefetch`` frames are waiting)
+        once the consumer has taken half of them.  Both then run through a
+        batch without sleeping: a tracker woken for every frame starts every
+        frame on a core the decoder's threads have just used, its caches
+        cold (measured: about 15 % more CPU a frame at 1080p).
         """
         import threading
         from collections import deque
@@ -827,7 +841,7 @@ class VideoReader:
         buf: deque = deque()
         cond = threading.Condition(threading.Lock())
         hi = self.prefetch
-        lo = hi // 2
+        lo = max(hi // 2, 1)
         flags = [False, False, False]  # consumer waiting, producer waiting, stop
         end = object()
 
@@ -838,8 +852,8 @@ class VideoReader:
                     cond.wait()
                     flags[1] = False
                 buf.append(item)
-                if flags[0]:
-                    cond.notify()
+                if flags[0] and (len(buf) >= lo or not isinstance(item, Frame)):
+                    cond.notify()  # a batch, the end or a failure
 
         def produce() -> None:
             try:
