@@ -102,14 +102,19 @@ def _components(mask: np.ndarray, gate: BlobGate):
         return None
     # the labelled pixels in row-major order, as np.nonzero gives them (10x faster on a whole frame)
     pts = cv2.findNonZero(mask).reshape(-1, 2)
-    xs, ys = pts[:, 0], pts[:, 1]
-    lab = labels[ys, xs]
+    lab = labels[pts[:, 1], pts[:, 0]]
     cnt = np.bincount(lab, minlength=n).astype(np.float64)
     keep = np.flatnonzero((cnt >= np.pi * gate.min_radius_px**2) & (cnt <= np.pi * gate.max_radius_px**2))
     if keep.size == 0:
         return None
-    xs = xs.astype(np.float64)
-    ys = ys.astype(np.float64)
+    # the moments over the pixels of the blobs kept only (a finger's pixels are most of them);
+    # in the same order, so every blob's sums are the same numbers
+    kept = np.zeros(n, bool)
+    kept[keep] = True
+    sel = kept[lab]
+    lab, pts = lab[sel], pts[sel]
+    xs = pts[:, 0].astype(np.float64)
+    ys = pts[:, 1].astype(np.float64)
     c = cnt[keep]
     mx = np.bincount(lab, xs, minlength=n)[keep] / c
     my = np.bincount(lab, ys, minlength=n)[keep] / c
