@@ -86,6 +86,9 @@ _MM = 1.0 / 25.4
 _PNG_DPI = 300
 _LETTER_PT = 9.0
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
+#: Legend text of the open markers: a measured rest angle whose plateau did not settle
+#: (``settled`` False: θ still drifting at the plateau's end, analysis.events.rest_angles).
+_NOT_SETTLED = "open: not settled (θ still drifting)"
 
 
 # --------------------------------------------------------------------------
@@ -278,6 +281,33 @@ def _handles(axes) -> tuple[list, list[str]]:
                 hs.append(h)
                 ls.append(lb)
     return hs, ls
+
+
+def _unsettled_rows(df: pd.DataFrame | None) -> np.ndarray:
+    """Per row of a plateau table: True where the rest angle did not settle (its ``settled`` is False).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame or None
+        A plateau table (:func:`analysis.campaign.plateau_table`, or
+        ``plateaus.csv`` read back: ``settled`` as bool or text).
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        One per row; all False without a ``settled`` column, and where a
+        value is missing (drawn as before the flag existed).
+    """
+    if df is None:
+        return np.zeros(0, bool)
+    if "settled" not in df.columns:
+        return np.zeros(len(df), bool)
+    return np.array([str(v).strip().lower() in ("false", "0", "0.0") for v in df["settled"]], bool)
+
+
+def _not_settled_key(ax, label: str = _NOT_SETTLED, marker: str = "o") -> None:
+    """The legend entry of the open (unsettled) rest-angle markers: an empty series in neutral grey."""
+    ax.plot([], [], ls="none", marker=marker, ms=4, mfc="white", mec="0.3", mew=0.8, label=label)
 
 
 def _legend_below(fig: Figure, handles, labels, ncol: int | None = None) -> None:
@@ -610,21 +640,35 @@ def _bisector(ax, x, y) -> None:
     ax.set_aspect("equal", adjustable="box")
 
 
-def _points(ax, x, y, labels, styles, *, errorbars: bool) -> None:
-    """Scatter by group; with ``errorbars`` the repeats of a group as mean with min..max bars."""
+def _points(ax, x, y, labels, styles, *, errorbars: bool, unsettled=None) -> None:
+    """Scatter by group; with ``errorbars`` the repeats of a group as mean with min..max bars.
+
+    ``unsettled`` (bool per point, optional): rest angles whose plateau did
+    not settle, drawn as open markers in the group's colour and never part
+    of a group's mean; a group with only such points is named by them, and
+    one grey open marker in the legend says what open means.  The
+    bisector's extent covers every point.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     labels = np.asarray(labels, object)
     ok = np.isfinite(x) & np.isfinite(y)
+    open_ = ok & (np.zeros(len(x), bool) if unsettled is None else np.asarray(unsettled, bool))
     for lab in dict.fromkeys(labels[ok]):
-        m = ok & (labels == lab)
+        m = ok & ~open_ & (labels == lab)
         c, mk = styles[lab]
         if errorbars and m.sum() > 1:
             mx, my = x[m].mean(), y[m].mean()
             ax.errorbar([mx], [my], xerr=[[mx - x[m].min()], [x[m].max() - mx]],
                         yerr=[[my - y[m].min()], [y[m].max() - my]], marker=mk, color=c, mec="k", mew=0.4,
                         ls="none", label=f"{lab} (n = {int(m.sum())})", zorder=3)
-        else:
+        elif m.any():
             ax.scatter(x[m], y[m], color=c, marker=mk, s=18, edgecolors="k", linewidths=0.4, label=lab, zorder=3)
+        u = open_ & (labels == lab)
+        if u.any():
+            ax.scatter(x[u], y[u], facecolors="white", marker=mk, s=18, edgecolors=c, linewidths=0.9,
+                       label=None if m.any() else lab, zorder=3)
+    if open_.any():
+        _not_settled_key(ax)
     _bisector(ax, x[ok], y[ok])
     if not ok.any():
         ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4")
@@ -649,12 +693,19 @@ def instabil_comparison_figure(summary: pd.DataFrame, plateaus: pd.DataFrame, *,
     per plateau, deg.  Colour and marker by grip condition (``[conditions]``
     columns, or ``group_by``); the preload source is named in the panels.
 
+    In (c) a plateau whose θ did not settle (``settled`` False in
+    ``plateaus``) is an open marker of its group and the legend says "not
+    settled" (only when there is one).  Nothing in the figure averages rest
+    angles (``errorbars`` concerns (a), (b), (d)); the bisector spans every
+    point, unsettled ones included, so none is off the axes.
+
     Parameters
     ----------
     summary : pandas.DataFrame
         The campaign summary (:func:`analysis.campaign.campaign_summary`).
     plateaus : pandas.DataFrame
-        The per-plateau table (:func:`analysis.campaign.plateau_table`).
+        The per-plateau table (:func:`analysis.campaign.plateau_table`);
+        its ``settled`` column, when present, marks the unsettled plateaus.
     layout : {"stacked", "2x2"}
         Three panels stacked in a single column, or 2×2 at double-column
         width (the fourth: f_p^s against the preload at the flip-out).
@@ -689,7 +740,7 @@ def instabil_comparison_figure(summary: pd.DataFrame, plateaus: pd.DataFrame, *,
         b.set_ylabel("predicted slip angle $\\theta_f$ [deg]")
         px = _f(plateaus["predicted_deg"]) if len(plateaus) else np.zeros(0)
         py = _f(plateaus["measured_deg"]) if len(plateaus) else np.zeros(0)
-        _points(c, px, py, lab_p, styles, errorbars=False)
+        _points(c, px, py, lab_p, styles, errorbars=False, unsettled=_unsettled_rows(plateaus))
         c.set_xlabel(f"model rest angle $\\theta_r$ [deg]\n(preload from {_sources(plateaus)})")
         c.set_ylabel("measured rest angle |θ| [deg]")
         if layout == "2x2":
@@ -713,10 +764,15 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
     θ_r over pressure (line, from ``curves``) and the flip-out (a cross at
     the flip-out pressure and |θ| at the slip).
 
+    A plateau whose θ did not settle (``settled`` False) is an open marker
+    of its experiment, off the experiment's thin line: the line joins the
+    settled rest angles only (an unsettled θ is no rest angle, the line
+    must not bend to it).  The legend says "not settled" when there is one.
+
     Parameters
     ----------
     plateaus : pandas.DataFrame
-        ``name, pressure_bar, measured_deg`` (+ condition columns).
+        ``name, pressure_bar, measured_deg`` (+ ``settled``, condition columns).
     summary : pandas.DataFrame
         ``name, flipout_pressure_bar, flipout_angle_deg`` (+ condition columns).
     curves : pandas.DataFrame, optional
@@ -738,6 +794,7 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
         fig = new_figure("single", 28.0 + 52.0 * n_panels)
         axes = list(np.atleast_1d(fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]))
         colours = {n: f"C{i % 8}" for i, n in enumerate(summary["name"])}
+        any_open = False
         for ax, (group, names) in zip(axes, names_by_group.items()):
             for j, n in enumerate(names):
                 col = colours[n]
@@ -749,8 +806,14 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
                                 label="model $\\theta_r$")
                 p = plateaus[plateaus["name"] == n] if len(plateaus) else plateaus
                 if len(p):
-                    ax.plot(_f(p["pressure_bar"]), np.abs(_f(p["measured_deg"])), color=col, marker=mk, ls="-",
-                            lw=0.6, label=f"{n}: measured rest angle")
+                    px, py, u = _f(p["pressure_bar"]), np.abs(_f(p["measured_deg"])), _unsettled_rows(p)
+                    label = f"{n}: measured rest angle"
+                    if not u.all():
+                        ax.plot(px[~u], py[~u], color=col, marker=mk, ls="-", lw=0.6, label=label)
+                    if u.any():
+                        any_open = True
+                        ax.plot(px[u], py[u], color=col, marker=mk, mfc="white", mew=0.9, ls="none",
+                                label=label if u.all() else None)
                 row = summary[summary["name"] == n].iloc[0]
                 fp, fa = _f([row["flipout_pressure_bar"]])[0], _f([row["flipout_angle_deg"]])[0]
                 if np.isfinite(fp) and np.isfinite(fa):
@@ -760,6 +823,8 @@ def instabil_results_figure(plateaus: pd.DataFrame, summary: pd.DataFrame, curve
             ax.set_ylabel("rest angle |θ| [deg]")
             ax.set_title(group, loc="right", fontsize=MIN_FONT_PT)
             ax.set_ylim(bottom=0)
+        if any_open:
+            _not_settled_key(axes[-1])  # last: the legend's final entry
         axes[-1].set_xlabel("pressure [bar]")
         if n_panels > 1:
             _letters(axes)
@@ -782,7 +847,10 @@ def rest_angle_preload_figure(*, radius_mm: float, k_n_N_per_mm: float, k_t_N_pe
     mu : float, optional
         With μ, the slip point of each curve (θ_r = θ_f at f_p^s) is marked.
     measured : pandas.DataFrame, optional
-        ``preload_N, measured_deg`` per plateau (the plateau table), drawn in both panels.
+        ``preload_N, measured_deg`` per plateau (the plateau table), drawn in
+        both panels as crosses; a plateau whose θ did not settle (``settled``
+        False) as an open diamond, "not settled" in the legend.  The y range
+        covers both.
     preload_max_N : float, optional
         Right end of the preload axis; default ``2 k_n r``.
     """
@@ -795,6 +863,7 @@ def rest_angle_preload_figure(*, radius_mm: float, k_n_N_per_mm: float, k_t_N_pe
     params.update({("k_t", v): mdl.FingerParams(kn0, v, 0.0 if mu is None else float(mu), r) for v in kts})
     meas_f = _f(measured["preload_N"]) if measured is not None and len(measured) else np.zeros(0)
     meas_t = np.abs(_f(measured["measured_deg"])) if measured is not None and len(measured) else np.zeros(0)
+    meas_u = _unsettled_rows(measured)
     if preload_max_N is not None:
         top = float(preload_max_N)
     else:  # the region where the curves rise: up to past the last slip (or 2 k_t r without mu), and the data
@@ -822,7 +891,12 @@ def rest_angle_preload_figure(*, radius_mm: float, k_n_N_per_mm: float, k_t_N_pe
                 ax.plot([], [], marker="o", ms=4, mfc="white", color="k", ls="none",
                         label=f"slip, $\\theta_r = \\theta_f$ (μ = {mu:g})")
             if meas_f.size:
-                ax.plot(meas_f, meas_t, ls="none", marker="x", color="k", ms=4, label="measured rest angles")
+                if not meas_u.all():
+                    ax.plot(meas_f[~meas_u], meas_t[~meas_u], ls="none", marker="x", color="k", ms=4,
+                            label="measured rest angles")
+                if meas_u.any():  # open circles are the slip points here: open diamonds
+                    ax.plot(meas_f[meas_u], meas_t[meas_u], ls="none", marker="D", ms=3.5, mfc="white", mec="k",
+                            mew=0.8, label="measured, not settled")
                 th_top = max(th_top, float(np.nanmax(meas_t)) if np.isfinite(meas_t).any() else 0.0)
             ax.set_xlabel("preload $f_p$ [N]")
             other = f"$k_t$ = {kt0:.3g}" if vary == "k_n" else f"$k_n$ = {kn0:.3g}"
@@ -867,6 +941,13 @@ def experiment_figure(synced: pd.DataFrame, events, *, model_theta_r: pd.DataFra
         drawn with the sign of the measured rotation).
     title : str, optional
 
+    Notes
+    -----
+    Each rest angle is a thick green bar over its settle window at the
+    window's median θ; a plateau whose θ did not settle (``settled`` False)
+    is a dashed, lighter bar with its own legend entry ("not settled",
+    only when there is one).
+
     Returns
     -------
     Figure
@@ -885,10 +966,15 @@ def experiment_figure(synced: pd.DataFrame, events, *, model_theta_r: pd.DataFra
         if model_theta_r is not None and len(model_theta_r):
             ax1.plot(_f(model_theta_r["time_s"]), sign * _f(model_theta_r["theta_r_deg"]), color="#0072B2", ls="--",
                      lw=0.9, label="model $\\theta_r$ at the measured preload")
-        for i, ra in enumerate(rest):
+        named = set()
+        for ra in rest:
             w0 = ra["end_time_s"] - (ra["end_s"] - ra["window_start_s"])
+            settled = ra.get("settled") is not False  # absent (an old events.json): drawn as before
+            label = "rest angle (settle window median)" if settled else "rest angle, not settled (θ still drifting)"
             ax1.plot([w0, ra["end_time_s"]], [ra["theta_deg"]] * 2, color="#009E73", lw=3.0, solid_capstyle="butt",
-                     alpha=0.8, label="rest angle (settle window median)" if i == 0 else None)
+                     dash_capstyle="butt", ls="-" if settled else (0, (1.5, 0.8)), alpha=0.8 if settled else 0.45,
+                     label=None if label in named else label)
+            named.add(label)
         for ax in (ax1, ax2, ax3):
             if onset is not None:
                 ax.axvline(onset["time_s"], color="#E69F00", ls=":", lw=1.0,

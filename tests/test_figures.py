@@ -8,13 +8,16 @@ campaign in tests/test_campaign.py.
 
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 import pytest
 from matplotlib.collections import PolyCollection
+from matplotlib.colors import to_rgba
 
 from rotrack.analysis.events import detect_flipout, detect_onset, find_plateaus, rest_angles
 from rotrack.analysis.figures import (
@@ -23,13 +26,17 @@ from rotrack.analysis.figures import (
     figure_problems,
     friction_figure,
     friction_phase_figure,
+    instabil_comparison_figure,
+    instabil_results_figure,
     new_figure,
     pull_figure,
+    rest_angle_preload_figure,
     save_figure,
     stiffness_figure,
     styled,
 )
 from rotrack.analysis.results import Events
+from rotrack.model import FingerParams, rest_angle_deg
 from rotrack.calibration.friction import analyse_run
 from rotrack.errors import InputError
 from tests.event_scenes import DURATIONS, SLIP_LEVELS, simulate_tracked_run
@@ -172,6 +179,7 @@ def test_experiment_figure_marks_the_events():
     assert [v for k, v in vlines.items() if k.startswith("flip-out")][0] == pytest.approx(fo.slip_time_s)
     rest = [ln for ln in a.lines if ln.get_label() == "rest angle (settle window median)"]
     assert len(rest) == 1 and rest[0].get_ydata()[0] == pytest.approx(ra[0].theta_deg)
+    assert all(r.settled for r in ra) and not any("not settled" in t for t in legend_texts(fig))
     force = [ln for ln in c.lines if ln.get_label().startswith("normal force")][0]
     np.testing.assert_array_equal(force.get_ydata(), syn["normal_N"].to_numpy())
 
@@ -213,3 +221,132 @@ def test_a_figure_legend_wider_than_the_column_is_a_problem_and_is_avoided():
     fig = friction_figure(s)
     assert figure_problems(fig) == []
     assert len(fig.legends) == 1
+
+
+# --------------------------------------------------------------------------
+# rest angles whose plateau did not settle (RestAngle.settled False)
+# --------------------------------------------------------------------------
+
+WHITE = to_rgba("white")
+
+
+def legend_texts(fig) -> list[str]:
+    """Every legend entry of ``fig``: its figure legends' and its axes' legends'."""
+    legs = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    return [t.get_text() for leg in legs for t in leg.get_texts()]
+
+
+def rest_angle_tables(unsettled: tuple[str, int] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A 3-experiment campaign as its (summary, plateau table): each plateau measured at the model's θ_r.
+
+    ``unsettled = (name, plateau)``: that plateau is still turning at its
+    end, 8° short of θ_r, ``settled`` False (as the benchmark's off rest
+    angles were).
+    """
+    rows, summ = [], []
+    for name, finger, k_t in (("a", "red", 0.16), ("b", "red", 0.15), ("c", "blue", 0.14)):
+        grip = FingerParams(k_n_N_per_mm=0.5, k_t_N_per_mm=k_t, mu=0.5, radius_mm=30.0)
+        for i, bar in enumerate((2.0, 2.55, 2.7, 2.85)):
+            th = float(rest_angle_deg(grip, 2.0 * bar))
+            off = (name, i) == unsettled
+            rows.append(dict(name=name, plateau=i, pressure_bar=bar, normal_N=np.nan, preload_N=2.0 * bar,
+                             preload_source="ft_log", measured_deg=th - 8.0 * off, predicted_deg=th,
+                             error_deg=-8.0 * off, settled=not off, condition_finger=finger))
+        summ.append(dict(name=name, onset_preload_N=30.0 * k_t + 0.2, predicted_instability_preload_N=30.0 * k_t,
+                         flipout_pressure_bar=3.0, flipout_angle_deg=30.0, predicted_flipout_angle_deg=30.5,
+                         preload_source="ft_log", condition_finger=finger))
+    return pd.DataFrame(summ), pd.DataFrame(rows)
+
+
+def campaign_rest_angle_figures(summary, plateaus) -> dict:
+    return {"instabil_results": instabil_results_figure(plateaus, summary, group_by=["finger"]),
+            "instabil_comparison": instabil_comparison_figure(summary, plateaus),
+            "rest_angle_preload": rest_angle_preload_figure(radius_mm=30.0, k_n_N_per_mm=0.5, k_t_N_per_mm=0.16,
+                                                            mu=0.5, measured=plateaus)}
+
+
+def test_an_unsettled_rest_angle_is_drawn_open_and_named_in_the_legend():
+    """A still-turning θ is no rest angle: the campaign figures draw it open (hollow), say so, and keep it off the line.
+
+    Before: drawn exactly like a settled one (the benchmark's rest angles
+    3-15° off the truth were all such plateaus)."""
+    summary, plateaus = rest_angle_tables(unsettled=("b", 1))
+    bad = plateaus[~plateaus["settled"]].iloc[0]
+    good = plateaus[plateaus["settled"]]
+    csv = pd.read_csv(io.StringIO(plateaus.to_csv(index=False)))  # plateaus.csv read back: the same figures
+    for table in (plateaus, csv):
+        figs = campaign_rest_angle_figures(summary, table)
+        for name, fig in figs.items():
+            assert figure_problems(fig) == [], name
+            per_legend = 2 if name == "rest_angle_preload" else 1  # rest_angle_preload: a legend per panel
+            assert sum("not settled" in t for t in legend_texts(fig)) == per_legend, name
+        # instabil_results: b's line joins its three settled plateaus; the fourth is an open marker off it
+        red = figs["instabil_results"].axes[0]
+        (line,) = [ln for ln in red.lines if ln.get_label() == "b: measured rest angle"]
+        assert list(line.get_xdata()) == [2.0, 2.7, 2.85] and to_rgba(line.get_markerfacecolor()) != WHITE
+        (hollow,) = [ln for ln in red.lines if len(ln.get_xdata()) and to_rgba(ln.get_markerfacecolor()) == WHITE]
+        assert hollow.get_linestyle() == "None" and hollow.get_color() == line.get_color()
+        assert list(hollow.get_xdata()) == [2.55] and hollow.get_ydata()[0] == pytest.approx(bad["measured_deg"])
+        assert not [ln for ln in figs["instabil_results"].axes[1].lines
+                    if len(ln.get_xdata()) and to_rgba(ln.get_markerfacecolor()) == WHITE]
+        leg = figs["instabil_results"].legends[0]
+        key = [h for h, t in zip(leg.legend_handles, leg.get_texts()) if "not settled" in t.get_text()][0]
+        assert to_rgba(key.get_markerfacecolor()) == WHITE
+        # instabil_comparison (c): the unsettled plateau open in its group's colour, the others filled
+        c = figs["instabil_comparison"].axes[2]
+        cols = [col for col in c.collections if len(col.get_offsets())]
+        hollow = [col for col in cols if to_rgba(col.get_facecolors()[0]) == WHITE]
+        filled = [col for col in cols if to_rgba(col.get_facecolors()[0]) != WHITE]
+        assert len(hollow) == 1 and np.asarray(hollow[0].get_offsets()).tolist() == [
+            pytest.approx([bad["predicted_deg"], bad["measured_deg"]])]
+        red_fill = [col for col in filled if col.get_label() == "finger red"][0]
+        assert tuple(hollow[0].get_edgecolors()[0]) == pytest.approx(tuple(red_fill.get_facecolors()[0]))
+        pts = np.concatenate([col.get_offsets() for col in filled])
+        assert sorted(pts[:, 1]) == pytest.approx(sorted(good["measured_deg"]))
+        # rest_angle_preload: crosses for the settled, an open diamond for the unsettled, in both panels
+        for ax in figs["rest_angle_preload"].axes:
+            (cross,) = [ln for ln in ax.lines if ln.get_label() == "measured rest angles"]
+            (diamond,) = [ln for ln in ax.lines if ln.get_label() == "measured, not settled"]
+            assert cross.get_marker() == "x" and len(cross.get_xdata()) == len(good)
+            assert diamond.get_marker() == "D" and to_rgba(diamond.get_markerfacecolor()) == WHITE
+            assert list(diamond.get_xdata()) == [bad["preload_N"]]
+            assert diamond.get_ydata()[0] == pytest.approx(bad["measured_deg"])
+
+
+def test_all_settled_rest_angles_draw_as_before():
+    """No unsettled plateau: no "not settled" entry, the figures as without the flag (a table without ``settled``)."""
+    summary, plateaus = rest_angle_tables()
+    figs = campaign_rest_angle_figures(summary, plateaus)
+    old = campaign_rest_angle_figures(summary, plateaus.drop(columns="settled"))
+    for name, fig in figs.items():
+        assert figure_problems(fig) == [], name
+        assert not any("not settled" in t for t in legend_texts(fig)), name
+        assert legend_texts(fig) == legend_texts(old[name]), name
+    red = figs["instabil_results"].axes[0]
+    (line,) = [ln for ln in red.lines if ln.get_label() == "b: measured rest angle"]
+    assert list(line.get_xdata()) == [2.0, 2.55, 2.7, 2.85]
+    c = figs["instabil_comparison"].axes[2]
+    assert all(to_rgba(col.get_facecolors()[0]) != WHITE for col in c.collections if len(col.get_offsets()))
+
+
+def test_experiment_figure_dashes_an_unsettled_rest_angle():
+    """The per-experiment figure: an unsettled plateau's bar is dashed and lighter, with its own legend entry."""
+    sim = simulate_tracked_run(SLIP_LEVELS, DURATIONS, seed=7, video_start_s=2.0)
+    syn = sim.synced()
+    fo = detect_flipout(syn, markers=sim.theta_df, ft_log=sim.ft_log)
+    ra = rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo)
+    assert len(ra) >= 4 and all(r.settled for r in ra)
+    ra = [replace(r, settled=False) if i == 2 else r for i, r in enumerate(ra)]  # θ 13.9°: still turning
+    fig = experiment_figure(syn, Events(detect_onset(syn), fo, tuple(ra)), title="sim")
+    assert figure_problems(fig) == []
+    bars = {round(float(ln.get_ydata()[0]), 6): ln for ln in fig.axes[0].lines if ln.get_linewidth() == 3.0}
+    assert len(bars) == len(ra)
+    for r in ra:
+        bar = bars[round(r.theta_deg, 6)]
+        if r.settled:
+            assert bar.get_linestyle() == "-" and bar.get_alpha() == 0.8
+        else:
+            assert bar.get_linestyle() == "--" and bar.get_alpha() < 0.8
+    texts = legend_texts(fig)
+    assert texts.count("rest angle (settle window median)") == 1
+    assert texts.count("rest angle, not settled (θ still drifting)") == 1
