@@ -225,7 +225,8 @@ def figure_problems(fig: Figure) -> list[str]:
     text is at least :data:`MIN_FONT_PT`; every axes with data has a y label
     and an x label (or shares that axis with one that has) carrying a unit in
     brackets; several panels carry letters (a), (b), ...; no legend inside an
-    axes covers a plotted point.
+    axes covers a plotted point; every legend lies inside the figure (a
+    figure legend no wider than it) and no two legends overlap.
     """
     problems = []
     w_mm = fig.get_figwidth() / _MM
@@ -251,6 +252,7 @@ def figure_problems(fig: Figure) -> list[str]:
         if box.x0 < -0.5 or box.x1 > fig.bbox.width + 0.5:
             problems.append(f"the figure legend is {box.width / fig.dpi * 25.4:.0f} mm wide, wider than the figure "
                             f"({fig.bbox.width / fig.dpi * 25.4:.0f} mm): cut off at the page edge")
+    problems += _legend_clashes(fig)
     for ax in axes:
         leg = ax.get_legend()
         if leg is None:
@@ -270,6 +272,24 @@ def figure_problems(fig: Figure) -> list[str]:
             if inside.any():
                 problems.append(f"axes {ax.get_title(loc='left')!r}: the legend covers {int(inside.sum())} data point(s)")
     return problems
+
+
+def _legend_clashes(fig: Figure) -> list[str]:
+    """Axes legends reaching past the figure's edge, and legends overlapping each other (``fig`` drawn)."""
+    named = [(leg, "the figure legend") for leg in fig.legends]
+    named += [(ax.get_legend(), f"the legend of axes {ax.get_title(loc='left')!r}") for ax in fig.axes
+              if ax.get_legend() is not None and ax.get_legend().get_visible()]
+    boxes = [(leg.get_window_extent(), what) for leg, what in named]
+    out = []
+    for box, what in boxes[len(fig.legends):]:  # a figure legend's width is reported by figure_problems
+        if box.x0 < -0.5 or box.y0 < -0.5 or box.x1 > fig.bbox.width + 0.5 or box.y1 > fig.bbox.height + 0.5:
+            out.append(f"{what} reaches past the figure's edge: cut off on the page")
+    for i, (a, wa) in enumerate(boxes):
+        for b, wb in boxes[i + 1:]:
+            w, h = min(a.x1, b.x1) - max(a.x0, b.x0), min(a.y1, b.y1) - max(a.y0, b.y0)
+            if w > 0.5 and h > 0.5:
+                out.append(f"{wa} and {wb} overlap")
+    return out
 
 
 def _handles(axes) -> tuple[list, list[str]]:

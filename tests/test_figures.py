@@ -223,6 +223,29 @@ def test_a_figure_legend_wider_than_the_column_is_a_problem_and_is_avoided():
     assert len(fig.legends) == 1
 
 
+def test_an_axes_legend_past_the_figure_edge_or_over_another_is_a_problem():
+    """Found drawing rest_angle_preload with a long legend entry: each panel's legend (below it) was cut at the
+    page edges and ran into the other's, and figure_problems said nothing (it checked only figure legends)."""
+    long = "measured, not settled (θ still drifting)"
+    for label, want in ((long, True), ("measured", False)):
+        with styled():
+            fig = new_figure("double", 90.0)
+            axes = fig.subplots(1, 2, sharey=True)
+            for letter, ax in zip("ab", axes):
+                for i in range(6):
+                    ax.plot([0, 1], [i, i + 1], label=f"$k_n$ = {0.25 * (i + 1):g} N/mm" + " (reference)" * (i == 2))
+                ax.plot([0.5], [2], ls="none", marker="D", label=label)
+                ax.set_xlabel("preload [N]")
+                ax.set_title(f"({letter})", loc="left")
+                ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=7)
+            axes[0].set_ylabel("θ [deg]")
+        probs = figure_problems(fig)
+        assert any("legend of axes '(b)' reaches past the figure's edge" in p for p in probs) is want, probs
+        assert any("legend of axes '(a)' and the legend of axes '(b)' overlap" in p for p in probs) is want, probs
+        if not want:
+            assert probs == []
+
+
 # --------------------------------------------------------------------------
 # rest angles whose plateau did not settle (RestAngle.settled False)
 # --------------------------------------------------------------------------
