@@ -325,9 +325,9 @@ def _unsettled_rows(df: pd.DataFrame | None) -> np.ndarray:
     return np.array([str(v).strip().lower() in ("false", "0", "0.0") for v in df["settled"]], bool)
 
 
-def _not_settled_key(ax, label: str = _NOT_SETTLED, marker: str = "o") -> None:
-    """The legend entry of the open (unsettled) rest-angle markers: an empty series in neutral grey."""
-    ax.plot([], [], ls="none", marker=marker, ms=4, mfc="white", mec="0.3", mew=0.8, label=label)
+def _not_settled_key(ax) -> None:
+    """The legend entry of the open (unsettled) rest-angle markers: an empty series, a grey open circle."""
+    ax.plot([], [], ls="none", marker="o", ms=4, mfc="white", mec="0.3", mew=0.8, label=_NOT_SETTLED)
 
 
 def _legend_below(fig: Figure, handles, labels, ncol: int | None = None) -> None:
