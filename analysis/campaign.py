@@ -66,7 +66,7 @@ SUMMARY_COLUMNS = (
     "predicted_slip_preload_N", "flipout_method", "flipout_slip_time_s", "flipout_slip_time_from",
     "flipout_angle_deg", "predicted_flipout_angle_deg",
     # rest angles
-    "n_plateaus", "rest_angle_error_deg", "rest_angle_max_error_deg",
+    "n_plateaus", "n_plateaus_unsettled", "rest_angle_error_deg", "rest_angle_max_error_deg",
     # tracking and sync (theta.csv, synced.csv, manifest)
     "n_frames", "duration_s", "tracked_fraction", "measured_fraction",
     "sync_method", "video_start_s", "sync_confidence",
@@ -212,7 +212,10 @@ def _experiment_row(name, manifest: Path, out_dir: Path | None, status: str) -> 
     )
     rest = [] if comp is None else comp.rest_angles
     row["n_plateaus"] = len(events.rest_angles)
-    errs = np.array([abs(_num(r.error_deg)) for r in rest], float)
+    # a plateau where θ was still drifting has no rest angle yet: its error is not the model's
+    unsettled = {r.plateau for r in events.rest_angles if not r.settled}
+    row["n_plateaus_unsettled"] = len(unsettled)
+    errs = np.array([abs(_num(r.error_deg)) for r in rest if r.plateau not in unsettled], float)
     errs = errs[np.isfinite(errs)]
     if errs.size:
         row["rest_angle_error_deg"] = float(errs.mean())
@@ -254,7 +257,7 @@ def campaign_summary(results) -> pd.DataFrame:
     rows = [_experiment_row(*it) for it in _items(results)]
     cols = list(SUMMARY_COLUMNS) + _condition_columns(rows)
     df = pd.DataFrame(rows, columns=cols)
-    for c in ("onset_frame", "flipout_frame", "n_plateaus", "n_frames"):
+    for c in ("onset_frame", "flipout_frame", "n_plateaus", "n_plateaus_unsettled", "n_frames"):
         df[c] = df[c].astype("Int64")
     return df
 

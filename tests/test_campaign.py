@@ -90,6 +90,37 @@ def test_summary_columns_and_values(campaign):
         assert 0.5 < r["onset_pressure_bar"] < 0.65
 
 
+def test_rest_angle_error_leaves_out_plateaus_still_drifting(campaign, tmp_path):
+    """A plateau whose θ had not settled is counted (n_plateaus_unsettled) but not in the rest-angle error."""
+    import shutil
+
+    root, truth, report, summary = campaign
+    row = summary.set_index("name").loc["a-kt16"]
+    plats = plateau_table(summary)
+    plats = plats[plats["name"] == "a-kt16"]
+    assert row["n_plateaus_unsettled"] == int((~plats["settled"]).sum())
+    errs = plats.loc[plats["settled"], "error_deg"].abs().dropna()
+    assert len(errs) >= 2 and row["rest_angle_error_deg"] == pytest.approx(errs.mean())
+    # the same outputs with the plateau of the largest error marked still drifting (a same-size edit:
+    # run.json records the files' sizes)
+    out = tmp_path / "out"
+    shutil.copytree(row["out_dir"], out)
+    worst = int(plats.loc[errs.idxmax(), "plateau"])
+    ev = json.loads((out / "events.json").read_text())
+    assert ev["rest_angles"][worst]["plateau"] == worst and ev["rest_angles"][worst]["settled"] is True
+    text = (out / "events.json").read_text()
+    key = f'"plateau": {worst},'
+    at = text.index('"settled": true', text.index(key))
+    (out / "events.json").write_text(text[:at] + '"settled":false' + text[at + len('"settled": true'):])
+    again = campaign_summary([(root / "grips" / "a-kt16" / "experiment.toml", out)]).iloc[0]
+    assert again["status"] == "outputs" and again["n_plateaus"] == row["n_plateaus"]  # read, not run
+    assert again["n_plateaus_unsettled"] == row["n_plateaus_unsettled"] + 1
+    rest = errs.drop(errs.idxmax())
+    assert again["rest_angle_error_deg"] == pytest.approx(rest.mean())
+    assert again["rest_angle_max_error_deg"] == pytest.approx(rest.max())
+    assert again["rest_angle_max_error_deg"] < row["rest_angle_max_error_deg"]
+
+
 def test_summary_csv_and_skipped_rerun(campaign, tmp_path):
     root, truth, report, summary = campaign
     back = pd.read_csv(root / "campaign" / "summary.csv")
