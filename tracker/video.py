@@ -833,7 +833,8 @@ class VideoReader:
         once the consumer has taken half of them.  Both then run through a
         batch without sleeping: a tracker woken for every frame starts every
         frame on a core the decoder's threads have just used, its caches
-        cold (measured: about 15 % more CPU a frame at 1080p).
+        cold (measured at 1080p: the tracking thread's CPU 0.77 → 0.62 s for
+        1200 frames, docs/benchmarks.md).
         """
         import threading
         from collections import deque
