@@ -26,6 +26,8 @@ import time
 
 
 def worker() -> None:
+    # the limit loop of bench_tracker.pyav_decode, with a thread count; not imported from there: that
+    # module puts this checkout on sys.path, and each worker must import its own rotrack install
     import av
 
     from rotrack.tracker.track import track_video

@@ -15,9 +15,9 @@ import statistics
 import sys
 import time
 
-import av
 import cv2
 import numpy as np
+from bench_tracker import pyav_decode  # the limit, as bench_tracker measures it
 
 from rotrack.tracker.video import VideoReader
 
@@ -28,13 +28,6 @@ def main() -> None:
     rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 3
     cv2.setNumThreads(1)
     img = np.zeros((64, 64), np.uint8)
-
-    def limit():
-        with av.open(p) as c:
-            s = c.streams.video[0]
-            s.thread_type = "AUTO"
-            for _ in c.decode(s):
-                pass
 
     def consume(kind):
         for _ in VideoReader(p):
@@ -52,7 +45,7 @@ def main() -> None:
     for _ in range(rounds):
         for k in ("limit", "sleep", "opencv", "python"):
             t = time.perf_counter()
-            limit() if k == "limit" else consume(k)
+            pyav_decode(p) if k == "limit" else consume(k)
             res.setdefault(k, []).append(time.perf_counter() - t)
     b = statistics.median(res["limit"])
     for k, v in res.items():
