@@ -164,7 +164,9 @@ def test_zeroed_middle_goes_on_and_never_delivers_wrong_pixels(tmp_path, sample_
 
 def short_gop_file(tmp_path: Path) -> tuple[Path, Path]:
     _, frames = scene(150)
-    good = encode(tmp_path / "gop.mp4", frames, options={"g": "30", "crf": "20"})
+    # x264's output depends on its thread count (by default from the machine's cores): one thread makes
+    # the same file everywhere, and it is the one whose damage the decoder's threads reorder (see below)
+    good = encode(tmp_path / "gop.mp4", frames, options={"g": "30", "crf": "20", "threads": "1"})
     return good, damage(good, tmp_path / "gop_zeroed.mp4", 0.40, 0.50)
 
 
@@ -181,8 +183,14 @@ def test_zeroed_middle_resumes_at_the_next_keyframe(tmp_path):
     assert last + 1 in (60, 90, 120) and all(x[5] is not None for x in rows[last + 1:])
     assert r.truncated is None
     assert r.damage_warning.startswith(f"{bad}: damaged video: ")
-    for threads in (1, 2):   # the same rows whatever the decoder threads
-        assert read(bad, threads=threads)[1] == rows
+    for threads in (1, 2, 3, 8):   # the same rows whatever the decoder threads ...
+        other = read(bad, threads=threads)[1]
+        assert [x[:4] + x[5:] for x in other] == [x[:4] + x[5:] for x in rows]
+        # ... except where a placeholder's time comes from: after the damage the decoder puts out frame 88
+        # before packets 85-87 are even sent (with 1 thread; after 86 with 3), so those placeholders fill a
+        # gap at the nominal rate (time_estimated) instead of taking their lost packets' PTS; the times agree
+        assert all(a[4] == b[4] for a, b in zip(other, rows) if not a[2])
+        assert max(abs(a[1] - b[1]) for a, b in zip(other, rows)) < 1e-9
 
 
 def test_zeroed_keyframe_in_matroska_is_caught(tmp_path, sample_rows):
