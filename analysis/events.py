@@ -488,6 +488,25 @@ def _extrap(t, y, a: int, b: int, i: int):
     return y[b] + (y[b] - y[a]) * ((t[i] - t[b]) / (t[b] - t[a]))
 
 
+def _centre_shift(t: np.ndarray, rc, a: int, b: int, i: int) -> float:
+    """How far the centre on row i lies from the straight line through rows a and b, px.
+
+    Compared marker by marker (:attr:`analysis.signals.RotationCentre.per_marker_px`)
+    over the markers seen on all three rows (the median of their deviations):
+    the markers' centre estimates differ by the errors of their offsets, so
+    the median over the markers of each frame jumps when one of them is
+    unseen on one frame (a 2-dot frame among 3-dot ones) although nothing
+    moved.  The median centre (``xy_px``) only when no marker is seen on all
+    three.
+    """
+    pm = rc.per_marker_px
+    common = np.isfinite(pm[[a, b, i]]).all(axis=(0, 2))
+    if common.any():
+        d = np.median(pm[i, common] - _extrap(t, pm[:, common], a, b, i), axis=0)
+        return float(np.hypot(d[0], d[1]))
+    return float(np.hypot(*(rc.xy_px[i] - _extrap(t, rc.xy_px, a, b, i))))
+
+
 def _interval(fr: FrameArrays, k: int) -> tuple[float, float]:
     """(middle, standard uncertainty) of the interval between row k and the next frame."""
     if k + 1 < len(fr.t):
@@ -527,7 +546,7 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
         return bare(int(m_idx[-1]), math.nan)
     # noise of the centre's extrapolation residuals over the second before the window
     hist = hist_all[t[hist_all] >= t[hist_all[-1]] - 1.0]
-    res = [float(np.hypot(*(c[i] - _extrap(t, c, a, b, i)))) for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:])]
+    res = [_centre_shift(t, rc, a, b, i) for a, b, i in zip(hist[:-2], hist[1:-1], hist[2:])]
     thr = max(prm.jump_px, prm.noise_factor * robust_sigma(np.asarray(res)))
     p2, p1 = int(hist_all[-2]), int(hist_all[-1])
     last_held = p1  # interpolated frames after it count only once a later frame with markers is held
@@ -539,10 +558,10 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
         rc = rotation_centre_px(fr.theta, xy, held)
         c = rc.xy_px
         sig_b = rc.sigma_px if math.isfinite(rc.sigma_px) else 0.0
-        dev = c[i] - _extrap(t, c, p2, p1, i)
+        dev = _centre_shift(t, rc, p2, p1, i)
         # a wrong centre b shows as |R(θ_i) - R(θ_p1)| |δb| = 2 sin(Δθ/2) |δb|
         chord = 2.0 * math.sin(0.5 * math.radians(abs(fr.theta[i] - fr.theta[p1])))
-        if float(np.hypot(*dev)) > thr + 3.0 * chord * sig_b:
+        if dev > thr + 3.0 * chord * sig_b:
             first_wild = i
             break
         p2, p1 = p1, i

@@ -250,6 +250,12 @@ class RotationCentre:
     xy_px : ndarray, shape (T, 2)
         Image position of the rotation centre on each frame (median over the
         markers seen), NaN where θ or every marker is missing.
+    per_marker_px : ndarray, shape (T, n, 2)
+        The centre as each marker puts it (``x_i + R(θ) b_i``), NaN where that
+        marker is unseen.  The markers' estimates differ by the error of their
+        offsets, so a centre compared across frames is compared marker by
+        marker: the median over a changing set of markers jumps when one
+        drops out.
     offsets_px : ndarray, shape (n, 2)
         Per marker, the body vector (at θ = 0) from the marker to the centre.
     sigma_px : float
@@ -259,6 +265,7 @@ class RotationCentre:
     """
 
     xy_px: np.ndarray
+    per_marker_px: np.ndarray
     offsets_px: np.ndarray
     sigma_px: float
 
@@ -336,13 +343,14 @@ def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *
         sigmas.append(float(np.sqrt(np.max(np.linalg.eigvalsh(cov)))))
     sigma = float(np.median(sigmas)) if sigmas else math.inf
     centre = xy + np.einsum("tij,mj->tmi", R, offsets)
+    centre[~np.isfinite(th)] = np.nan
     c = np.full((n_t, 2), np.nan)
     seen = np.isfinite(centre).all(axis=-1).any(axis=1) & np.isfinite(th)
     if seen.any():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # frames with some markers unseen
             c[seen] = np.nanmedian(centre[seen], axis=1)
-    return RotationCentre(c, offsets, sigma)
+    return RotationCentre(c, centre, offsets, sigma)
 
 
 def finite_series(log: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray]:

@@ -290,6 +290,23 @@ def test_a_held_rotation_at_any_speed_does_not_end_the_hold(hold):
     assert fo.frame == k0 + 2 and fo.n_wild_frames == 3
 
 
+def test_a_dot_missing_on_one_frame_does_not_end_the_hold(hold):
+    """The markers put the centre a few px apart (here m2 by a fixed 5 px: an offset fitted from little
+    rotation, a biased centroid); a frame without m1 then moves the median over the markers seen by
+    2.5 px although nothing moved.  Compared marker by marker, the hold lasts to the last measured frame
+    (bench_varied seed 79: such a 2-dot frame ended the hold 17 frames before the slip)."""
+    df = hold.theta_df.copy()
+    n = len(df)
+    df["m2_y_px"] += 5.0
+    first_lost = n - 20
+    gap = first_lost - 4  # inside the max_wild_s window before the loss
+    df.loc[gap, ["m1_x_px", "m1_y_px"]] = np.nan
+    df.loc[gap, "dots_used"] = 2
+    df = with_gaps(df, lost=[(first_lost, n)])
+    fo = detect_flipout(synced_of(hold, df, ft=False), markers=df)
+    assert fo.frame == first_lost - 1 and fo.n_wild_frames == 0
+
+
 def test_flipout_by_force_alone_when_the_tracker_lost_the_object_early(slip):
     k = slip.truth["flip_frame"]
     df = with_gaps(slip.theta_df, lost=[(k - 60, len(slip.theta_df))])  # lost 2 s before, never found again
