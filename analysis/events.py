@@ -127,9 +127,11 @@ class Onset(_FrameEvent):
         ``"ft_log+model_kn"``, or None.
     earliest_frame, earliest_time_s : int, float
         The onset lies between this frame and ``frame``: the frame after the
-        last measurement below the threshold.  Equal to ``frame`` when the
-        frame before it was measured; earlier when θ crossed the threshold
-        while the pattern was lost (an occlusion): the crossing was not seen.
+        last tracked frame surely below the threshold (``|θ|`` plus 2 of its
+        ``theta_sd_deg`` below it).  Equal to ``frame`` when the frame
+        before it was; earlier when θ crossed the threshold while the
+        pattern was lost (an occlusion: the crossing was not seen) or the
+        frames before were measured within their uncertainty of it.
     """
 
     preload_N: float | None = None
@@ -270,8 +272,14 @@ def _event_fields(fr: FrameArrays, i: int) -> dict:
 # --------------------------------------------------------------------------
 
 
+#: The onset's ``earliest_frame``: a tracked frame is surely below the threshold when ``|θ|`` plus this many
+#: of its ``theta_sd_deg`` is (bench_varied seed 99: θ -4.989 ± 0.143° on the true onset frame, a lost
+#: stretch after it; the range started one frame after the truth).  docs/events.md.
+_ONSET_SD_FACTOR = 2.0
+
+
 def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: float = 0.25,
-                 flipout: Flipout | None = None) -> Onset | None:
+                 flipout: Flipout | None = None, markers: pd.DataFrame | None = None) -> Onset | None:
     """The rotation onset: the first frame from which ``|θ| >= threshold_deg`` persists.
 
     A *run* is a sequence of measured frames (``tracked`` or ``interpolated``
@@ -304,13 +312,17 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
         Persistence, s of video time, >= 0.
     flipout : Flipout, optional
         From :func:`detect_flipout`: frames after its ``frame`` are ignored.
+    markers : pandas.DataFrame, optional
+        The tracker's table, for its ``theta_sd_deg`` (used from ``synced``
+        when it has the column); without either, measured θ counts as exact.
 
     Returns
     -------
     Onset or None
         The run's first frame (and, in ``earliest_frame``, the frame after
-        the last measurement below the threshold: the onset lies between
-        them), or ``None`` when θ never crosses the threshold persistently.
+        the last tracked frame surely below the threshold, ``|θ| + 2
+        theta_sd_deg < threshold_deg``: the onset lies between them), or
+        ``None`` when θ never crosses the threshold persistently.
 
     Raises
     ------
@@ -344,8 +356,14 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
         truncated = j + 1 >= n or (tm[j + 1] - tm[j] - fr.dt) > hold + 1e-9
         if span >= hold - 1e-9 or (truncated and j > k):
             i = int(idx[k])
-            e = int(idx[k - 1]) + 1 if k > 0 else 0  # the frame after the last measurement below
-            e = min(e, i)
+            # the frame after the last tracked frame surely below (measured θ within its uncertainty of the
+            # threshold may already have crossed it; interpolated θ is no measurement)
+            own = "theta_sd_deg" in synced.columns
+            sd = aligned_column(synced if own else markers, "theta_sd_deg", fr, "synced table" if own else "markers")
+            with np.errstate(invalid="ignore"):
+                below = fr.tracked[:i] & (np.abs(fr.theta[:i]) + _ONSET_SD_FACTOR * np.nan_to_num(sd[:i]) < thr)
+            b = np.flatnonzero(below)
+            e = int(b[-1]) + 1 if b.size else 0
             return Onset(**_event_fields(fr, i), earliest_frame=int(fr.frame[e]), earliest_time_s=float(fr.t[e]))
         k = j + 1
     return None

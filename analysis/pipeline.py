@@ -141,8 +141,9 @@ class ProcessResult:
                 f"preload {fmt_value(v.preload_N, '.3g', ' N')}" + (f" ({v.preload_source})" if v.preload_source else "")
             )
             if key == "onset" and v.unseen_frames > 0:
-                lines.append(f"  the crossing was not seen (pattern lost): the onset lies between frame "
-                             f"{v.earliest_frame} (t = {v.earliest_time_s:.3f} s) and frame {v.frame}")
+                lines.append(f"  the onset lies between frame {v.earliest_frame} (t = {v.earliest_time_s:.3f} s) "
+                             f"and frame {v.frame}: the frames between were lost or their theta was within "
+                             f"2 sd of the threshold")
             if key == "flipout":
                 lines.append(
                     f"  slip at t = {v.slip_time_s:.4f} s ± {v.slip_time_uncertainty_s * 1e3:.1f} ms "
@@ -315,7 +316,7 @@ def process_experiment(
             synced["log_time_s"] = np.nan
         flip = ev.detect_flipout(synced, markers=theta, ft_log=ft if video_start is not None else None,
                                  clock_uncertainty_s=0.0 if sync_est is None else sync_est.uncertainty_s)
-        onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg, flipout=flip)
+        onset = ev.detect_onset(synced, threshold_deg=exp.onset.threshold_deg, flipout=flip, markers=theta)
         rest = []
         if pressure is not None:
             rest = ev.rest_angles(synced, ev.find_plateaus(pressure), flipout=flip)

@@ -154,6 +154,33 @@ def test_onset_run_cut_by_the_end_of_the_data():
     assert detect_onset(df2) is None
 
 
+def test_onset_range_starts_after_the_last_frame_surely_below_the_threshold():
+    """The onset lies between ``earliest_frame`` and ``frame``: frames lost while θ crossed, and a frame
+    measured below the threshold by less than 2 of its theta_sd_deg (it may already have crossed:
+    bench_varied seed 99, θ -4.989 ± 0.143° on the true onset frame 116, frames 117-127 lost, reported
+    range 117-128 without it)."""
+    n = 60
+    theta = np.r_[np.zeros(30), [3.0, 4.0, 4.6, 4.95], np.full(6, np.nan), np.linspace(7.0, 20.0, n - 40)]
+    status = np.where(np.isfinite(theta), "tracked", "lost")
+    df = pd.DataFrame({"frame": np.arange(n), "time_s": np.arange(n) / 30.0, "theta_deg": theta, "status": status})
+    on = detect_onset(df)   # no theta_sd_deg: measured θ counts as exact
+    assert (on.frame, on.earliest_frame, on.unseen_frames) == (40, 34, 6)
+    assert on.earliest_time_s == pytest.approx(34 / 30.0)
+    sd = df.assign(theta_sd_deg=0.15)   # 4.95 + 2 x 0.15 reaches 5: frame 33 may have crossed; 4.6 + 0.3 not
+    assert detect_onset(sd).earliest_frame == 33
+    # the tracker's table given beside a synced table without the column: the same
+    markers = df[["frame"]].assign(theta_sd_deg=0.15)
+    assert detect_onset(df, markers=markers).earliest_frame == 33
+    assert detect_onset(sd.assign(theta_sd_deg=0.01)).earliest_frame == 34
+    # an interpolated θ below the threshold is no measurement
+    interp = df.assign(status=np.where(np.arange(n) == 33, "interpolated", status))
+    assert detect_onset(interp).earliest_frame == 33
+    # a crossing seen: the range is the frame itself
+    seen = df.assign(theta_deg=np.r_[np.zeros(30), np.linspace(1.0, 20.0, n - 30)], status="tracked")
+    on = detect_onset(seen)
+    assert on.earliest_frame == on.frame and on.unseen_frames == 0
+
+
 def test_onset_rejects_bad_options(slip):
     syn = slip.synced()
     with pytest.raises(InputError, match="threshold_deg"):
