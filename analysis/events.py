@@ -272,6 +272,13 @@ def _event_fields(fr: FrameArrays, i: int) -> dict:
 # --------------------------------------------------------------------------
 
 
+def _theta_sd(synced: pd.DataFrame, markers: pd.DataFrame | None, fr: FrameArrays) -> np.ndarray:
+    """The tracker's ``theta_sd_deg`` on the frames of ``fr``, deg: from ``synced`` when it has the column,
+    else from ``markers`` (the tracker's table); NaN where unknown."""
+    own = "theta_sd_deg" in synced.columns
+    return aligned_column(synced if own else markers, "theta_sd_deg", fr, "synced table" if own else "markers")
+
+
 #: The onset's ``earliest_frame``: a tracked frame is surely below the threshold when ``|θ|`` plus this many
 #: of its ``theta_sd_deg`` is (bench_varied seed 99: θ -4.989 ± 0.143° on the true onset frame, a lost
 #: stretch after it; the range started one frame after the truth).  docs/events.md.
@@ -358,8 +365,7 @@ def detect_onset(synced: pd.DataFrame, *, threshold_deg: float = 5.0, hold_s: fl
             i = int(idx[k])
             # the frame after the last tracked frame surely below (measured θ within its uncertainty of the
             # threshold may already have crossed it; interpolated θ is no measurement)
-            own = "theta_sd_deg" in synced.columns
-            sd = aligned_column(synced if own else markers, "theta_sd_deg", fr, "synced table" if own else "markers")
+            sd = _theta_sd(synced, markers, fr)
             with np.errstate(invalid="ignore"):
                 below = fr.tracked[:i] & (np.abs(fr.theta[:i]) + _ONSET_SD_FACTOR * np.nan_to_num(sd[:i]) < thr)
             b = np.flatnonzero(below)
@@ -847,8 +853,7 @@ def detect_flipout(
     if len(fr.t) < 3:
         return None
     xy = marker_array(markers, fr)
-    own = "theta_sd_deg" in synced.columns
-    sd = aligned_column(synced if own else markers, "theta_sd_deg", fr, "synced table" if own else "markers")
+    sd = _theta_sd(synced, markers, fr)
     motion, bare = video_losses(fr, xy, params)
     forces = [replace(f, slip_time_uncertainty_s=math.hypot(f.slip_time_uncertainty_s, u_clock))
               for f in _force_events(fr, ft_log, params)]

@@ -345,7 +345,7 @@ def rotation_centre_px(theta_deg: np.ndarray, xy: np.ndarray, use: np.ndarray, *
     centre = xy + np.einsum("tij,mj->tmi", R, offsets)
     centre[~np.isfinite(th)] = np.nan
     c = np.full((n_t, 2), np.nan)
-    seen = np.isfinite(centre).all(axis=-1).any(axis=1) & np.isfinite(th)
+    seen = np.isfinite(centre).all(axis=-1).any(axis=1)  # NaN already where θ is
     if seen.any():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # frames with some markers unseen
