@@ -134,6 +134,24 @@ def test_a_lone_spike_is_lost_and_not_carried(tmp_path):
     assert (others["status"] == "tracked").all()
     assert np.max(np.abs(others["theta_deg"])) < 0.3
     assert abs(df.loc[20, "theta_deg"]) < 0.3  # interpolated between its true neighbours, not 40°
+    assert df.loc[20, "lost_reason"] == ""  # nothing like the pattern near where it was expected
+
+
+@pytest.mark.parametrize("dx, expect", [
+    (6, [("interpolated", "motion"), ("tracked", ""), ("tracked", "")]),
+    # too far for the first frame's windows; the next frame searches wider, finds it, and cannot verify it
+    (12, [("lost", ""), ("lost", "motion"), ("lost", "motion")]),
+])
+def test_lost_reason_names_the_gate_that_rejected_each_frame(dx, expect):
+    """The whole scene shifted by dx px from frame 37 on (a bump of the camera): the pattern measured there
+    does not follow the motion, and ``lost_reason`` says so (the events read it: docs/events.md)."""
+    truth, frames = frames_from(A.render_frames(np.zeros(40), spec=SMALL, fps=30.0, seed=3),
+                                edit=lambda k, img: np.roll(img, dx, axis=1) if k >= 37 else img)
+    tr, df = run(frames)
+    got = list(zip(df["status"].astype(str).iloc[37:], df["lost_reason"].iloc[37:]))
+    assert got == expect
+    assert (df["lost_reason"].iloc[:37] == "").all()
+    assert tr.rejected()["motion"] == sum(r == "motion" for _, r in expect)
 
 
 def test_damaged_placeholders_are_lost_and_never_measured():
@@ -155,6 +173,7 @@ def test_damaged_placeholders_are_lost_and_never_measured():
     assert (df.loc[~dmg, "status"] == "tracked").all()
     assert np.max(np.abs(df["theta_deg"] - truth["theta_deg"])) < 0.3
     assert tr.rejected()["damaged"] == 3
+    assert (df.loc[dmg, "lost_reason"] == "damaged").all() and (df.loc[~dmg, "lost_reason"] == "").all()
 
 
 def test_theta_stays_finite_when_times_are_estimated_or_stuck():

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Iterable, Protocol
+from typing import Callable, Iterable, Protocol, Sequence
 
 import numpy as np
 
@@ -154,13 +154,15 @@ class FrameLog:
             if self.extra:
                 self._extra[j] = tuple(np.nan for _ in self.extra)
 
-    def table(self, *, n_markers: int, max_gap_frames: int):
+    def table(self, *, n_markers: int, max_gap_frames: int, lost_reasons: Sequence[str] | None = None):
         """The per-frame table (docs/theta-csv.md), short gaps interpolated.
 
         Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
         theta_sd_deg``, then ``m{i}_x_px, m{i}_y_px`` for ``i < n_markers``
         (measured positions, NaN where not seen), then the ``extra`` columns,
-        then ``damaged`` and ``time_estimated`` (0/1).
+        then ``lost_reason`` when ``lost_reasons`` (one str per row: the gate
+        that rejected the row's measurement, '' none) is given -- '' on
+        tracked rows -- then ``damaged`` and ``time_estimated`` (0/1).
         """
         import pandas as pd  # local: the streaming loop itself needs no pandas
 
@@ -193,6 +195,10 @@ class FrameLog:
             vals = np.asarray(self._extra, np.float64).reshape(len(self._rows), len(self.extra))
             for j, name in enumerate(self.extra):
                 df[name] = vals[:, j]
+        if lost_reasons is not None:
+            if len(lost_reasons) != len(self._rows):
+                raise ValueError(f"FrameLog.table: {len(lost_reasons)} lost_reasons for {len(self._rows)} rows")
+            df["lost_reason"] = np.where(status == "tracked", "", np.asarray(lost_reasons, dtype=object))
         flags = np.asarray(self._flags, np.int64).reshape(len(self._rows), 2)
         df["damaged"] = flags[:, 0]
         df["time_estimated"] = flags[:, 1]

@@ -1359,7 +1359,9 @@ class PatternTracker:
 
         Columns: ``frame, time_s, theta_deg, status, dots_used, residual_px,
         theta_sd_deg, m{i}_x_px, m{i}_y_px`` for each dot i of the pattern
-        (measured, empty where not seen), ``damaged, time_estimated``.
+        (measured, empty where not seen), ``lost_reason`` (the gate of
+        :data:`GATES` that rejected a frame not tracked, '' none),
+        ``damaged, time_estimated``.
         Short gaps between verified frames are interpolated here; what the
         end of the video left undecided is settled first (:meth:`finish`).
         """
@@ -1367,7 +1369,7 @@ class PatternTracker:
             raise InputError(f"{self.source}: no frames were processed")
         self.finish()
         n = 0 if self.ref is None else len(self.ref)
-        return self.log.table(n_markers=n, max_gap_frames=self.params.max_gap_frames)
+        return self.log.table(n_markers=n, max_gap_frames=self.params.max_gap_frames, lost_reasons=self._reason)
 
 
 class _Activity:
