@@ -41,6 +41,7 @@ from rotrack.analysis.signals import (
     robust_sigma,
     rotation_centre_px,
     runs,
+    seen_unverified,
 )
 from rotrack.errors import InputError
 from rotrack.validate import check_number
@@ -202,8 +203,15 @@ class Flipout(_FrameEvent):
 
     @property
     def angle_deg(self) -> float | None:
-        """The measured flip-out angle: θ at the slip when known, else θ on the last held frame."""
-        return self.theta_at_slip_deg if self.theta_at_slip_deg is not None else self.theta_deg
+        """The measured flip-out angle: θ at the slip (None when unknown).
+
+        θ at the slip is unknown when the slip lies more than 1.5 frame
+        intervals from the last measured frame (the tracker lost the object
+        before the hold ended): θ on that frame (``theta_deg``) is then not
+        the angle the object slipped at, and the model comparison and the
+        campaign leave the flip-out angle out rather than compare it.
+        """
+        return self.theta_at_slip_deg
 
 
 @dataclass(frozen=True)
@@ -490,11 +498,18 @@ class VideoLoss:
     slip_time_s : float
         When the hold ended, video clock, s: the centre's flight
         extrapolated back (two or more wild frames), else the middle of the
-        interval after the last held frame.
+        interval after the last held frame -- for a loss without a wild
+        frame, up to the frame after the last one in ``seen``.
     slip_time_uncertainty_s : float
-        Standard uncertainty of ``slip_time_s``, s.
+        Standard uncertainty of ``slip_time_s``, s (a uniform interval's:
+        its length / sqrt(12)).
     slip_time_from : str
         ``"video_translation"`` or ``"video_interval"``.
+    seen : tuple of int
+        Rows at the start of a loss without a wild frame on which the
+        tracker still saw the pattern without verifying it
+        (:func:`analysis.signals.seen_unverified`; a sudden speed-up the
+        motion gate rejected): the hold may have lasted through them.
     """
 
     last_held: int
@@ -505,6 +520,7 @@ class VideoLoss:
     slip_time_s: float
     slip_time_uncertainty_s: float
     slip_time_from: str
+    seen: tuple[int, ...] = ()
 
 
 def _extrap(t, y, a: int, b: int, i: int):
@@ -539,13 +555,41 @@ def _interval(fr: FrameArrays, k: int) -> tuple[float, float]:
     return float(fr.t[k]), float(fr.dt / math.sqrt(12.0))
 
 
-def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: FlipoutParams) -> VideoLoss | None:
+def _seen_run(fr: FrameArrays, seen: np.ndarray | None, first_lost: int, prm: FlipoutParams) -> tuple[int, ...]:
+    """Rows from ``first_lost`` on where the tracker still saw the pattern unverified.
+
+    Followed from the loss's first frame while no two frames in a row are
+    unseen, within ``max_wild_s`` of it (a pattern found again later,
+    elsewhere, is not the held one).
+    """
+    if seen is None:
+        return ()
+    out: list[int] = []
+    gap = 0
+    for i in range(first_lost, len(fr.t)):
+        if fr.measured[i] or fr.t[i] - fr.t[first_lost] > prm.max_wild_s:
+            break
+        if seen[i]:
+            out.append(i)
+            gap = 0
+        else:
+            gap += 1
+            if gap >= 2:
+                break
+    return tuple(out)
+
+
+def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: FlipoutParams,
+              seen: np.ndarray | None = None) -> VideoLoss | None:
     """Where the hold ended before the loss starting at row ``first_lost``.
 
     The hold ends at the first frame whose rotation centre has moved away
     from the held trend (translation); a rotation alone never ends it.
     Without marker positions the last measured frame before the loss is the
-    last held one.
+    last held one.  ``seen``: :func:`analysis.signals.seen_unverified`; a
+    loss without a wild frame whose first frames the tracker still saw
+    (unverified) may have ended after them: its slip interval reaches the
+    frame after the last of them.
     """
     t = fr.t
     m_idx = np.flatnonzero(fr.measured[:first_lost])
@@ -553,8 +597,15 @@ def _hold_end(fr: FrameArrays, xy: np.ndarray | None, first_lost: int, prm: Flip
         return None
 
     def bare(k: int, thr: float) -> VideoLoss:
-        mid, u = _interval(fr, k)
-        return VideoLoss(k, first_lost, (), False, thr, mid, u, "video_interval")
+        rows = _seen_run(fr, seen, first_lost, prm)
+        if not rows:
+            mid, u = _interval(fr, k)
+            return VideoLoss(k, first_lost, (), False, thr, mid, u, "video_interval")
+        e = rows[-1]
+        t1 = float(t[e + 1]) if e + 1 < len(t) else float(t[e] + fr.dt)
+        t0 = float(t[k])
+        return VideoLoss(k, first_lost, (), False, thr, 0.5 * (t0 + t1), (t1 - t0) / math.sqrt(12.0),
+                         "video_interval", rows)
 
     if xy is None:
         return bare(int(m_idx[-1]), math.nan)
@@ -629,7 +680,8 @@ def _found_again_in_place(before: np.ndarray, after: np.ndarray) -> bool:
     return moved < 0.5 * span
 
 
-def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> tuple[VideoLoss | None, VideoLoss | None]:
+def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams,
+                 seen: np.ndarray | None = None) -> tuple[VideoLoss | None, VideoLoss | None]:
     """``(first loss with a visible departure, first loss without one)`` from the video.
 
     A loss qualifies when it lasts to the end of the video (at least
@@ -639,7 +691,9 @@ def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> 
     markers moved by at least half the pattern's span; found again in place
     and turned, the object was only hidden while held).  Used by
     :func:`detect_flipout` and by the
-    force-drop sync (:func:`analysis.sync.estimate_offset`).
+    force-drop sync (:func:`analysis.sync.estimate_offset`).  ``seen``: the
+    frames the tracker saw unverified (:func:`analysis.signals.seen_unverified`),
+    for the slip interval of a loss without a wild frame (:class:`VideoLoss`).
     """
     n = len(fr.t)
     motion = bare = None
@@ -660,7 +714,7 @@ def video_losses(fr: FrameArrays, xy: np.ndarray | None, prm: FlipoutParams) -> 
             if xy is not None and _found_again_in_place(xy[prev], xy[b + 1]):
                 continue  # the pattern is found again where it was held, turned: an occlusion, not a flip-out
             long_enough = True
-        loss = _hold_end(fr, xy, a, prm)
+        loss = _hold_end(fr, xy, a, prm, seen)
         if loss is None:
             continue
         if loss.motion:
@@ -854,7 +908,7 @@ def detect_flipout(
         return None
     xy = marker_array(markers, fr)
     sd = _theta_sd(synced, markers, fr)
-    motion, bare = video_losses(fr, xy, params)
+    motion, bare = video_losses(fr, xy, params, seen_unverified(markers, fr))
     forces = [replace(f, slip_time_uncertainty_s=math.hypot(f.slip_time_uncertainty_s, u_clock))
               for f in _force_events(fr, ft_log, params)]
     vs = fr.video_start_s
@@ -908,13 +962,18 @@ def detect_flipout(
         return result("theta", motion, None, note)
     if bare is not None:
         f = near(bare)
+        bare_note = "no visible departure before the loss"
+        if bare.seen:
+            a, b = int(fr.frame[bare.seen[0]]), int(fr.frame[bare.seen[-1]])
+            bare_note += (f"; the tracker still saw the pattern, unverified, on frame{'s' if a != b else ''} "
+                          f"{a}{f'-{b}' if a != b else ''}: the hold may have lasted until then")
         if f is not None:
-            return result("theta+force", bare, f, "no visible departure before the loss")
+            return result("theta+force", bare, f, bare_note)
         # from the video alone only where there is no force to check it against
         k0 = bare.last_held
         around = (fr.t >= fr.t[k0] - params.level_window_s) & (fr.t <= fr.t[k0] + params.level_window_s)
         if not params.require_motion and not np.isfinite(fr.normal[around]).any():
-            return result("theta", bare, None, "no visible departure before the loss")
+            return result("theta", bare, None, bare_note)
     for f in forces:
         lo, hi = fr.t[f.last_held] + params.max_wild_s, fr.t[f.last_held] + params.max_wild_s + params.min_lost_s
         after = (fr.t > lo) & (fr.t <= hi)

@@ -8,7 +8,8 @@ Small pure functions on the synced / tracker tables and on raw logs:
   the measured normal force;
 - :func:`runs`, :func:`robust_sigma` -- run-length and MAD noise;
 - :func:`marker_array` -- the tracker's marker positions as a ``(T, n, 2)``
-  array aligned with the frames;
+  array aligned with the frames; :func:`seen_unverified` -- the lost frames
+  on which the tracker saw the pattern without verifying it;
 - :func:`rotation_centre_px` -- the image position of the point the object
   turns about (a held object turns about a fixed point, a flying one moves);
 - :func:`finite_series`, :func:`log_force_drops` -- sharp, lasting drops of
@@ -41,6 +42,8 @@ __all__ = [
     "runs",
     "robust_sigma",
     "marker_array",
+    "SEEN_REASONS",
+    "seen_unverified",
     "rotation_matrices",
     "RotationCentre",
     "rotation_centre_px",
@@ -197,6 +200,27 @@ def marker_array(markers: pd.DataFrame | None, frames: FrameArrays) -> np.ndarra
         [np.stack([column(markers, f"m{i}_x_px"), column(markers, f"m{i}_y_px")], axis=-1) for i in range(n)], axis=1
     )
     return _aligned(markers, xy, frames, "markers")
+
+
+#: ``lost_reason`` values (docs/theta-csv.md) of frames on which the tracker measured the whole
+#: pattern (its geometry and appearance held) but did not verify the measurement: the motion gate
+#: rejected it (``motion``), it followed such a jump without being verified (``unverified``), or
+#: its θ was too uncertain (``uncertainty``).  The pattern was in view on those frames.
+SEEN_REASONS = ("motion", "unverified", "uncertainty")
+
+
+def seen_unverified(markers: pd.DataFrame | None, frames: FrameArrays) -> np.ndarray:
+    """``(T,)`` bool: frames not measured on which the tracker saw the pattern (``lost_reason`` in :data:`SEEN_REASONS`).
+
+    ``markers`` is the tracker's table (aligned as in :func:`marker_array`);
+    all False without it or without its ``lost_reason`` column (older tables,
+    the template tracker's).
+    """
+    n = len(frames.frame)
+    if markers is None or "lost_reason" not in markers.columns:
+        return np.zeros(n, bool)
+    flag = markers["lost_reason"].isin(SEEN_REASONS).to_numpy(dtype=np.float64)
+    return (_aligned(markers, flag, frames, "markers") == 1.0) & ~frames.measured
 
 
 def aligned_column(table: pd.DataFrame | None, name: str, frames: FrameArrays, what: str = "markers") -> np.ndarray:

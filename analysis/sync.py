@@ -38,6 +38,7 @@ from rotrack.analysis.signals import (
     log_force_drops,
     marker_array,
     require_columns,
+    seen_unverified,
 )
 from rotrack.errors import InputError
 from rotrack.validate import check_number
@@ -240,6 +241,8 @@ def _force_estimate(loss: VideoLoss, drop: LogDrop, dt_frame: float) -> _Est:
     if not loss.motion:
         conf *= 0.8
     how = "centre's flight extrapolated" if loss.slip_time_from == "video_translation" else "mid-interval"
+    if loss.seen:
+        how += f", the pattern still seen unverified on {len(loss.seen)} frame(s) after the last held one"
     text = (
         f"force drop at {drop.t_s:.4f} s (log clock; level {drop.level_N:.3g} N, fall {1e3 * drop.fall_s:.1f} ms) "
         f"matched to the end of the hold at {t_slip:.4f} s (video; {how}, "
@@ -526,7 +529,8 @@ def estimate_offset(
     if len(fr.t) < 3:
         raise InputError(f"auto sync: cannot estimate video_start: the video has fewer than 3 frames; {_HINT}")
     xy = marker_array(markers if markers is not None else theta_df, fr)
-    motion, bare = video_losses(fr, xy, params.flipout)
+    motion, bare = video_losses(fr, xy, params.flipout,
+                                seen_unverified(markers if markers is not None else theta_df, fr))
     loss = motion if motion is not None else bare
     dt_frame = fr.dt
 

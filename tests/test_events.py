@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -18,7 +19,7 @@ import pytest
 
 from rotrack.analysis.events import FlipoutParams, detect_flipout, detect_onset, find_plateaus, rest_angles
 from rotrack.model import Dynamics, instability_preload
-from rotrack.analysis.sync import build_synced
+from rotrack.analysis.sync import build_synced, estimate_offset
 from rotrack.errors import InputError
 from tests.event_scenes import (
     CENTRE_PX, DURATIONS, FAST_SCENES, FINGERS, HOLD_LEVELS, LOW_DURATIONS, LOW_LEVELS, MARKER_OFFSETS_PX,
@@ -334,6 +335,40 @@ def test_a_dot_missing_on_one_frame_does_not_end_the_hold(hold):
     assert fo.frame == first_lost - 1 and fo.n_wild_frames == 0
 
 
+def test_a_held_pattern_seen_unverified_before_the_loss_widens_the_slip_interval(slip_neg):
+    """bench_varied seed 8: the turn sped up past the motion gate two frames before the slip; the
+    tracker measured those frames but could not verify them (``lost_reason`` motion/unverified).  The
+    slip interval of the bare loss must reach past them -- for the flip-out from the video alone and for
+    the force-drop auto sync, whose stated ± otherwise misses the true offset."""
+    sim = slip_neg
+    k = sim.truth["flip_frame"]  # the last held frame: the slip lies between it and k + 1
+    df = with_gaps(sim.theta_df, lost=[(k - 2, len(sim.theta_df))])
+    reason = np.full(len(df), "", dtype=object)
+    reason[k - 2 :] = ""
+    reason[k - 1], reason[k] = "motion", "unverified"
+    seen = df.assign(lost_reason=reason)
+    t_true = sim.truth["slip_time_s"]  # log clock
+    for table, covered in ((df, False), (seen, True)):
+        fo = detect_flipout(synced_of(sim, table, ft=False), markers=table)
+        assert fo.method == "theta" and fo.frame == k - 3  # the last frame the tracker verified
+        err = fo.slip_log_time_s - t_true
+        assert (abs(err) <= 2 * fo.slip_time_uncertainty_s) is covered, (err, fo.slip_time_uncertainty_s)
+        est = estimate_offset(table, ft_log=sim.ft_log)
+        off = est.video_start_s - sim.truth["video_start_s"]
+        assert (abs(off) <= est.half_width_s) is covered, (off, est.half_width_s)
+    assert f"frames {int(df['frame'].iloc[k - 1])}-{int(df['frame'].iloc[k])}" in fo.note
+    assert "seen unverified on 2 frame(s)" in est.details
+    # the interval: from the last verified frame to the frame after the last one seen
+    t = df["time_s"].to_numpy()
+    assert fo.slip_time_s == pytest.approx(0.5 * (t[k - 3] + t[k + 1]))
+    assert fo.slip_time_uncertainty_s == pytest.approx((t[k + 1] - t[k - 3]) / math.sqrt(12))
+    # a pattern seen again only after two unseen frames in a row (found elsewhere) does not count
+    late = reason.copy()
+    late[k - 1], late[k], late[k + 1] = "", "", "unverified"
+    fo = detect_flipout(synced_of(sim, df, ft=False), markers=df.assign(lost_reason=late))
+    assert fo.slip_time_uncertainty_s == pytest.approx((t[k - 2] - t[k - 3]) / math.sqrt(12))
+
+
 def test_flipout_by_force_alone_when_the_tracker_lost_the_object_early(slip):
     k = slip.truth["flip_frame"]
     df = with_gaps(slip.theta_df, lost=[(k - 60, len(slip.theta_df))])  # lost 2 s before, never found again
@@ -562,13 +597,13 @@ def accuracy_study(n: int = 100, seed: int = 0, *, fast: bool = False) -> dict:
         truth_th = abs(t["slip_theta_deg"])
         for key, f in (("ft", fo), ("video", fv)):
             acc[f"flip_frame_{key}"].append(f.frame - k)
-            e = abs(f.angle_deg) - truth_th
+            e = np.nan if f.angle_deg is None else abs(f.angle_deg) - truth_th
             acc[f"theta_at_slip_{key}"].append(e)
             acc[f"slip_time_{key}_ms"].append(1e3 * (f.slip_log_time_s - t["slip_time_s"]))
             u = f.theta_at_slip_uncertainty_deg
             acc[f"theta_u_covered_{key}"].append(bool(u is not None and abs(e) <= 2 * u + 0.05))
         acc["theta_at_slip_video_departure_seen"].append(
-            abs(fv.angle_deg) - truth_th if fv.n_wild_frames >= 2 else np.nan)
+            abs(fv.angle_deg) - truth_th if fv.n_wild_frames >= 2 and fv.angle_deg is not None else np.nan)
         for r in rest_angles(syn, find_plateaus(sim.pressure_log), flipout=fo):
             (acc["rest_deg"] if r.settled else acc["rest_deg_unsettled"]).append(
                 abs(r.theta_deg) - _truth_rest(sim, r.pressure_bar))
