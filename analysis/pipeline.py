@@ -118,6 +118,19 @@ class ProcessResult:
     warnings: tuple[str, ...] = ()
     overlay: object = None
 
+    def _no_onset_why(self) -> str:
+        """Why no onset, when the object flipped out (θ then never reached the threshold on a measured frame)."""
+        fo = self.events.flipout
+        if fo is None:
+            return ""
+        syn = self.synced
+        held = (syn["frame"] <= fo.frame) & syn["status"].astype(str).isin(ev.MEASURED_STATUSES)
+        th = syn.loc[held, "theta_deg"].abs()
+        top = f"{th.max():.3g} deg" if th.notna().any() else "no measured frame"
+        return (f" seen: the object flipped out (frame {fo.frame}) before |theta| >= "
+                f"{self.experiment.onset.threshold_deg:g} deg persisted on a measured frame (largest |theta| "
+                f"before it: {top})")
+
     def events_json_dict(self) -> dict:
         """The events as events.json holds them (:func:`analysis.results.events_to_json`)."""
         return events_to_json(self.events)
@@ -133,7 +146,7 @@ class ProcessResult:
         for key, label in (("onset", "onset"), ("flipout", "flip-out")):
             v = getattr(e, key)
             if v is None:
-                lines.append(f"{label}: none")
+                lines.append(f"{label}: none" + (self._no_onset_why() if key == "onset" else ""))
                 continue
             lines.append(
                 f"{label}: frame {v.frame} (t = {v.time_s:.3f} s), theta {fmt_value(v.theta_deg, '.4g', ' deg')}, "

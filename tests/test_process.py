@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -151,6 +153,20 @@ def test_recording_has_the_timeline_entities(slip_experiment):
     for entity in ("/camera/video", "/camera/markers", "/plots/theta", "/plots/pressure",
                    "/plots/ft", "/events", "/phase"):
         assert entity in paths, sorted(paths)
+
+
+def test_summary_says_why_there_is_no_onset_before_a_flipout(slip_experiment):
+    """bench_varied seed 8: the object flipped out before a persistent 5 deg was measured (no onset): the
+    summary says so with the largest measured angle, rather than a bare 'none'."""
+    d, truth, res = slip_experiment
+    fo = res.events.flipout
+    no_onset = dataclasses.replace(res, events=dataclasses.replace(res.events, onset=None))
+    syn = res.synced
+    top = syn.loc[(syn["frame"] <= fo.frame) & syn["theta_deg"].notna(), "theta_deg"].abs().max()
+    assert (f"onset: none seen: the object flipped out (frame {fo.frame}) before |theta| >= 5 deg persisted "
+            f"on a measured frame (largest |theta| before it: {top:.3g} deg)") in no_onset.text()
+    nothing = dataclasses.replace(res, events=dataclasses.replace(res.events, onset=None, flipout=None))
+    assert "onset: none\n" in nothing.text()
 
 
 def test_no_onset_no_slip_gives_null_events(tmp_path):
