@@ -71,6 +71,10 @@ TOLERANCES = {
 }
 
 
+#: A frame interval in which the object turned more than this (deg) counts as fast in the sd check.
+FAST_STEP_DEG = 1.0
+
+
 # --------------------------------------------------------------------------- one experiment (child process)
 
 
@@ -158,6 +162,21 @@ def score(truth, res, spec) -> dict:
     out["wrong_tracked"] = int((np.abs(e) > 2.0).sum())
     out["coverage"] = float(tracked.sum() / visible.sum()) if visible.sum() else None
     out["coverage_miss"] = None if out["coverage"] is None else max(0.0, 1.0 - out["coverage"])
+    # the stated theta_sd_deg against the error (docs/theta-csv.md: every tracked frame within 4 sd), split by
+    # how far the object turned in that frame interval (codecs and blur lag behind a fast turn)
+    sd = th["theta_sd_deg"].to_numpy()[tracked]
+    step = th["theta_deg_true"].diff().abs().to_numpy()[tracked]
+    z = np.abs(e) / sd
+    fast = step > FAST_STEP_DEG
+    out["theta_beyond_4sd"] = int((z > 4.0).sum())
+    out["theta_max_z"] = float(np.nanmax(z)) if z.size else None
+    out["z_frames"] = [int((~fast).sum()), int(fast.sum())]
+    out["z_beyond_4sd"] = [int((z[~fast] > 4.0).sum()), int((z[fast] > 4.0).sum())]
+    out["z_beyond_2sd"] = [int((z[~fast] > 2.0).sum()), int((z[fast] > 2.0).sum())]
+    if z.size:
+        w = int(np.nanargmax(z))
+        out["theta_worst_z"] = {"frame": int(th["frame"].to_numpy()[tracked][w]), "err_deg": float(e[w]),
+                                "sd_deg": float(sd[w]), "step_deg": float(step[w])}
     return out
 
 
@@ -251,6 +270,16 @@ def summarise(rows: list[dict]) -> dict:
     out["slip_theta_missed"] = [r["seed"] for r in cov if not r["slip_theta_covered"]]
     late = [r for r in ok if r.get("onset_frame_err") not in (None, 0, 1, -1)]
     out["onset_off_bracketed"] = [(r["seed"], r.get("onset_bracketed")) for r in late]
+    zf = [r["z_frames"] for r in ok if r.get("z_frames")]
+    z4 = [r["z_beyond_4sd"] for r in ok if r.get("z_frames")]
+    z2 = [r["z_beyond_2sd"] for r in ok if r.get("z_frames")]
+    out["theta_sd_check"] = {
+        "fast_step_deg": FAST_STEP_DEG,
+        "frames": [sum(f[0] for f in zf), sum(f[1] for f in zf)],
+        "beyond_4sd": [sum(f[0] for f in z4), sum(f[1] for f in z4)],
+        "beyond_2sd": [sum(f[0] for f in z2), sum(f[1] for f in z2)],
+        "seeds_beyond_4sd": [r["seed"] for r in ok if r.get("theta_beyond_4sd")],
+    }
     out["rest_plateaus"] = sum(r.get("rest_plateaus", 0) for r in ok)
     out["rest_matched"] = sum(r.get("rest_matched", 0) for r in ok)
     out["failures"] = [{"seed": r["seed"], "stage": r["failed"], "reason": r["reason"]} for r in rows if "failed" in r]
@@ -296,6 +325,14 @@ def report(summary: dict) -> str:
     if summary.get("onset_off_bracketed"):
         lines.append("onsets more than 1 frame off, (seed, truth within [earliest_frame, frame]): "
                      + ", ".join(f"({s}, {b})" for s, b in summary["onset_off_bracketed"]))
+    sc = summary.get("theta_sd_check")
+    if sc and sum(sc["frames"]):
+        for k, name in ((0, f"turning <= {sc['fast_step_deg']:g} deg/frame"), (1, f"turning faster")):
+            n = sc["frames"][k]
+            if n:
+                lines.append(f"tracked frames {name}: {n}, error beyond 2 theta_sd_deg {sc['beyond_2sd'][k] / n:.2%}, "
+                             f"beyond 4 theta_sd_deg {sc['beyond_4sd'][k] / n:.3%}")
+        lines.append(f"seeds with a tracked frame beyond 4 theta_sd_deg: {sc['seeds_beyond_4sd'] or '-'}")
     lines.append(f"rest angles: {summary['rest_matched']} of {summary['rest_plateaus']} plateaus in the videos found")
     if summary["failures"]:
         lines += ["", "failed experiments:"]
