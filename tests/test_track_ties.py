@@ -14,11 +14,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 
 from rotrack.tracker import artificial as A
-from rotrack.tracker.track import find_pattern_in_image, track_video
+from rotrack.tracker.track import STICK_MARGIN, find_pattern_in_image, stick_contrast, track_video
 from rotrack.tracker.video import read_frame
 from tests.helpers import ramp
 
@@ -91,3 +92,47 @@ def test_of_tied_pairs_that_turn_alike_the_true_pair_is_taken(tmp_path, noise, s
     # θ as the true pair measures it (a look-alike's pair on these cases: RMSE >= 0.47°, max >= 0.9°)
     assert rmse <= 0.25, rmse
     assert np.abs(err).max() <= 0.6, np.abs(err).max()
+
+
+@pytest.mark.parametrize("angle,dist,noise,seed", [(45.0, 30.0, 2.0, 1), (45.0, 30.0, 3.0, 2), (50.0, 29.0, 2.0, 4)],
+                         ids=["45deg-noise2", "45deg-noise3", "50deg-noise2"])
+def test_a_lookalike_within_60_degrees_loses_the_tie_to_the_stick(tmp_path, angle, dist, noise, seed):
+    """The known limit of docs/tracking.md: a look-alike printed less than ~60° round from the stick dot, at its
+    distance, makes a look-alike's pair the most compact (here 23-25 px against the true 30 px), and the motion
+    cannot tell them apart (all turn with the object).  The indicating stick does: between the centre dot and the
+    stick dot the image shows the stick, beside a look-alike the body.  Measured on these three scenes before the
+    stick rule: a look-alike's pair taken in all three (θ RMSE 0.50-1.08°); now the true pair (0.10-0.21°)."""
+    spec = replace(TIE, noise_sigma=noise, lookalikes=(A.LookAlike(dist, 90.0 + angle),))
+    path = tmp_path / "tie60.mp4"
+    truth = A.render_video(path, THETA, spec=spec, fps=30.0, seed=seed)
+    true_xy = truth[DOTS].to_numpy(np.float64).reshape(N, 2, 2)
+    blobs0 = np.vstack([true_xy[0], truth[["l0_x_px", "l0_y_px"]].to_numpy(np.float64)[:1]])
+    img = read_frame(path, 0)
+    found = find_pattern_in_image(img)
+    assert found is not None and len(found.tied) == 2
+    # the premise: the most compact pair (first in the acquisition's order) holds the look-alike
+    assert 2 in nearest(blobs0, found.xy)[0].tolist()
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    contrast = {tuple(sorted(nearest(blobs0, f.xy)[0].tolist())): stick_contrast(grey, f.xy, 4.0)[0]
+                for f in (found, *found.tied)}
+    assert contrast[(0, 1)] > 150.0 and max(contrast[(0, 2)], contrast[(1, 2)]) < 60.0, contrast
+
+    df, s = track_video(path)
+    ref = df.loc[0, DOTS].to_numpy(np.float64).reshape(2, 2)
+    assert sorted(nearest(blobs0, ref)[0].tolist()) == [0, 1]
+    tracked = (df["status"] == "tracked").to_numpy()
+    err = (df["theta_deg"] - truth["theta_deg"]).to_numpy()[tracked]
+    assert tracked.mean() >= 0.95 and float(np.sqrt(np.mean(err**2))) < 0.3
+
+
+def test_without_a_visible_stick_the_acquisition_order_stands(tmp_path):
+    """A stick of the body's own colour says nothing: the tie keeps the acquisition's order (as before the rule)."""
+    spec = replace(TIE, noise_sigma=2.0, stick_bgr=TIE.body_bgr, lookalikes=(A.LookAlike(30.0, 90.0 + 45.0),))
+    path = tmp_path / "nostick.mp4"
+    A.render_video(path, THETA[:5], spec=spec, fps=30.0, seed=1)
+    img = read_frame(path, 0)
+    found = find_pattern_in_image(img)
+    assert found is not None and len(found.tied) == 2
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    c = [stick_contrast(grey, f.xy, 4.0)[0] for f in (found, *found.tied)]
+    assert max(c) - sorted(c)[-2] < STICK_MARGIN, c

@@ -331,6 +331,85 @@ def _mirrored(xy: np.ndarray, group: np.ndarray, tol_px: float = 2.0) -> list[np
     return out
 
 
+#: Tied patterns are ordered by the indicating stick when the best one's :func:`stick_contrast` exceeds every
+#: other's by this many grey levels (and its own noise by 4x); else the acquisition's order stands.
+STICK_MARGIN = 15.0
+
+
+def stick_contrast(grey: np.ndarray, xy: np.ndarray, radius_px: float) -> tuple[float, float]:
+    """How much the image between a pattern's consecutive dots differs from the image beside it.
+
+    The dots sit on an indicating stick: between a centre dot and a stick
+    dot the image shows the stick, between a dot and a look-alike printed
+    beside it the object's body.  For each consecutive pair of ``xy`` the
+    middle 60 % of the segment between them (outside both dots) is sampled
+    every pixel, and so are the two lines parallel to it ``2.5 radius + 2``
+    px to either side; the contrast is the mean over the pairs of
+    ``|mean(segment) - mean(sides)|``.
+
+    Parameters
+    ----------
+    grey : ndarray (H, W) uint8 or float
+        Luma of the image (or of a box of it; ``xy`` in its px).
+    xy : ndarray (N, 2)
+        The dots, ordered along the pattern, px.
+    radius_px : float
+        The dots' radius, px.
+
+    Returns
+    -------
+    (contrast, noise) : float, float
+        Grey levels; ``noise`` is the standard error of ``contrast`` from the
+        spread of the sampled pixels.  ``(nan, nan)`` when no segment is
+        long enough (dots closer than ~4 radii) or leaves the image.
+    """
+    h, w = grey.shape[:2]
+    off = 2.5 * radius_px + 2.0
+    vals, noise = [], []
+    for a, b in zip(xy[:-1], xy[1:]):
+        d = b - a
+        length = float(np.hypot(d[0], d[1]))
+        u = d / max(length, 1e-9)
+        inner = length - 2.0 * (radius_px + 2.0)
+        if inner < 4.0:
+            continue
+        s0 = radius_px + 2.0 + 0.2 * inner
+        ts = s0 + np.arange(max(int(0.6 * inner), 3)) * (0.6 * inner / max(int(0.6 * inner), 3))
+        pts = a[None, :] + ts[:, None] * u[None, :]
+        nrm = np.array([-u[1], u[0]])
+        lines = [pts, pts + off * nrm, pts - off * nrm]
+        if any(((q < 0) | (q > [w - 1, h - 1])).any() for q in lines):
+            continue
+        samp = [cv2.remap(np.ascontiguousarray(grey, np.float32), q[:, 0].astype(np.float32).reshape(1, -1),
+                          q[:, 1].astype(np.float32).reshape(1, -1), cv2.INTER_LINEAR).ravel() for q in lines]
+        side = np.concatenate(samp[1:])
+        vals.append(abs(float(samp[0].mean()) - float(side.mean())))
+        noise.append(math.hypot(float(samp[0].std()) / math.sqrt(samp[0].size), float(side.std()) / math.sqrt(side.size)))
+    if not vals:
+        return math.nan, math.nan
+    return float(np.mean(vals)), float(math.sqrt(sum(v * v for v in noise)) / len(noise))
+
+
+def _stick_order(frame: Frame, cands: list[FoundPattern]) -> list[int] | None:
+    """Indices of ``cands`` with the one along the indicating stick first, or None when the stick does not decide."""
+    allxy = np.concatenate([f.xy for f in cands])
+    r = float(np.median(np.concatenate([f.radius_px for f in cands])))
+    pad = int(math.ceil(2.5 * r + 6))
+    x0, y0 = (int(v) for v in np.floor(allxy.min(axis=0)) - pad)
+    x1, y1 = (int(v) for v in np.ceil(allxy.max(axis=0)) + pad + 1)
+    x0, y0 = max(x0, 0), max(y0, 0)
+    grey = cv2.cvtColor(np.ascontiguousarray(frame.bgr((x0, y0, x1, y1))), cv2.COLOR_BGR2GRAY)
+    ev = [stick_contrast(grey, f.xy - [x0, y0], r) for f in cands]
+    c = np.array([e[0] for e in ev])
+    if not np.isfinite(c).all():
+        return None
+    order = [int(i) for i in np.argsort(-c, kind="stable")]
+    best, second = c[order[0]], c[order[1]]
+    if best - second < max(STICK_MARGIN, 4.0 * ev[order[0]][1]):
+        return None
+    return order
+
+
 def find_pattern_in_image(bgr: np.ndarray, params: TrackParams = TrackParams()) -> FoundPattern | None:
     """The tracker's whole-frame pattern search on one image (what ``track`` does on its first frame).
 
@@ -478,6 +557,7 @@ class PatternTracker:
         self._hyp_pos = 0  # log position of the frame they were found on
         self._hyp_split: dict = {}  # (id, id) of two of them -> first frame on which they measured different θ
         self._hyp_xy: list[np.ndarray] = []  # the tied patterns as found, px
+        self._hyp_stick = False  # they were ordered by the indicating stick (_stick_order)
         self._is_hyp = False  # this tracker is one hypothesis of another: it never searches on its own
         #: One line each: what the tracker itself found doubtful (e.g. an ambiguity it could not decide).
         self.warnings: list[str] = []
@@ -938,7 +1018,7 @@ class PatternTracker:
             self._lost(index, t, "")
             return "lost"
         if found.tied:
-            return self._start_hypotheses(found, index, t)
+            return self._start_hypotheses(found, index, t, frame)
         self._start(found, index, t)
         return "tracked"
 
@@ -955,18 +1035,27 @@ class PatternTracker:
     #: Two hypotheses agree on a frame when their θ differ by at most this (and 4 combined sd), rad.
     _AGREE = math.radians(1.0)
 
-    def _start_hypotheses(self, found: FoundPattern, index: int, t: float) -> str:
+    def _start_hypotheses(self, found: FoundPattern, index: int, t: float, frame: Frame) -> str:
         """Several patterns fit the frame equally well: follow each with its own tracker (this frame pending).
 
         Each hypothesis is a :class:`PatternTracker` of its own, started on
         one of the tied patterns; this tracker's rows stay ``lost`` until the
         motion tells them apart (:meth:`_pending`), then the winner's rows
-        and state become this tracker's.
+        and state become this tracker's.  They are ordered with the one
+        along the indicating stick first when the stick tells them apart
+        (:func:`stick_contrast`), else in the acquisition's order: where the
+        motion cannot decide (a look-alike printed on the object turns with
+        it), the first is taken.
         """
         fps = 1.0 / self._dt_nominal
         self._hyps = []
         self._hyp_xy = []
-        for f in (replace(found, tied=()), *found.tied):
+        cands = [replace(found, tied=()), *found.tied]
+        order = _stick_order(frame, cands)
+        self._hyp_stick = order is not None
+        if order is not None:
+            cands = [cands[i] for i in order]
+        for f in cands:
             h = PatternTracker(self.params, (self.width, self.height), source=self.source, fps=fps)
             h._is_hyp = True
             h._distractors.extend(self._distractors)
@@ -1040,8 +1129,9 @@ class PatternTracker:
         split = min((f for (a, b), f in self._hyp_split.items() if a in ids and b in ids), default=None)
         pats = "; ".join("-".join(f"({x:.0f}, {y:.0f})" for x, y in h.ref.tolist()) + " px" for h in live)
         self._adopt(live[0])
+        first = "the first (the one along the indicating stick)" if self._hyp_stick else "the first"
         line = (f"the pattern is ambiguous: {len(live)} patterns fit frame {f0} equally well and the motion never "
-                f"told them apart: {pats}; the first is taken")
+                f"told them apart: {pats}; {first} is taken")
         if split is None:
             line += ", its theta is the same for all of them on every frame they were measured on"
         else:
@@ -1064,7 +1154,8 @@ class PatternTracker:
         """
         p0, log, reason, warnings = self._hyp_pos, self.log, self._reason, self.warnings
         state = {k: v for k, v in w.__dict__.items()
-                 if k not in ("log", "_reason", "warnings", "_hyps", "_hyp_pos", "_hyp_split", "_hyp_xy", "_is_hyp")}
+                 if k not in ("log", "_reason", "warnings", "_hyps", "_hyp_pos", "_hyp_split", "_hyp_xy", "_hyp_stick",
+                              "_is_hyp")}
         self.__dict__.update(state)
         log.replace_from(p0, w.log)
         reason[p0:] = w._reason
