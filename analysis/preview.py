@@ -105,7 +105,7 @@ class PreviewResult:
             return ""
         pats = "; ".join("-".join(f"({x:.0f}, {y:.0f})" for x, y in xy.tolist()) + " px" for xy in self.tied_xy)
         return (f"ambiguous: {len(self.tied_xy)} other pattern(s) fit this frame as well (orange): {pats}; "
-                "track follows them all until the motion tells them apart")
+                "track follows them all until the motion tells them apart (else takes the one along the stick)")
 
 
 def _gate(params, width: int, height: int):
