@@ -364,6 +364,7 @@ def stick_contrast(grey: np.ndarray, xy: np.ndarray, radius_px: float) -> tuple[
         long enough (dots closer than ~4 radii) or leaves the image.
     """
     h, w = grey.shape[:2]
+    img = np.ascontiguousarray(grey, np.float32)
     off = 2.5 * radius_px + 2.0
     vals, noise = [], []
     for a, b in zip(xy[:-1], xy[1:]):
@@ -374,13 +375,14 @@ def stick_contrast(grey: np.ndarray, xy: np.ndarray, radius_px: float) -> tuple[
         if inner < 4.0:
             continue
         s0 = radius_px + 2.0 + 0.2 * inner
-        ts = s0 + np.arange(max(int(0.6 * inner), 3)) * (0.6 * inner / max(int(0.6 * inner), 3))
+        n = max(int(0.6 * inner), 3)
+        ts = s0 + np.arange(n) * (0.6 * inner / n)
         pts = a[None, :] + ts[:, None] * u[None, :]
         nrm = np.array([-u[1], u[0]])
         lines = [pts, pts + off * nrm, pts - off * nrm]
         if any(((q < 0) | (q > [w - 1, h - 1])).any() for q in lines):
             continue
-        samp = [cv2.remap(np.ascontiguousarray(grey, np.float32), q[:, 0].astype(np.float32).reshape(1, -1),
+        samp = [cv2.remap(img, q[:, 0].astype(np.float32).reshape(1, -1),
                           q[:, 1].astype(np.float32).reshape(1, -1), cv2.INTER_LINEAR).ravel() for q in lines]
         side = np.concatenate(samp[1:])
         vals.append(abs(float(samp[0].mean()) - float(side.mean())))
@@ -557,7 +559,7 @@ class PatternTracker:
         self._hyp_pos = 0  # log position of the frame they were found on
         self._hyp_split: dict = {}  # (id, id) of two of them -> first frame on which they measured different θ
         self._hyp_xy: list[np.ndarray] = []  # the tied patterns as found, px
-        self._hyp_stick = False  # they were ordered by the indicating stick (_stick_order)
+        self._hyp_stick: PatternTracker | None = None  # the hypothesis along the indicating stick (_stick_order)
         self._is_hyp = False  # this tracker is one hypothesis of another: it never searches on its own
         #: One line each: what the tracker itself found doubtful (e.g. an ambiguity it could not decide).
         self.warnings: list[str] = []
@@ -1052,7 +1054,6 @@ class PatternTracker:
         self._hyp_xy = []
         cands = [replace(found, tied=()), *found.tied]
         order = _stick_order(frame, cands)
-        self._hyp_stick = order is not None
         if order is not None:
             cands = [cands[i] for i in order]
         for f in cands:
@@ -1063,6 +1064,7 @@ class PatternTracker:
             h._start(f, index, t)
             self._hyps.append(h)
             self._hyp_xy.append(f.xy.copy())
+        self._hyp_stick = self._hyps[0] if order is not None else None
         self._hyp_pos, self._hyp_split = len(self.log), {}
         self._lost(index, t, "unconfirmed")
         return "lost"
@@ -1128,8 +1130,8 @@ class PatternTracker:
         ids = {id(h) for h in live}
         split = min((f for (a, b), f in self._hyp_split.items() if a in ids and b in ids), default=None)
         pats = "; ".join("-".join(f"({x:.0f}, {y:.0f})" for x, y in h.ref.tolist()) + " px" for h in live)
+        first = "the first (the one along the indicating stick)" if live[0] is self._hyp_stick else "the first"
         self._adopt(live[0])
-        first = "the first (the one along the indicating stick)" if self._hyp_stick else "the first"
         line = (f"the pattern is ambiguous: {len(live)} patterns fit frame {f0} equally well and the motion never "
                 f"told them apart: {pats}; {first} is taken")
         if split is None:
@@ -1160,6 +1162,7 @@ class PatternTracker:
         log.replace_from(p0, w.log)
         reason[p0:] = w._reason
         self._hyps = None
+        self._hyp_stick = None  # decided: no reference kept to the hypotheses' trackers
         if self.first_tracked is not None:
             self._first_pos += p0
         if self._cand is not None:
